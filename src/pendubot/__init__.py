@@ -1,0 +1,28 @@
+"""pendubot: the Pendubot, its paper controllers and beyond.
+
+Model and controllers of "Nonlinear Control Strategies for a Pendubot System" (LACCEI 2021),
+with the corrections of ``shared/paper/corrections.md``, a compiled closed-loop simulator,
+metrics, figures and a command-line tool.
+"""
+
+from .control import SlidingModeController, TSFuzzyRegulator
+from .errors import PendubotError
+from .model import Pendubot, PendubotParams
+from .reference import Exosystem
+from .simulation import Disturbance, Result, TorquePulse, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "PendubotParams",
+    "Pendubot",
+    "Exosystem",
+    "TSFuzzyRegulator",
+    "SlidingModeController",
+    "simulate",
+    "Result",
+    "Disturbance",
+    "TorquePulse",
+    "PendubotError",
+    "__version__",
+]

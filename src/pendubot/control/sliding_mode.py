@@ -1,0 +1,178 @@
+r"""Sliding-mode controller of section III-B, law (6) as derived in correction 4.
+
+In regular form ``ddq2 = g4 (tau + p4)`` (:func:`pendubot.model.kernels.regular_form_terms`).
+With ``e = q2 - Q w``, ``de = dq2 - Q S w`` and the surface ``s = c e + de`` (``c > 0``)::
+
+    u_eq = g4^-1 (-c dq2 + c Q S w + Q S^2 w) - p4,      u = u_eq - rho psi(s)
+
+so that on the plant ``ds/dt = -g4 rho psi(s)``: with ``g4 < 0`` (``D12 > 0``) the paper's
+``rho = -2`` gives ``s ds/dt < 0`` off the surface.  ``Q S w`` and ``Q S^2 w`` are computed
+from ``S`` and ``Q``, so any exosystem works (for the paper's, ``Q S w = k a w3`` and
+``Q S^2 w = -k a^2 w2``).
+
+The switching function ``psi`` is the paper's ``sign(s)`` by default, or a boundary layer:
+``sat(s / phi)`` or ``tanh(s / phi)`` with width ``phi`` [1/s, the unit of ``s``].
+
+The surface involves ``q2`` alone: the motion of ``q1`` (the zero dynamics) is left to itself
+(corrections.md, "What the paper does not show").
+
+Law parameter array ``theta``::
+
+    [0:8] design-model parameters   [8] nw   [9] c   [10] rho   [11] switching id   [12] phi
+    then Q S (nw), Q S^2 (nw), Q (nw)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+from .._jit import kernel
+
+from ..errors import PendubotError, require_positive
+from ..model import Pendubot, PendubotParams
+from ..model.kernels import mass_matrix_terms, regular_form_terms
+from ..reference import Exosystem
+from .base import LAW_SMC, ControllerDesign
+
+__all__ = ["SlidingModeController", "SWITCHING", "smc_law", "switching_function"]
+
+#: Switching functions by name -> id used in the compiled law.
+SWITCHING = {"sign": 0, "sat": 1, "tanh": 2}
+
+
+@kernel
+def switching_function(kind, s, phi):
+    """``psi(s)``: 0 ``sign(s)``, 1 ``sat(s / phi)``, 2 ``tanh(s / phi)``."""
+    if kind == 0:
+        return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    if kind == 1:
+        r = s / phi
+        return 1.0 if r > 1.0 else (-1.0 if r < -1.0 else r)
+    return math.tanh(s / phi)
+
+
+@kernel
+def sliding_variable(theta, x, w):
+    """``s = c e + de`` with ``e = q2 - Q w``, ``de = dq2 - Q S w`` (section III-B)."""
+    nw = int(theta[8])
+    e = x[1]
+    de = x[3]
+    for j in range(nw):
+        e -= theta[13 + 2 * nw + j] * w[j]  # Q w
+        de -= theta[13 + j] * w[j]  # Q S w
+    return theta[9] * e + de
+
+
+@kernel
+def smc_law(theta, t, x, w, z, h):
+    """Law (6) as corrected (correction 4), on the ``theta`` layout of this module."""
+    nw = int(theta[8])
+    c = theta[9]
+    rho = theta[10]
+    g3, g4, p3, p4 = regular_form_terms(theta, x[0], x[1], x[2], x[3])
+    qsw = 0.0
+    qs2w = 0.0
+    for j in range(nw):
+        qsw += theta[13 + j] * w[j]
+        qs2w += theta[13 + nw + j] * w[j]
+    u_eq = (-c * x[3] + c * qsw + qs2w) / g4 - p4
+    s = sliding_variable(theta, x, w)
+    return u_eq - rho * switching_function(int(theta[11]), s, theta[12])
+
+
+@dataclass(frozen=True, eq=False)
+class SlidingModeController(ControllerDesign):
+    """Sliding-mode tracking controller on ``q2`` (section III-B; see the module docstring).
+
+    Attributes
+    ----------
+    params : PendubotParams
+        Design model.
+    reference : Exosystem
+    c : float
+        Surface slope [1/s], > 0.
+    rho : float
+        Switching gain [N m]; must have the sign of ``g4`` (negative for a Pendubot with
+        ``D12 > 0``) so that ``s ds/dt < 0``.
+    switching : str
+        ``"sign"`` (paper), ``"sat"`` or ``"tanh"``.
+    phi : float
+        Boundary-layer width for ``sat``/``tanh`` [1/s].
+    """
+
+    LAW_ID: ClassVar[int] = LAW_SMC
+    NAME: ClassVar[str] = "smc"
+
+    params: PendubotParams
+    reference: Exosystem
+    c: float = 10.0
+    rho: float = -2.0
+    switching: str = "sign"
+    phi: float = 0.05
+    _theta: np.ndarray = field(default=None, repr=False)
+
+    @classmethod
+    def paper(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
+              c: float = 10.0, rho: float = -2.0, switching: str = "sign",
+              phi: float = 0.05) -> "SlidingModeController":
+        """The paper's design: ``c = 10``, ``rho = -2``, ``sign(s)`` (section IV)."""
+        plant = Pendubot() if plant is None else plant
+        reference = Exosystem.sine() if reference is None else reference
+        return cls(params=plant.params, reference=reference, c=c, rho=rho,
+                   switching=switching, phi=phi)
+
+    def __post_init__(self) -> None:
+        c = require_positive("sliding-surface slope c", self.c)
+        phi = require_positive("boundary-layer width phi", self.phi)
+        if self.switching not in SWITCHING:
+            raise PendubotError(f"unknown switching function {self.switching!r}; "
+                                f"use one of {', '.join(SWITCHING)}")
+        p = self.params.as_array()
+        # D12 over a full turn of q2: its sign is the sign of -g4 (Delta > 0 always).
+        d12 = np.array([mass_matrix_terms(p, q2)[1] for q2 in np.linspace(-math.pi, math.pi, 361)])
+        if d12.min() * d12.max() <= 0 or np.min(np.abs(d12)) < 1e-9:
+            raise PendubotError("sliding-mode law (6) needs D12 != 0 for every q2, but D12 "
+                                "changes sign for these parameters (g4 and p4 are singular)")
+        g4_sign = -math.copysign(1.0, d12[0])
+        rho = float(self.rho)
+        if not math.isfinite(rho) or rho * g4_sign <= 0:
+            raise PendubotError(f"switching gain rho must be finite with the sign of g4 "
+                                f"({'negative' if g4_sign < 0 else 'positive'}) for "
+                                f"s ds/dt < 0, got {self.rho!r}")
+        S, Q = self.reference.S, self.reference.Q
+        object.__setattr__(self, "c", c)
+        object.__setattr__(self, "phi", phi)
+        object.__setattr__(self, "rho", rho)
+        theta = np.concatenate([p, [self.reference.nw, c, rho, SWITCHING[self.switching], phi],
+                                Q @ S, Q @ S @ S, Q])
+        theta.setflags(write=False)
+        object.__setattr__(self, "_theta", theta)
+
+    def law_params(self) -> np.ndarray:
+        """Flat ``theta`` of the compiled law (layout in the module docstring)."""
+        return self._theta
+
+    def sliding_variable(self, x, w) -> float:
+        """``s = c e + de`` at state ``x`` (4,) and exosystem state ``w`` (nw,)."""
+        return float(sliding_variable(self._theta, np.asarray(x, float), np.asarray(w, float)))
+
+    def describe(self) -> str:
+        """Human-readable listing (used by ``pendubot design``)."""
+        p = self.params.as_array()
+        g = [regular_form_terms(p, math.pi / 2 - q2, q2, 0.0, 0.0)[1]
+             for q2 in np.linspace(-math.pi, math.pi, 73)]
+        return "\n".join([
+            "Sliding-mode controller (section III-B, law (6) as in correction 4)",
+            f"  surface s = c e + de, c = {self.c:g} 1/s",
+            f"  switching: u = u_eq - rho * {self.switching}(s"
+            + ("" if self.switching == "sign" else f" / {self.phi:g}") + f"), rho = {self.rho:g} N m",
+            f"  g4 over q2 in [-pi, pi]: [{min(g):.4g}, {max(g):.4g}] (never zero)",
+            f"  sliding condition: ds/dt = -g4 rho psi(s), g4 rho > 0, so s ds/dt < 0",
+            "  Q S = " + np.array2string(self.reference.Q @ self.reference.S, precision=5),
+            "  Q S^2 = " + np.array2string(self.reference.Q @ self.reference.S @ self.reference.S,
+                                           precision=5),
+            "  note: the surface involves q2 only; q1 (the zero dynamics) is not controlled",
+        ])

@@ -1,0 +1,338 @@
+r"""Takagi-Sugeno fuzzy output regulator (paper, section III-A).
+
+Design, the paper's five steps:
+
+1. operating points on ``q1 + q2 = pi/2``: ``q1^0 = [20, 55, 90, 125, 160]`` deg,
+   ``q2^0 = 90 deg - q1^0``;
+2. triangular memberships of ``q1`` with breakpoints ``a = [-15, 20, ..., 195]`` deg::
+
+       M_i(x1) = max(min((x1 - a_i) / (a_{i+1} - a_i), (a_{i+2} - x1) / (a_{i+2} - a_{i+1})), 0)
+
+3. a linearisation ``(A_i, B_i)`` at each point of the plant with the feed-forward ``G1(q)`` of
+   eq. (5) in place (:meth:`pendubot.model.Pendubot.linearize_with_gravity_feedforward`);
+4. a stabilising gain ``K_i`` (LQR, or pole placement);
+5. the Francis equations (4) per rule with ``P_i = 0``, ``C = [0, 1, 0, 0]`` and
+   ``Q_i = [q2^0(i), -k, 0]`` (correction 3), and ``L_i = Gamma_i + K_i Pi_i`` (correction 2).
+
+Law, eq. (5) blended by the centre-average defuzzifier eq. (3)::
+
+    u_i = -K_i (x - x0_i) + L_i w,     u = sum_i M_i(q1) u_i / sum_i M_i(q1) + G1(q)
+
+Outside the support of every membership the nearest rule (by ``|q1 - q1^0(i)|``) acts alone.
+
+Law parameter array ``theta`` (flat float64)::
+
+    [0:8]  plant parameters of the design model (for G1)
+    [8]    number of rules nr        [9]  exosystem dimension nw
+    [10 : 12+nr]  breakpoints a [rad]
+    then per rule: x0 (4), K (4), L (nw)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+from .._jit import kernel
+
+from ..errors import PendubotError
+from ..model import Pendubot, PendubotParams
+from ..model.kernels import gravity_terms
+from ..reference import Exosystem
+from .base import LAW_TS, ControllerDesign
+from .linear import is_stabilizable, solve_francis, state_feedback_gain, transmission_zeros
+
+__all__ = ["TSRule", "TSFuzzyRegulator", "PAPER_BREAKPOINTS_DEG", "membership", "ts_law"]
+
+#: Membership breakpoints ``a`` of section III-A [deg].
+PAPER_BREAKPOINTS_DEG = (-15.0, 20.0, 55.0, 90.0, 125.0, 160.0, 195.0)
+#: Default LQR weights (state, input).
+DEFAULT_LQR_Q = (100.0, 100.0, 1.0, 1.0)
+DEFAULT_LQR_R = 1.0
+
+_OFF = 10  # start of the breakpoints in theta
+
+
+@kernel
+def membership(a, i, x1):
+    """Triangular membership ``M_i(x1)`` of section III-A (step 2), ``i`` counted from 0.
+
+    ``a[i:i+3]`` are the rule's breakpoints [rad] (``a`` may be a longer array holding them at
+    an offset): rule ``i`` rises on ``[a_i, a_{i+1}]`` and falls on ``[a_{i+1}, a_{i+2}]``.
+    """
+    lo, mid, hi = a[i], a[i + 1], a[i + 2]
+    m = min((x1 - lo) / (mid - lo), (hi - x1) / (hi - mid))
+    return m if m > 0.0 else 0.0
+
+
+@kernel
+def _rule_output(theta, b, nw, x, w):
+    """``u_i = -K_i (x - x0_i) + L_i w`` of eq. (5) (without ``G1``), rule block at ``b``."""
+    ui = 0.0
+    for j in range(4):
+        ui -= theta[b + 4 + j] * (x[j] - theta[b + j])
+    for j in range(nw):
+        ui += theta[b + 8 + j] * w[j]
+    return ui
+
+
+@kernel
+def ts_law(theta, t, x, w, z, h):
+    """Blended TS law, eqs. (3) and (5), on the ``theta`` layout of this module.
+
+    With ``a_j <= q1 < a_{j+1}`` only rules ``j - 1`` (falling side) and ``j`` (rising side)
+    can be non-zero, so only those two are evaluated.  Outside every support (both
+    memberships zero) ``q1`` lies below ``a_1`` or above ``a_{nr}``, and the nearest rule, the
+    first or the last, acts alone.
+    """
+    nr = int(theta[8])
+    nw = int(theta[9])
+    r0 = _OFF + nr + 2
+    stride = 8 + nw
+    q1 = x[0]
+    j = 0
+    while j < nr + 2 and theta[_OFF + j] <= q1:
+        j += 1
+    j -= 1  # a[j] <= q1 < a[j+1]; j = -1 below a[0], nr + 1 at or above a[-1]
+    i_fall = max(min(j - 1, nr - 1), 0)
+    i_rise = min(max(j, 0), nr - 1)
+    m_fall = membership(theta, _OFF + i_fall, q1)
+    m_rise = membership(theta, _OFF + i_rise, q1) if i_rise != i_fall else 0.0
+    if m_fall + m_rise <= 0.0:  # outside every support: i_fall is the nearest rule
+        m_fall = 1.0
+    u_fall = _rule_output(theta, r0 + stride * i_fall, nw, x, w)
+    u_rise = _rule_output(theta, r0 + stride * i_rise, nw, x, w)
+    g1, _ = gravity_terms(theta, x[0], x[1])
+    return (m_fall * u_fall + m_rise * u_rise) / (m_fall + m_rise) + g1
+
+
+@dataclass(frozen=True, eq=False)
+class TSRule:
+    """One rule of the TS regulator; shapes for ``n = 4`` states, ``nw`` exosystem states.
+
+    Attributes
+    ----------
+    index : int
+        Rule number, from 1 as in the paper.
+    x0 : ndarray, shape (4,)
+        Operating point ``[q1^0, q2^0, 0, 0]`` [rad, rad, rad/s, rad/s].
+    A : ndarray, (4, 4)
+    B : ndarray, (4, 1)
+    C : ndarray, (1, 4)
+        ``[0, 1, 0, 0]``: the output ``q2``.
+    Qi : ndarray, (1, nw)
+        Error row of correction 3: ``e = C x_tilde + Qi w``.
+    K : ndarray, (1, 4)
+        State feedback gain, ``u = -K x_tilde`` [N m per unit state].
+    Pi : ndarray, (4, nw)
+    Gamma : ndarray, (1, nw)
+        Francis solutions, eq. (4).
+    L : ndarray, (1, nw)
+        ``Gamma + K Pi`` (correction 2).
+    poles : ndarray, (4,)
+        Eigenvalues of ``A - B K`` [1/s].
+    zeros : ndarray
+        Transmission zeros of ``(A, B, C)`` [1/s].
+    stabilizable : bool
+        Condition A1.
+    a2_ok : bool
+        Condition A2: no eigenvalue of ``S`` is a transmission zero.
+    francis_residual : float
+        Largest residual of eq. (4).
+    """
+
+    index: int
+    x0: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    Qi: np.ndarray
+    K: np.ndarray
+    Pi: np.ndarray
+    Gamma: np.ndarray
+    L: np.ndarray
+    poles: np.ndarray
+    zeros: np.ndarray
+    stabilizable: bool
+    a2_ok: bool
+    francis_residual: float
+
+
+@dataclass(frozen=True, eq=False)
+class TSFuzzyRegulator(ControllerDesign):
+    """Takagi-Sugeno fuzzy output regulator of section III-A (see the module docstring).
+
+    Build it with :meth:`paper` (the paper's operating points and memberships) or
+    :meth:`design` (your own).  ``rules[i].K``, ``.Pi``, ``.Gamma``, ``.L`` hold the gains.
+    """
+
+    LAW_ID: ClassVar[int] = LAW_TS
+    NAME: ClassVar[str] = "ts"
+
+    params: PendubotParams
+    reference: Exosystem
+    breakpoints: np.ndarray  # (nr + 2,) [rad]
+    rules: tuple[TSRule, ...]
+    gain_method: str = "lqr"
+    lqr_Q: np.ndarray | None = None
+    lqr_R: float | None = None
+    _theta: np.ndarray = field(default=None, repr=False)
+
+    # -- construction ---------------------------------------------------------------------
+    @classmethod
+    def paper(cls, plant: Pendubot | None = None, reference: Exosystem | None = None,
+              **options) -> "TSFuzzyRegulator":
+        """The paper's design: five rules on ``q1 + q2 = pi/2``, breakpoints ``a`` of step 2.
+
+        ``options`` go to :meth:`design` (``method``, ``Q``, ``R``, ``poles``).
+        """
+        a = np.radians(PAPER_BREAKPOINTS_DEG)
+        return cls.design(plant, reference, breakpoints=a, **options)
+
+    @classmethod
+    def design(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
+               breakpoints, method: str = "lqr", Q=DEFAULT_LQR_Q, R=DEFAULT_LQR_R,
+               poles=None) -> "TSFuzzyRegulator":
+        """Design on the operating points ``q1^0 = breakpoints[1:-1]``, ``q2^0 = pi/2 - q1^0``.
+
+        Parameters
+        ----------
+        plant : Pendubot
+            Design model (Table 1 when omitted).
+        reference : Exosystem
+            Reference to track (``Exosystem.sine()`` when omitted).
+        breakpoints : array_like, shape (nr + 2,)
+            Strictly increasing membership breakpoints ``a`` [rad].
+        method : {"lqr", "place"}
+            How ``K_i`` is chosen (step 4).
+        Q, R : array_like
+            LQR weights; ``Q`` a (4, 4) matrix or its diagonal (4,).
+        poles : array_like, shape (4,)
+            Closed-loop poles for ``method="place"`` (the same for every rule).
+
+        Raises
+        ------
+        PendubotError
+            If a rule fails A1 or A2, or its Francis equations cannot be solved; the message
+            names the rule.
+        """
+        plant = Pendubot() if plant is None else plant
+        reference = Exosystem.sine() if reference is None else reference
+        a = np.asarray(breakpoints, dtype=float).ravel()
+        if a.size < 3 or not np.all(np.isfinite(a)) or np.any(np.diff(a) <= 0):
+            raise PendubotError("membership breakpoints must be >= 3 finite, increasing angles")
+        Qm = None
+        if method == "lqr":
+            Qm = np.asarray(Q, dtype=float)
+            Qm = np.diag(Qm) if Qm.ndim == 1 else Qm
+        S = reference.S
+        nw = reference.nw
+        C = np.array([[0.0, 1.0, 0.0, 0.0]])
+        eig_S = np.linalg.eigvals(S)
+        rules = []
+        for i, q1_0 in enumerate(a[1:-1]):
+            idx = i + 1
+            x0 = np.array([q1_0, math.pi / 2 - q1_0, 0.0, 0.0])
+            A, B = plant.linearize_with_gravity_feedforward(x0)
+            stab = is_stabilizable(A, B)
+            if not stab:
+                raise PendubotError(f"TS rule {idx}: (A_{idx}, B_{idx}) is not stabilizable "
+                                    "(condition A1 fails)")
+            zeros = transmission_zeros(A, B, C)
+            scale = 1.0 + np.abs(eig_S)
+            a2 = bool(np.all([np.min(np.abs(zeros - lam), initial=np.inf) > 1e-7 * s
+                              for lam, s in zip(eig_S, scale)]))
+            if not a2:
+                raise PendubotError(f"TS rule {idx}: an eigenvalue of S is a transmission zero "
+                                    f"of (A_{idx}, B_{idx}, C) (condition A2 fails)")
+            try:
+                K = state_feedback_gain(A, B, method, Q=Qm, R=R, poles=poles)
+            except PendubotError as exc:
+                raise PendubotError(f"TS rule {idx}: {exc}") from None
+            # correction 3: e = q2 - y_ref = C x_tilde + Qi w, offset on the constant mode.
+            Qi = -reference.Q.reshape(1, nw).copy()
+            const = _constant_mode(S, reference.w0)
+            if const is None and abs(x0[1]) > 0:
+                raise PendubotError(
+                    f"TS rule {idx}: the exosystem has no constant mode to carry the offset "
+                    f"q2^0 = {x0[1]:.3f} rad (correction 3)")
+            if const is not None:
+                Qi = Qi + x0[1] * const.reshape(1, nw)
+            try:
+                Pi, Gamma, res = solve_francis(A, B, C, S, np.zeros((4, nw)), Qi)
+            except PendubotError as exc:
+                raise PendubotError(f"TS rule {idx}: {exc}") from None
+            L = Gamma + K @ Pi
+            poles_cl = np.linalg.eigvals(A - B @ K)
+            if np.any(poles_cl.real >= 0):
+                raise PendubotError(f"TS rule {idx}: the gain does not stabilise A - B K")
+            rules.append(TSRule(idx, x0, A, B, C, Qi, K, Pi, Gamma, L, poles_cl, zeros,
+                                stab, a2, res))
+        return cls(params=plant.params, reference=reference, breakpoints=a, rules=tuple(rules),
+                   gain_method=method, lqr_Q=Qm, lqr_R=None if method != "lqr" else float(R))
+
+    def __post_init__(self) -> None:
+        nw = self.reference.nw
+        parts = [self.params.as_array(), [len(self.rules), nw], self.breakpoints]
+        for r in self.rules:
+            parts += [r.x0, r.K.ravel(), r.L.ravel()]
+        theta = np.concatenate([np.asarray(p, dtype=float) for p in parts])
+        theta.setflags(write=False)
+        object.__setattr__(self, "_theta", theta)
+
+    # -- simulator protocol ---------------------------------------------------------------
+    def law_params(self) -> np.ndarray:
+        """Flat ``theta`` of the compiled law (layout in the module docstring)."""
+        return self._theta
+
+    def memberships(self, q1) -> np.ndarray:
+        """Membership degrees ``M_i(q1)``: shape (nr,) for scalar ``q1``, (n, nr) for (n,)."""
+        q = np.atleast_1d(np.asarray(q1, dtype=float))
+        out = np.array([[membership(self.breakpoints, i, v) for i in range(len(self.rules))]
+                        for v in q])
+        return out[0] if np.ndim(q1) == 0 else out
+
+    def describe(self) -> str:
+        """Human-readable listing of every rule (used by ``pendubot design``)."""
+        np_opts = dict(precision=5, suppress_small=True, max_line_width=110)
+        lines = [f"TS fuzzy regulator: {len(self.rules)} rules, gains by {self.gain_method}",
+                 "membership breakpoints a [deg]: "
+                 + np.array2string(np.degrees(self.breakpoints), precision=2)]
+        for r in self.rules:
+            lines += [
+                "",
+                f"rule {r.index}: q1^0 = {math.degrees(r.x0[0]):.2f} deg, "
+                f"q2^0 = {math.degrees(r.x0[1]):.2f} deg",
+                "  A =\n" + _indent(np.array2string(r.A, **np_opts)),
+                "  B^T = " + np.array2string(r.B.ravel(), **np_opts),
+                "  K = " + np.array2string(r.K.ravel(), **np_opts),
+                "  Pi =\n" + _indent(np.array2string(r.Pi, **np_opts)),
+                "  Gamma = " + np.array2string(r.Gamma.ravel(), **np_opts),
+                "  L = " + np.array2string(r.L.ravel(), **np_opts),
+                "  closed-loop eigenvalues = " + np.array2string(r.poles, **np_opts),
+                "  transmission zeros (tau -> q2) = " + np.array2string(r.zeros, **np_opts),
+                f"  A1 stabilizable: {'yes' if r.stabilizable else 'NO'}; "
+                f"A2 no eigenvalue of S is a zero: {'yes' if r.a2_ok else 'NO'}; "
+                f"Francis residual {r.francis_residual:.2e}",
+            ]
+        return "\n".join(lines)
+
+
+def _constant_mode(S: np.ndarray, w0: np.ndarray) -> np.ndarray | None:
+    """Row ``c`` with ``c w(t) = 1`` for all ``t`` (a constant mode), or None.
+
+    Such a row satisfies ``c S = 0`` and ``c w0 = 1``; for the paper's exosystem it is
+    ``[1, 0, 0]`` (``w1 = 1``).
+    """
+    u, s, vh = np.linalg.svd(S.T)
+    null = vh[np.sum(s > 1e-12 * max(1.0, s.max(initial=0.0))):]  # rows c with S^T c = 0
+    for c in null:
+        if abs(c @ w0) > 1e-12:
+            return c / (c @ w0)
+    return None
+
+
+def _indent(text: str, pad: str = "    ") -> str:
+    return "\n".join(pad + line for line in text.splitlines())

@@ -1,0 +1,118 @@
+r"""The equations of section II, written once, as numba-compiled scalar kernels.
+
+Every function takes the flat parameter array ``p`` of shape (8,) laid out as in
+:mod:`pendubot.model.params` (``m1 m2 l1 lc1 lc2 I1 I2 g``) and plain floats, and returns
+floats or tuples of floats, so that the compiled simulation loop calls them without
+allocating.  The NumPy-facing :class:`pendubot.model.Pendubot` calls the same functions.
+
+Equations (paper eq. (1), in the form fixed by ``corrections.md``, "Conventions")::
+
+    D11 = m1 lc1^2 + m2 (l1^2 + lc2^2 + 2 l1 lc2 cos q2) + I1 + I2
+    D12 = D21 = m2 (lc2^2 + l1 lc2 cos q2) + I2
+    D22 = m2 lc2^2 + I2
+    h   = -m2 l1 lc2 sin q2
+    C   = [[h dq2, h (dq1 + dq2)], [-h dq1, 0]]
+    G1  = (m1 lc1 + m2 l1) g cos q1 + m2 lc2 g cos(q1 + q2)
+    G2  = m2 lc2 g cos(q1 + q2)
+
+Forward dynamics (eq. (2)): ``ddq = D^-1 (B tau + tau_j - C dq - G)`` with ``B = [1, 0]^T``;
+``tau_j = [tau1_extra, tau2]`` carries joint torques that are not the motor's (friction).
+
+Regular form (section III-B, with misprint 5 of ``corrections.md`` noted)::
+
+    Delta = D11 D22 - D12^2,  g3 = D22 / Delta,  g4 = -D12 / Delta,
+    p3 = (D12 / D22)(C2 + G2) - C1 - G1,   p4 = (D11 / D12)(C2 + G2) - C1 - G1,
+
+so that ``ddq1 = g3 (tau + p3)`` and ``ddq2 = g4 (tau + p4)``; here ``C1, C2`` are the
+components of the vector ``C(q, dq) dq``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .._jit import kernel
+
+__all__ = [
+    "mass_matrix_terms",
+    "coriolis_matrix_terms",
+    "coriolis_terms",
+    "gravity_terms",
+    "accelerations",
+    "regular_form_terms",
+    "potential_energy",
+]
+
+
+@kernel
+def mass_matrix_terms(p, q2):
+    """Inertia matrix entries ``(D11, D12, D22)`` of eq. (1) at elbow angle ``q2`` [rad]."""
+    m1, m2, l1, lc1, lc2, I1, I2 = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    a = m2 * l1 * lc2 * math.cos(q2)
+    d22 = m2 * lc2 * lc2 + I2
+    d12 = d22 + a
+    d11 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2) + I1 + I2 + 2.0 * a
+    return d11, d12, d22
+
+
+@kernel
+def coriolis_matrix_terms(p, q2, dq1, dq2):
+    """Coriolis matrix entries ``(C11, C12, C21, C22)`` of eq. (1), ``h = -m2 l1 lc2 sin q2``."""
+    h = -p[1] * p[2] * p[4] * math.sin(q2)
+    return h * dq2, h * (dq1 + dq2), -h * dq1, 0.0
+
+
+@kernel
+def coriolis_terms(p, q2, dq1, dq2):
+    """The vector ``C(q, dq) dq = (C1, C2)`` of eq. (1) [N m]."""
+    c11, c12, c21, c22 = coriolis_matrix_terms(p, q2, dq1, dq2)
+    return c11 * dq1 + c12 * dq2, c21 * dq1 + c22 * dq2
+
+
+@kernel
+def gravity_terms(p, q1, q2):
+    """Gravity vector ``(G1, G2)`` of eq. (1) [N m]; ``G1`` is also the feed-forward of eq. (5)."""
+    m1, m2, l1, lc1, lc2, g = p[0], p[1], p[2], p[3], p[4], p[7]
+    g2 = m2 * lc2 * g * math.cos(q1 + q2)
+    return (m1 * lc1 + m2 * l1) * g * math.cos(q1) + g2, g2
+
+
+@kernel
+def potential_energy(p, q1, q2):
+    """Potential energy ``V`` with ``dV/dq = G`` (zero at horizontal links) [J]."""
+    m1, m2, l1, lc1, lc2, g = p[0], p[1], p[2], p[3], p[4], p[7]
+    return (m1 * lc1 + m2 * l1) * g * math.sin(q1) + m2 * lc2 * g * math.sin(q1 + q2)
+
+
+@kernel
+def accelerations(p, q1, q2, dq1, dq2, tau1, tau2):
+    """Joint accelerations ``(ddq1, ddq2)`` of eq. (2) [rad/s^2].
+
+    ``tau1`` is the total shoulder torque (motor plus any other), ``tau2`` the elbow torque
+    (zero on the paper's plant, friction on a realistic one) [N m].
+    """
+    d11, d12, d22 = mass_matrix_terms(p, q2)
+    c1, c2 = coriolis_terms(p, q2, dq1, dq2)
+    g1, g2 = gravity_terms(p, q1, q2)
+    f1 = tau1 - c1 - g1
+    f2 = tau2 - c2 - g2
+    det = d11 * d22 - d12 * d12
+    return (d22 * f1 - d12 * f2) / det, (d11 * f2 - d12 * f1) / det
+
+
+@kernel
+def regular_form_terms(p, q1, q2, dq1, dq2):
+    """Regular-form quantities ``(g3, g4, p3, p4)`` of section III-B.
+
+    ``ddq1 = g3 (tau + p3)`` and ``ddq2 = g4 (tau + p4)`` hold exactly for the shoulder torque
+    ``tau``.  ``p4`` divides by ``D12``; the caller checks that ``D12`` stays away from zero.
+    """
+    d11, d12, d22 = mass_matrix_terms(p, q2)
+    c1, c2 = coriolis_terms(p, q2, dq1, dq2)
+    g1, g2 = gravity_terms(p, q1, q2)
+    delta = d11 * d22 - d12 * d12
+    g3 = d22 / delta
+    g4 = -d12 / delta
+    p3 = d12 / d22 * (c2 + g2) - c1 - g1
+    p4 = d11 / d12 * (c2 + g2) - c1 - g1
+    return g3, g4, p3, p4

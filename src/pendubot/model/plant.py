@@ -1,0 +1,154 @@
+"""The Pendubot as a NumPy-facing object (paper, section II).
+
+All equations live in :mod:`pendubot.model.kernels`; this module wraps them in arrays and
+adds the analytic Jacobians used for linearisation (section III-A, step 3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import PendubotError
+from . import kernels as _k
+from .params import PendubotParams
+
+__all__ = ["Pendubot", "UPRIGHT", "as_state"]
+
+#: Fully upright point ``[q1, q2, dq1, dq2] = [pi/2, 0, 0, 0]`` (corrections.md, Conventions).
+UPRIGHT = np.array([math.pi / 2, 0.0, 0.0, 0.0])
+
+
+def as_state(x, name: str = "state") -> np.ndarray:
+    """Validate a state ``[q1, q2, dq1, dq2]`` [rad, rad, rad/s, rad/s]: shape (4,), finite."""
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PendubotError(f"{name} must be 4 numbers q1,q2,dq1,dq2, got {x!r}") from None
+    if arr.shape != (4,):
+        raise PendubotError(f"{name} must have 4 entries q1,q2,dq1,dq2, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise PendubotError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+@dataclass(frozen=True)
+class Pendubot:
+    """The plant of eq. (1)-(2): state ``x = [q1, q2, dq1, dq2]``, input shoulder torque.
+
+    Parameters
+    ----------
+    params : PendubotParams, optional
+        Physical parameters; Table 1 of the paper when omitted.
+    """
+
+    params: PendubotParams = field(default_factory=PendubotParams)
+
+    def __init__(self, params: PendubotParams | None = None) -> None:
+        if params is None:
+            params = PendubotParams()
+        if not isinstance(params, PendubotParams):
+            raise PendubotError(f"params must be a PendubotParams, got {type(params).__name__}")
+        object.__setattr__(self, "params", params)
+
+    @property
+    def p(self) -> np.ndarray:
+        """Flat parameter array of shape (8,) for the compiled kernels."""
+        return self.params.as_array()
+
+    # --- eq. (1) -------------------------------------------------------------------------
+    def mass_matrix(self, q) -> np.ndarray:
+        """Inertia matrix ``D(q)`` of eq. (1), shape (2, 2) [kg m^2]."""
+        d11, d12, d22 = _k.mass_matrix_terms(self.p, float(q[1]))
+        return np.array([[d11, d12], [d12, d22]])
+
+    def coriolis(self, q, dq) -> np.ndarray:
+        """Coriolis matrix ``C(q, dq)`` of eq. (1), shape (2, 2) [kg m^2 / s]."""
+        c = _k.coriolis_matrix_terms(self.p, float(q[1]), float(dq[0]), float(dq[1]))
+        return np.array([[c[0], c[1]], [c[2], c[3]]])
+
+    def gravity(self, q) -> np.ndarray:
+        """Gravity vector ``G(q)`` of eq. (1), shape (2,) [N m]."""
+        return np.array(_k.gravity_terms(self.p, float(q[0]), float(q[1])))
+
+    # --- eq. (2) -------------------------------------------------------------------------
+    def dynamics(self, x, tau: float) -> np.ndarray:
+        """State derivative of eq. (2), shape (4,), for shoulder torque ``tau`` [N m]."""
+        x = np.asarray(x, dtype=np.float64)
+        dd = _k.accelerations(self.p, x[0], x[1], x[2], x[3], float(tau), 0.0)
+        return np.array([x[2], x[3], dd[0], dd[1]])
+
+    def energy(self, x) -> float:
+        """Total mechanical energy ``dq^T D dq / 2 + V(q)`` [J]."""
+        x = np.asarray(x, dtype=np.float64)
+        dq = x[2:]
+        kinetic = 0.5 * dq @ self.mass_matrix(x[:2]) @ dq
+        return float(kinetic + _k.potential_energy(self.p, x[0], x[1]))
+
+    def regular_form(self, x) -> tuple[float, float, float, float]:
+        """Regular-form quantities ``(g3, g4, p3, p4)`` of section III-B at state ``x``."""
+        x = np.asarray(x, dtype=np.float64)
+        return _k.regular_form_terms(self.p, x[0], x[1], x[2], x[3])
+
+    # --- linearisation (section III-A, step 3) --------------------------------------------
+    def jacobians(self, x, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """Analytic Jacobians of eq. (2): ``df/dx`` of shape (4, 4) and ``df/dtau`` of shape (4, 1).
+
+        With ``F = B tau - C dq - G`` and ``ddq = D^-1 F``, each column is
+        ``d ddq / dz = D^-1 (dF/dz - (dD/dz) ddq)``; ``D`` depends on ``q2`` only.
+        """
+        x = as_state(x, "linearisation point")
+        m1, m2, l1, lc1, lc2, _, _, g = self.p
+        q1, q2, dq1, dq2 = x
+        D = self.mass_matrix(x[:2])
+        ddq = self.dynamics(x, tau)[2:]
+        s2, c2 = math.sin(q2), math.cos(q2)
+        s12 = math.sin(q1 + q2)
+        h = -m2 * l1 * lc2 * s2
+        dh = -m2 * l1 * lc2 * c2
+        # dF/dz for z = (q1, q2, dq1, dq2); F = -C dq - G (+ B tau).
+        dF = np.zeros((2, 4))
+        dG1_dq1 = -(m1 * lc1 + m2 * l1) * g * math.sin(q1) - m2 * lc2 * g * s12
+        dG12 = -m2 * lc2 * g * s12  # dG1/dq2 = dG2/dq1 = dG2/dq2
+        dF[0, 0] = -dG1_dq1
+        dF[0, 1] = -(dh * (2 * dq1 * dq2 + dq2 * dq2)) - dG12
+        dF[0, 2] = -(2 * h * dq2)
+        dF[0, 3] = -(2 * h * (dq1 + dq2))
+        dF[1, 0] = -dG12
+        dF[1, 1] = dh * dq1 * dq1 - dG12
+        dF[1, 2] = 2 * h * dq1
+        dF[1, 3] = 0.0
+        dD_dq2 = np.array([[-2 * m2 * l1 * lc2 * s2, -m2 * l1 * lc2 * s2],
+                           [-m2 * l1 * lc2 * s2, 0.0]])
+        rhs = dF.copy()
+        rhs[:, 1] -= dD_dq2 @ ddq
+        Jq = np.linalg.solve(D, rhs)
+        A = np.zeros((4, 4))
+        A[0, 2] = A[1, 3] = 1.0
+        A[2:, :] = Jq
+        B = np.zeros((4, 1))
+        B[2:, 0] = np.linalg.solve(D, np.array([1.0, 0.0]))
+        return A, B
+
+    def gravity_gradient(self, x) -> np.ndarray:
+        """Gradient of the feed-forward ``G1(q)`` of eq. (5) w.r.t. the state, shape (4,)."""
+        m1, m2, l1, lc1, lc2, _, _, g = self.p
+        s12 = math.sin(x[0] + x[1])
+        return np.array([-(m1 * lc1 + m2 * l1) * g * math.sin(x[0]) - m2 * lc2 * g * s12,
+                         -m2 * lc2 * g * s12, 0.0, 0.0])
+
+    def linearize(self, x0, tau0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Linearisation ``(A, B)`` of eq. (2) at ``(x0, tau0)``, shapes (4, 4) and (4, 1)."""
+        return self.jacobians(x0, tau0)
+
+    def linearize_with_gravity_feedforward(self, x0) -> tuple[np.ndarray, np.ndarray]:
+        """Linearise ``dx = f(x, G1(q) + v)`` in ``(x, v)`` at ``(x0, v = 0)`` (eq. (5), step 3).
+
+        This is the plant each TS rule sees: the law (5) adds ``G1(q)`` to the rule's output.
+        """
+        x0 = as_state(x0, "operating point")
+        tau0 = float(self.gravity(x0[:2])[0])
+        A, B = self.jacobians(x0, tau0)
+        return A + B @ self.gravity_gradient(x0)[None, :], B

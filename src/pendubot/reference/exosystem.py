@@ -1,0 +1,119 @@
+"""The exosystem of section III-A: ``dw/dt = S w``, ``y_ref = Q w``.
+
+With misprint 1 of ``corrections.md`` fixed, the paper's sinusoid is::
+
+    S = [[0, 0, 0], [0, 0, a], [0, -a, 0]],  Q = [0, k, 0],  w(0) = [1, 0, 1]
+
+so ``w1 = 1`` (a constant mode that carries each rule's offset, correction 3),
+``w2 = sin(a t)``, ``w3 = cos(a t)`` and ``y_ref = k sin(a t)``.
+
+The simulator advances ``w`` by the exact transition ``w_{k+1} = expm(S dt) w_k``
+(:meth:`Exosystem.transition`), so the reference carries no integration error whatever the
+plant's solver; :meth:`Exosystem.w` is the closed form ``expm(S t) w0`` it is tested against.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import PendubotError
+
+__all__ = ["Exosystem"]
+
+
+def _matrix(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PendubotError(f"exosystem {name} must be numeric") from None
+    if arr.shape != shape:
+        raise PendubotError(f"exosystem {name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise PendubotError(f"exosystem {name} must be finite")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Exosystem:
+    """A linear exosystem ``dw/dt = S w``, ``y_ref = Q w``, ``w(0) = w0``.
+
+    Parameters
+    ----------
+    S : array_like, shape (nw, nw)
+        Exosystem matrix [1/s].
+    Q : array_like, shape (nw,)
+        Output row, ``y_ref = Q w`` [rad].
+    w0 : array_like, shape (nw,)
+        Initial exosystem state.
+    """
+
+    S: np.ndarray
+    Q: np.ndarray
+    w0: np.ndarray
+
+    def __post_init__(self) -> None:
+        S = np.asarray(self.S)
+        nw = S.shape[0] if S.ndim == 2 else -1
+        if S.ndim != 2 or S.shape[0] != S.shape[1] or nw < 1:
+            raise PendubotError(f"exosystem S must be square, got shape {S.shape}")
+        object.__setattr__(self, "S", _matrix("S", self.S, (nw, nw)))
+        object.__setattr__(self, "Q", _matrix("Q", np.ravel(self.Q), (nw,)))
+        object.__setattr__(self, "w0", _matrix("w0", np.ravel(self.w0), (nw,)))
+
+    @classmethod
+    def sine(cls, amplitude: float = 1.0, omega: float = 2 * math.pi / 5) -> "Exosystem":
+        """The corrected paper reference ``y_ref = amplitude sin(omega t)`` (correction 1).
+
+        Parameters
+        ----------
+        amplitude : float
+            ``k`` [rad]; the simulations of section IV use 1 rad.
+        omega : float
+            ``a`` [rad/s], > 0; the paper uses ``2 pi / 5``.
+        """
+        for name, v in (("amplitude", amplitude), ("omega", omega)):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise PendubotError(f"reference {name} must be a number, got {v!r}")
+            if not math.isfinite(float(v)):
+                raise PendubotError(f"reference {name} must be finite, got {v!r}")
+        if omega <= 0:
+            raise PendubotError(f"reference omega must be > 0 rad/s, got {omega!r}")
+        a = float(omega)
+        S = [[0.0, 0.0, 0.0], [0.0, 0.0, a], [0.0, -a, 0.0]]
+        return cls(S=S, Q=[0.0, float(amplitude), 0.0], w0=[1.0, 0.0, 1.0])
+
+    @property
+    def nw(self) -> int:
+        """Dimension of the exosystem state."""
+        return self.S.shape[0]
+
+    @property
+    def amplitude(self) -> float:
+        """Peak of ``|y_ref|`` over one period, estimated on a fine grid (exact for sines)."""
+        ev = np.linalg.eigvals(self.S)
+        w_max = max(float(np.max(np.abs(ev.imag))), 1e-9)
+        t = np.linspace(0.0, 2 * math.pi / w_max, 721)
+        return float(np.max(np.abs(self.y(t))))
+
+    def transition(self, dt: float) -> np.ndarray:
+        """Exact one-step transition ``expm(S dt)``, shape (nw, nw)."""
+        return scipy.linalg.expm(self.S * float(dt))
+
+    def w(self, t) -> np.ndarray:
+        """Closed-form ``w(t) = expm(S t) w0``; shape (nw,) for scalar ``t``, (n, nw) for (n,)."""
+        t_arr = np.asarray(t, dtype=np.float64)
+        out = np.array([self.transition(ti) @ self.w0 for ti in np.atleast_1d(t_arr)])
+        return out[0] if t_arr.ndim == 0 else out
+
+    def y(self, t) -> np.ndarray:
+        """Reference ``y_ref(t) = Q w(t)`` [rad]; scalar or shape (n,)."""
+        return self.w(t) @ self.Q
+
+    def to_dict(self) -> dict:
+        """JSON-friendly description."""
+        return {"S": self.S.tolist(), "Q": self.Q.tolist(), "w0": self.w0.tolist()}

@@ -1,0 +1,124 @@
+"""The outcome of one simulation: trajectory arrays, status and metrics.
+
+Metric definitions (computed in the compiled loop over every step, whatever ``record_every``;
+``e_k = q2(t_k) - y_ref(t_k)``, sums over the ``n`` steps ``k = 0 .. n-1`` that were taken)::
+
+    mean_abs_error   (1/n) sum |e_k|                      [rad]  the paper's "average tracking error"
+    rms_error        sqrt((1/n) sum e_k^2)                [rad]
+    max_abs_error    max |e_k|                            [rad]
+    max_abs_tau      max |tau_k|                          [N m]
+    control_energy   sum tau_k^2 dt  (= integral of tau^2, tau held per step)   [N^2 m^2 s]
+    chattering       sum_{k>=1} |u_k - u_{k-1}| / (n dt)  (total variation of u per second) [N m/s]
+    q1_min, q1_max   extrema of q1 over the states reached [rad]
+    mean_abs_error_second_half   as mean_abs_error over k >= n_total // 2  [rad]
+    status           "ok" or "diverged";  diverged_at  time of the first diverged state [s] or None
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import kernel as _k
+
+__all__ = ["Result", "metrics_from_accumulators", "METRIC_NAMES"]
+
+METRIC_NAMES = (
+    "mean_abs_error", "rms_error", "max_abs_error", "max_abs_tau", "control_energy",
+    "chattering", "q1_min", "q1_max", "mean_abs_error_second_half", "status", "diverged_at",
+)
+
+
+def metrics_from_accumulators(acc: np.ndarray, dt: float, status: int, k_div: int) -> dict:
+    """The metrics of the module docstring from the loop's accumulator array ``acc``."""
+    n = acc[_k.ACC_STEPS]
+    n2 = acc[_k.ACC_STEPS_2ND]
+    nan = float("nan")
+    return {
+        "mean_abs_error": float(acc[_k.ACC_SUM_ABS_E] / n) if n else nan,
+        "rms_error": float(math.sqrt(acc[_k.ACC_SUM_E2] / n)) if n else nan,
+        "max_abs_error": float(acc[_k.ACC_MAX_ABS_E]),
+        "max_abs_tau": float(acc[_k.ACC_MAX_ABS_TAU]),
+        "control_energy": float(acc[_k.ACC_SUM_TAU2]),
+        "chattering": float(acc[_k.ACC_TV_U] / (n * dt)) if n else nan,
+        "q1_min": float(acc[_k.ACC_Q1_MIN]),
+        "q1_max": float(acc[_k.ACC_Q1_MAX]),
+        "mean_abs_error_second_half": float(acc[_k.ACC_SUM_ABS_E_2ND] / n2) if n2 else nan,
+        "status": "ok" if status == _k.STATUS_OK else "diverged",
+        "diverged_at": None if k_div < 0 else float(k_div * dt),
+    }
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """One closed-loop run.  Row ``k`` holds the state at ``t[k]`` and the torques held over
+    ``[t[k], t[k] + record_every dt)``'s first step.
+
+    Attributes
+    ----------
+    t : ndarray, (nrec,)
+        Sample times [s].
+    x : ndarray, (nrec, 4)
+        States ``[q1, q2, dq1, dq2]`` [rad, rad, rad/s, rad/s].
+    u : ndarray, (nrec,)
+        Controller output [N m].
+    tau : ndarray, (nrec,)
+        Torque applied to the plant over the step (controller output plus disturbance) [N m].
+    y_ref : ndarray, (nrec,)
+        Reference for ``q2`` [rad].
+    status : str
+        ``"ok"`` or ``"diverged"``.
+    diverged_at : float or None
+        Time of the first diverged state [s].
+    dt : float
+        Integration step [s].
+    config : dict
+        Everything the run was configured with (JSON-friendly).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    tau: np.ndarray
+    y_ref: np.ndarray
+    status: str
+    diverged_at: float | None
+    dt: float
+    config: dict = field(default_factory=dict)
+    _metrics: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def q1(self) -> np.ndarray:
+        """Shoulder angle [rad], shape (nrec,)."""
+        return self.x[:, 0]
+
+    @property
+    def q2(self) -> np.ndarray:
+        """Elbow angle [rad], shape (nrec,)."""
+        return self.x[:, 1]
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error ``q2 - y_ref`` [rad], shape (nrec,)."""
+        return self.x[:, 1] - self.y_ref
+
+    @property
+    def absolute_angle2(self) -> np.ndarray:
+        """Absolute angle of link 2 from the horizontal, ``q1 + q2`` [rad]."""
+        return self.x[:, 0] + self.x[:, 1]
+
+    @property
+    def ok(self) -> bool:
+        """True if the run reached its end without diverging."""
+        return self.status == "ok"
+
+    def metrics(self) -> dict[str, Any]:
+        """The metrics of the module docstring, as a new dict."""
+        return dict(self._metrics)
+
+    def table(self) -> np.ndarray:
+        """Trajectory as one array, shape (nrec, 8), columns ``t q1 q2 dq1 dq2 u tau y_ref``."""
+        return np.column_stack([self.t, self.x, self.u, self.tau, self.y_ref])
