@@ -1,0 +1,112 @@
+"""Writing results atomically: a reader never sees a half-written file or a partial result set.
+
+:func:`result_dir` is the one way the package writes a set of result files: everything goes
+into a hidden staging directory next to the destination, and only when the whole set is
+complete is each file moved into place with ``os.replace`` (atomic on POSIX).  On an error
+the staging directory is removed and the destination is left as it was.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from .errors import PendubotError
+
+__all__ = ["result_dir", "atomic_write_text", "write_json", "write_csv", "prepare_out_dir"]
+
+
+def prepare_out_dir(out: str | os.PathLike) -> Path:
+    """Create ``out`` if needed and check that it is a writable directory."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise PendubotError(f"output path {path} exists and is not a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PendubotError(f"cannot create output directory {path}: {exc.strerror}") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise PendubotError(f"output directory {path} is not writable")
+    return path
+
+
+@contextlib.contextmanager
+def result_dir(out: str | os.PathLike) -> Iterator[Path]:
+    """Stage files for ``out``; move them all into ``out`` only if the block succeeds.
+
+    Yields the staging directory; write files (and sub-directories) into it.
+    """
+    dest = prepare_out_dir(out)
+    try:
+        stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=dest))
+    except OSError as exc:
+        raise PendubotError(f"cannot write into output directory {dest}: {exc.strerror}") from None
+    try:
+        yield stage
+        for src in sorted(stage.rglob("*")):
+            if src.is_file():
+                target = dest / src.relative_to(stage)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(src, target)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same directory."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_json(path: str | os.PathLike, data) -> Path:
+    """Write ``data`` as indented JSON (NaN written as null), atomically."""
+
+    def clean(v):
+        if isinstance(v, dict):
+            return {str(k): clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        if isinstance(v, np.ndarray):
+            return clean(v.tolist())
+        if isinstance(v, (np.floating, float)):
+            f = float(v)
+            return f if np.isfinite(f) else None
+        if isinstance(v, np.integer):
+            return int(v)
+        if isinstance(v, np.bool_):
+            return bool(v)
+        return v
+
+    return atomic_write_text(path, json.dumps(clean(data), indent=2) + "\n")
+
+
+def write_csv(path: str | os.PathLike, header: list[str] | tuple[str, ...], rows: np.ndarray) -> Path:
+    """Write a float table with a header, full double precision (``%.17g`` round-trips), atomically."""
+    rows = np.asarray(rows, dtype=np.float64)
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            np.savetxt(fh, rows, fmt="%.17g", delimiter=",", header=",".join(header), comments="")
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return path
