@@ -26,7 +26,7 @@ import numpy as np
 
 from ..reference import Exosystem
 
-__all__ = ["ControllerDesign", "NZ", "LAW_TS", "LAW_SMC"]
+__all__ = ["ControllerDesign", "NZ", "LAW_TS", "LAW_SMC", "LAW_SMR", "LAW_EXACT"]
 
 #: Length of every law's internal state vector ``z``.
 NZ = 4
@@ -34,6 +34,8 @@ NZ = 4
 #: Law identifiers (the branches of :func:`pendubot.control.dispatch.evaluate_law`).
 LAW_TS = 0
 LAW_SMC = 1
+LAW_SMR = 2  # sliding-mode regulator (control/sliding_mode_regulator.py)
+LAW_EXACT = 3  # exact nonlinear output regulator (control/exact.py)
 
 
 class ControllerDesign:
