@@ -6,10 +6,13 @@ metrics, figures and a command-line tool.
 """
 
 from .control import SlidingModeController, TSFuzzyRegulator
+from .control import SlidingModeRegulator
+from .control import ExactRegulator
 from .errors import PendubotError
 from .model import Pendubot, PendubotParams
 from .reference import Exosystem
-from .simulation import Disturbance, Result, TorquePulse, simulate
+from .simulation import (BatchResult, Disturbance, Imperfections, Result, TorquePulse, simulate,
+                         simulate_batch)
 
 __version__ = "0.1.0"
 
@@ -19,7 +22,12 @@ __all__ = [
     "Exosystem",
     "TSFuzzyRegulator",
     "SlidingModeController",
+    "SlidingModeRegulator",
+    "ExactRegulator",
     "simulate",
+    "simulate_batch",
+    "BatchResult",
+    "Imperfections",
     "Result",
     "Disturbance",
     "TorquePulse",

@@ -4,11 +4,13 @@
 equation kernels into the loop that calls them (the laws and the plant become one function).
 ``error_model="numpy"`` lets a float division by zero give inf/nan, as NumPy does, instead of
 raising: no per-division branch in the hot loop; a run that blows up is caught by the
-simulator's divergence check.
+simulator's divergence check.  ``parallel_kernel`` is the same with ``parallel=True``, for the
+batch loop over runs (:mod:`pendubot.simulation.batch`).
 
 Numba's own cache is keyed on the source file of the cached function only, so a change in an
 inlined callee in another file would leave stale code behind.  The cache therefore lives in a
-directory named after a hash of every source file of the package
+directory named after a hash of every source file of the sub-packages that hold compiled code
+or the constants it reads (``model``, ``control``, ``simulation``)
 (``$NUMBA_CACHE_DIR`` or ``~/.cache/pendubot/numba``, then ``<hash>/``): any edit to the
 package compiles afresh, an unchanged package loads in milliseconds.
 """
@@ -22,13 +24,19 @@ from pathlib import Path
 
 from numba import config, njit
 
-__all__ = ["kernel", "CACHE_DIR"]
+__all__ = ["kernel", "loop_kernel", "parallel_kernel", "CACHE_DIR"]
+
+
+#: Sub-packages whose sources can reach compiled code (kernels, and the constants they read at
+#: compile time); an edit anywhere else (cli, report, plots, analysis) keeps the cache.
+_COMPILED_PACKAGES = ("model", "control", "simulation")
 
 
 def _cache_dir() -> str:
     pkg = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for path in sorted(pkg.rglob("*.py")):
+    sources = [pkg / "_jit.py"] + [p for d in _COMPILED_PACKAGES for p in (pkg / d).rglob("*.py")]
+    for path in sorted(sources):
         h.update(path.relative_to(pkg).as_posix().encode())
         h.update(path.read_bytes())
     base = config.CACHE_DIR or os.path.join(
@@ -47,3 +55,11 @@ CACHE_DIR = _cache_dir()
 config.CACHE_DIR = CACHE_DIR
 
 kernel = njit(cache=True, error_model="numpy", inline="always")
+
+#: The decorator of the closed loop itself (one call per run): the same options, but not
+#: inlined into its callers, so that the batch loop compiles it as one ordinary function call.
+loop_kernel = njit(cache=True, error_model="numpy")
+
+#: The decorator of the loops over independent runs (``numba.prange``, threads without the
+#: GIL); not inlined, as it is only ever called from Python.
+parallel_kernel = njit(cache=True, error_model="numpy", parallel=True)

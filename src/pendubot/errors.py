@@ -19,6 +19,8 @@ class PendubotError(ValueError):
 
 def require_positive(name: str, value: float) -> float:
     """Return ``float(value)`` if it is finite and > 0, else raise naming ``name``."""
+    if isinstance(value, bool):
+        raise PendubotError(f"{name} must be a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -30,6 +32,8 @@ def require_positive(name: str, value: float) -> float:
 
 def require_finite(name: str, value: float) -> float:
     """Return ``float(value)`` if it is finite, else raise naming ``name``."""
+    if isinstance(value, bool):
+        raise PendubotError(f"{name} must be a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):

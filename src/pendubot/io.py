@@ -13,6 +13,7 @@ import json
 import os
 import shutil
 import tempfile
+import tomllib
 from pathlib import Path
 from typing import Iterator
 
@@ -20,7 +21,50 @@ import numpy as np
 
 from .errors import PendubotError
 
-__all__ = ["result_dir", "atomic_write_text", "write_json", "write_csv", "prepare_out_dir"]
+__all__ = ["result_dir", "atomic_write_text", "write_json", "write_csv", "prepare_out_dir",
+           "temporary_file", "read_toml"]
+
+
+def read_toml(path: str | os.PathLike, what: str) -> dict:
+    """Read a TOML file; every failure is a :class:`PendubotError` naming ``what`` file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise PendubotError(f"{what} file not found: {path}") from None
+    except IsADirectoryError:
+        raise PendubotError(f"{what} file {path} is a directory") from None
+    except OSError as exc:
+        raise PendubotError(f"cannot read {what} file {path}: {exc.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise PendubotError(f"{what} file {path} is not valid TOML: {exc}") from None
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def temporary_file(path: str | os.PathLike, suffix: str = "") -> Iterator[Path]:
+    """A temporary file next to ``path`` that replaces ``path`` atomically if the block succeeds.
+
+    The file gets the permissions of an ordinary new file (``0o666`` less the umask), not the
+    ``0o600`` of ``mkstemp``; on an error it is removed and ``path`` is left as it was.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        os.chmod(tmp, 0o666 & ~_umask())
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def prepare_out_dir(out: str | os.PathLike) -> Path:
@@ -61,17 +105,9 @@ def result_dir(out: str | os.PathLike) -> Iterator[Path]:
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` to ``path`` through a temporary file in the same directory."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    return path
+    with temporary_file(path) as tmp:
+        tmp.write_text(text, encoding="utf-8", newline="")
+    return Path(path)
 
 
 def write_json(path: str | os.PathLike, data) -> Path:
@@ -99,14 +135,7 @@ def write_json(path: str | os.PathLike, data) -> Path:
 def write_csv(path: str | os.PathLike, header: list[str] | tuple[str, ...], rows: np.ndarray) -> Path:
     """Write a float table with a header, full double precision (``%.17g`` round-trips), atomically."""
     rows = np.asarray(rows, dtype=np.float64)
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+    with temporary_file(path) as tmp:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
             np.savetxt(fh, rows, fmt="%.17g", delimiter=",", header=",".join(header), comments="")
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    return path
+    return Path(path)

@@ -1,9 +1,12 @@
 """Layer 3: controllers, one module each (a frozen design plus a compiled law)."""
 
 from .base import NZ, ControllerDesign
+from .exact import ExactRegulator, ZeroDynamicsOrbit, find_periodic_orbit
 from .linear import is_stabilizable, solve_francis, state_feedback_gain, transmission_zeros
 from .sliding_mode import SWITCHING, SlidingModeController
+from .sliding_mode_regulator import SlidingModeRegulator
 from .ts_fuzzy import PAPER_BREAKPOINTS_DEG, TSFuzzyRegulator, TSRule
+from .registry import CONTROLLERS, ControllerSpec, controller_names, make_controller
 
 __all__ = [
     "ControllerDesign",
@@ -13,8 +16,16 @@ __all__ = [
     "PAPER_BREAKPOINTS_DEG",
     "SlidingModeController",
     "SWITCHING",
+    "SlidingModeRegulator",
+    "ExactRegulator",
+    "ZeroDynamicsOrbit",
+    "find_periodic_orbit",
     "solve_francis",
     "is_stabilizable",
     "transmission_zeros",
     "state_feedback_gain",
+    "CONTROLLERS",
+    "ControllerSpec",
+    "controller_names",
+    "make_controller",
 ]

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 from .._jit import kernel
 
-from .base import LAW_SMC, LAW_TS
+from .base import LAW_EXACT, LAW_SMC, LAW_SMR, LAW_TS
+from .exact import exact_law
 from .sliding_mode import smc_law
+from .sliding_mode_regulator import smr_law
 from .ts_fuzzy import ts_law
 
 __all__ = ["evaluate_law"]
@@ -23,4 +25,8 @@ def evaluate_law(law_id, theta, t, x, w, z, h):
         return ts_law(theta, t, x, w, z, h)
     if law_id == LAW_SMC:
         return smc_law(theta, t, x, w, z, h)
+    if law_id == LAW_SMR:
+        return smr_law(theta, t, x, w, z, h)
+    if law_id == LAW_EXACT:
+        return exact_law(theta, t, x, w, z, h)
     return float("nan")

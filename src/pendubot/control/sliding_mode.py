@@ -13,13 +13,40 @@ from ``S`` and ``Q``, so any exosystem works (for the paper's, ``Q S w = k a w3`
 The switching function ``psi`` is the paper's ``sign(s)`` by default, or a boundary layer:
 ``sat(s / phi)`` or ``tanh(s / phi)`` with width ``phi`` [1/s, the unit of ``s``].
 
+Super-twisting (``switching="super-twisting"``, a second-order sliding mode, Levant 1993;
+Lyapunov proof: Moreno & Osorio 2012) replaces the discontinuous term by a continuous one with
+a discontinuous *derivative*.  In the sign convention of correction 4 the switching
+part ``u_sw = u - u_eq`` enters as ``ds/dt = g4 u_sw + delta`` (``g4 < 0``; ``delta`` is the
+matched perturbation, e.g. ``g4`` times a torque disturbance), and::
+
+    u_sw = v / g4,    v = -k1 |s|^(1/2) sign(s) + zeta,    dzeta/dt = -k2 sign(s)
+
+so that ``ds/dt = v + delta``: ``s`` and ``ds/dt`` reach zero in finite time whenever
+``|d delta / dt| <= L``, with the standard gains ``k1 = 1.5 sqrt(L)``, ``k2 = 1.1 L`` (those
+of Levant's robust differentiator, Levant 1998 / 2003).  The integrator ``zeta``
+is the law state ``z[0]``, advanced by explicit Euler with the controller period ``h``
+(``zeta <- zeta - h k2 sign(s)``, after ``u`` is computed from the current ``zeta``).
+
+Choice of ``L`` (the literature leaves it to the designer): unless given as ``st_L``, it is
+the rate bound of a matched torque disturbance as large as the one the sign law is built to
+reject, ``|rho|``, that builds up within ``ST_RISE_TIME = 0.1 s``, seen through the largest
+``|g4|`` over every elbow angle::
+
+    L = |rho| max_q2 |g4(q2)| / ST_RISE_TIME     (paper design: 2 * 60.73 / 0.1 = 1215 rad/s^3)
+
+The nominal loop has no perturbation but the integration error, so any ``L`` works there; a
+smaller ``L`` gives a smoother torque but a slower reaching phase (measured on the first 3 s
+of the paper run: ``L = 150`` has a fifth of the chattering of ``L = 1215`` but three times its
+mean q2 error); with ``L = 1215`` the q2 error of the paper run is that of the sign law
+(``tests/test_chattering.py``).
+
 The surface involves ``q2`` alone: the motion of ``q1`` (the zero dynamics) is left to itself
 (corrections.md, "What the paper does not show").
 
 Law parameter array ``theta``::
 
     [0:8] design-model parameters   [8] nw   [9] c   [10] rho   [11] switching id   [12] phi
-    then Q S (nw), Q S^2 (nw), Q (nw)
+    then Q S (nw), Q S^2 (nw), Q (nw), then k1, k2 (super-twisting gains; unused otherwise)
 """
 
 from __future__ import annotations
@@ -37,10 +64,15 @@ from ..model.kernels import mass_matrix_terms, regular_form_terms
 from ..reference import Exosystem
 from .base import LAW_SMC, ControllerDesign
 
-__all__ = ["SlidingModeController", "SWITCHING", "smc_law", "switching_function"]
+__all__ = ["SlidingModeController", "SWITCHING", "SUPER_TWISTING", "ST_RISE_TIME", "smc_law",
+           "switching_function", "super_twisting", "super_twisting_gains"]
 
 #: Switching functions by name -> id used in the compiled law.
-SWITCHING = {"sign": 0, "sat": 1, "tanh": 2}
+SWITCHING = {"sign": 0, "sat": 1, "tanh": 2, "super-twisting": 3}
+#: Id of the super-twisting algorithm in :data:`SWITCHING`.
+SUPER_TWISTING = SWITCHING["super-twisting"]
+#: Build-up time [s] of the disturbance the default super-twisting gains are sized for.
+ST_RISE_TIME = 0.1
 
 
 @kernel
@@ -52,6 +84,45 @@ def switching_function(kind, s, phi):
         r = s / phi
         return 1.0 if r > 1.0 else (-1.0 if r < -1.0 else r)
     return math.tanh(s / phi)
+
+
+@kernel
+def super_twisting(s, z, k1, k2, h):
+    """Super-twisting term ``v = -k1 |s|^(1/2) sign(s) + zeta`` (Levant 1993); advances ``zeta``.
+
+    Parameters
+    ----------
+    s : float
+        Sliding variable.
+    z : (NZ,) float64
+        Law state; ``z[0]`` is the integrator ``zeta`` (units of ``ds/dt``), updated in place by
+        one explicit Euler step ``zeta <- zeta - h k2 sign(s)``.
+    k1 : float
+        Gain of the square-root term [units of ``ds/dt`` per ``sqrt(s)``].
+    k2 : float
+        Gain of the integral term [units of ``ds/dt`` per second].
+    h : float
+        Controller period [s].
+
+    Returns
+    -------
+    float
+        ``v``, the value ``ds/dt`` is to take (before the perturbation).
+    """
+    sg = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    v = -k1 * math.sqrt(abs(s)) * sg + z[0]
+    z[0] -= h * k2 * sg
+    return v
+
+
+def super_twisting_gains(L: float) -> tuple[float, float]:
+    """Standard super-twisting gains ``k1 = 1.5 sqrt(L)``, ``k2 = 1.1 L`` (Levant 1998, 2003).
+
+    ``L`` [units of ``ds/dt`` per second] bounds ``|d delta / dt|``, the rate of the matched
+    perturbation of ``ds/dt``.
+    """
+    L = require_positive("super-twisting perturbation-rate bound L", L)
+    return 1.5 * math.sqrt(L), 1.1 * L
 
 
 @kernel
@@ -80,7 +151,10 @@ def smc_law(theta, t, x, w, z, h):
         qs2w += theta[13 + nw + j] * w[j]
     u_eq = (-c * x[3] + c * qsw + qs2w) / g4 - p4
     s = sliding_variable(theta, x, w)
-    return u_eq - rho * switching_function(int(theta[11]), s, theta[12])
+    kind = int(theta[11])
+    if kind == SUPER_TWISTING:  # ds/dt = g4 u_sw: u_sw = v / g4 (module docstring)
+        return u_eq + super_twisting(s, z, theta[13 + 3 * nw], theta[14 + 3 * nw], h) / g4
+    return u_eq - rho * switching_function(kind, s, theta[12])
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,9 +172,13 @@ class SlidingModeController(ControllerDesign):
         Switching gain [N m]; must have the sign of ``g4`` (negative for a Pendubot with
         ``D12 > 0``) so that ``s ds/dt < 0``.
     switching : str
-        ``"sign"`` (paper), ``"sat"`` or ``"tanh"``.
+        ``"sign"`` (paper), ``"sat"``, ``"tanh"`` or ``"super-twisting"``.
     phi : float
         Boundary-layer width for ``sat``/``tanh`` [1/s].
+    st_L : float or None
+        Super-twisting bound ``L`` on the rate of the matched perturbation of ``ds/dt``
+        [rad/s^3]; ``None``: ``|rho| max|g4| / ST_RISE_TIME`` (module docstring).  After
+        construction it holds the value used.
     """
 
     LAW_ID: ClassVar[int] = LAW_SMC
@@ -112,17 +190,22 @@ class SlidingModeController(ControllerDesign):
     rho: float = -2.0
     switching: str = "sign"
     phi: float = 0.05
+    st_L: float | None = None
     _theta: np.ndarray = field(default=None, repr=False)
 
     @classmethod
     def paper(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
               c: float = 10.0, rho: float = -2.0, switching: str = "sign",
-              phi: float = 0.05) -> "SlidingModeController":
-        """The paper's design: ``c = 10``, ``rho = -2``, ``sign(s)`` (section IV)."""
+              phi: float = 0.05, st_L: float | None = None) -> "SlidingModeController":
+        """The paper's design: ``c = 10``, ``rho = -2``, ``sign(s)`` (section IV).
+
+        ``switching`` selects a chattering reduction (``sat``, ``tanh``, ``super-twisting``);
+        ``st_L`` is the super-twisting perturbation-rate bound (module docstring).
+        """
         plant = Pendubot() if plant is None else plant
         reference = Exosystem.sine() if reference is None else reference
         return cls(params=plant.params, reference=reference, c=c, rho=rho,
-                   switching=switching, phi=phi)
+                   switching=switching, phi=phi, st_L=st_L)
 
     def __post_init__(self) -> None:
         c = require_positive("sliding-surface slope c", self.c)
@@ -143,11 +226,20 @@ class SlidingModeController(ControllerDesign):
                                 f"({'negative' if g4_sign < 0 else 'positive'}) for "
                                 f"s ds/dt < 0, got {self.rho!r}")
         S, Q = self.reference.S, self.reference.Q
+        if self.st_L is None:  # |rho| max|g4| / ST_RISE_TIME, module docstring
+            # g4 depends on q2 only (D does).
+            g4_max = max(abs(regular_form_terms(p, 0.0, q2, 0.0, 0.0)[1])
+                         for q2 in np.linspace(-math.pi, math.pi, 361))
+            st_L = abs(rho) * g4_max / ST_RISE_TIME
+        else:
+            st_L = require_positive("super-twisting perturbation-rate bound st_L", self.st_L)
+        k1, k2 = super_twisting_gains(st_L)
         object.__setattr__(self, "c", c)
         object.__setattr__(self, "phi", phi)
         object.__setattr__(self, "rho", rho)
+        object.__setattr__(self, "st_L", float(st_L))
         theta = np.concatenate([p, [self.reference.nw, c, rho, SWITCHING[self.switching], phi],
-                                Q @ S, Q @ S @ S, Q])
+                                Q @ S, Q @ S @ S, Q, [k1, k2]])
         theta.setflags(write=False)
         object.__setattr__(self, "_theta", theta)
 
@@ -164,13 +256,28 @@ class SlidingModeController(ControllerDesign):
         p = self.params.as_array()
         g = [regular_form_terms(p, math.pi / 2 - q2, q2, 0.0, 0.0)[1]
              for q2 in np.linspace(-math.pi, math.pi, 73)]
+        if self.switching == "super-twisting":
+            k1, k2 = super_twisting_gains(self.st_L)
+            switch = [
+                "  switching: super-twisting, u = u_eq + v / g4, "
+                "v = -k1 |s|^(1/2) sign(s) + zeta, dzeta/dt = -k2 sign(s)",
+                f"  L = {self.st_L:.4g} rad/s^3, k1 = 1.5 sqrt(L) = {k1:.4g}, "
+                f"k2 = 1.1 L = {k2:.4g}",
+                f"  g4 over q2 in [-pi, pi]: [{min(g):.4g}, {max(g):.4g}] (never zero)",
+                "  sliding condition: ds/dt = v (+ perturbation): s = ds/dt = 0 in finite time",
+            ]
+        else:
+            switch = [
+                f"  switching: u = u_eq - rho * {self.switching}(s"
+                + ("" if self.switching == "sign" else f" / {self.phi:g}")
+                + f"), rho = {self.rho:g} N m",
+                f"  g4 over q2 in [-pi, pi]: [{min(g):.4g}, {max(g):.4g}] (never zero)",
+                "  sliding condition: ds/dt = -g4 rho psi(s), g4 rho > 0, so s ds/dt < 0",
+            ]
         return "\n".join([
             "Sliding-mode controller (section III-B, law (6) as in correction 4)",
             f"  surface s = c e + de, c = {self.c:g} 1/s",
-            f"  switching: u = u_eq - rho * {self.switching}(s"
-            + ("" if self.switching == "sign" else f" / {self.phi:g}") + f"), rho = {self.rho:g} N m",
-            f"  g4 over q2 in [-pi, pi]: [{min(g):.4g}, {max(g):.4g}] (never zero)",
-            f"  sliding condition: ds/dt = -g4 rho psi(s), g4 rho > 0, so s ds/dt < 0",
+            *switch,
             "  Q S = " + np.array2string(self.reference.Q @ self.reference.S, precision=5),
             "  Q S^2 = " + np.array2string(self.reference.Q @ self.reference.S @ self.reference.S,
                                            precision=5),

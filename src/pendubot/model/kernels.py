@@ -35,20 +35,26 @@ from .._jit import kernel
 
 __all__ = [
     "mass_matrix_terms",
+    "mass_matrix_terms_trig",
+    "coriolis_matrix_terms_trig",
+    "coriolis_terms_trig",
+    "gravity_terms_trig",
+    "accelerations_trig",
     "coriolis_matrix_terms",
     "coriolis_terms",
     "gravity_terms",
     "accelerations",
     "regular_form_terms",
     "potential_energy",
+    "friction_torques",
 ]
 
 
 @kernel
-def mass_matrix_terms(p, q2):
-    """Inertia matrix entries ``(D11, D12, D22)`` of eq. (1) at elbow angle ``q2`` [rad]."""
+def mass_matrix_terms_trig(p, c2):
+    """Inertia matrix entries ``(D11, D12, D22)`` of eq. (1) from ``c2 = cos q2``."""
     m1, m2, l1, lc1, lc2, I1, I2 = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
-    a = m2 * l1 * lc2 * math.cos(q2)
+    a = m2 * l1 * lc2 * c2
     d22 = m2 * lc2 * lc2 + I2
     d12 = d22 + a
     d11 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2) + I1 + I2 + 2.0 * a
@@ -56,25 +62,59 @@ def mass_matrix_terms(p, q2):
 
 
 @kernel
+def mass_matrix_terms(p, q2):
+    """Inertia matrix entries ``(D11, D12, D22)`` of eq. (1) at elbow angle ``q2`` [rad]."""
+    return mass_matrix_terms_trig(p, math.cos(q2))
+
+
+@kernel
+def coriolis_matrix_terms_trig(p, s2, dq1, dq2):
+    """Coriolis matrix entries ``(C11, C12, C21, C22)`` of eq. (1) from ``s2 = sin q2``,
+    ``h = -m2 l1 lc2 sin q2``."""
+    h = -p[1] * p[2] * p[4] * s2
+    return h * dq2, h * (dq1 + dq2), -h * dq1, 0.0
+
+
+@kernel
 def coriolis_matrix_terms(p, q2, dq1, dq2):
     """Coriolis matrix entries ``(C11, C12, C21, C22)`` of eq. (1), ``h = -m2 l1 lc2 sin q2``."""
-    h = -p[1] * p[2] * p[4] * math.sin(q2)
-    return h * dq2, h * (dq1 + dq2), -h * dq1, 0.0
+    return coriolis_matrix_terms_trig(p, math.sin(q2), dq1, dq2)
+
+
+@kernel
+def coriolis_terms_trig(p, s2, dq1, dq2):
+    """The vector ``C(q, dq) dq = (C1, C2)`` of eq. (1) [N m] from ``s2 = sin q2``."""
+    c11, c12, c21, c22 = coriolis_matrix_terms_trig(p, s2, dq1, dq2)
+    return c11 * dq1 + c12 * dq2, c21 * dq1 + c22 * dq2
 
 
 @kernel
 def coriolis_terms(p, q2, dq1, dq2):
     """The vector ``C(q, dq) dq = (C1, C2)`` of eq. (1) [N m]."""
-    c11, c12, c21, c22 = coriolis_matrix_terms(p, q2, dq1, dq2)
-    return c11 * dq1 + c12 * dq2, c21 * dq1 + c22 * dq2
+    return coriolis_terms_trig(p, math.sin(q2), dq1, dq2)
+
+
+@kernel
+def gravity_terms_trig(p, s1, c1, s2, c2):
+    """Gravity vector ``(G1, G2)`` of eq. (1) [N m] from the sines and cosines of ``q1, q2``.
+
+    ``cos(q1 + q2) = c1 c2 - s1 s2`` (angle sum), so that a step of the compiled loop needs
+    ``sin`` and ``cos`` of ``q1`` and ``q2`` only.
+    """
+    m1, m2, l1, lc1, lc2, g = p[0], p[1], p[2], p[3], p[4], p[7]
+    g2 = m2 * lc2 * g * (c1 * c2 - s1 * s2)
+    return (m1 * lc1 + m2 * l1) * g * c1 + g2, g2
 
 
 @kernel
 def gravity_terms(p, q1, q2):
-    """Gravity vector ``(G1, G2)`` of eq. (1) [N m]; ``G1`` is also the feed-forward of eq. (5)."""
-    m1, m2, l1, lc1, lc2, g = p[0], p[1], p[2], p[3], p[4], p[7]
-    g2 = m2 * lc2 * g * math.cos(q1 + q2)
-    return (m1 * lc1 + m2 * l1) * g * math.cos(q1) + g2, g2
+    """Gravity vector ``(G1, G2)`` of eq. (1) [N m]; ``G1`` is also the feed-forward of eq. (5).
+
+    Computed by :func:`gravity_terms_trig`: inside the compiled loop the law's ``sin``/``cos``
+    of the measured ``q1, q2`` are then the very calls the plant makes, which the compiler
+    evaluates once.
+    """
+    return gravity_terms_trig(p, math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2))
 
 
 @kernel
@@ -85,19 +125,38 @@ def potential_energy(p, q1, q2):
 
 
 @kernel
+def accelerations_trig(p, s1, c1, s2, c2, dq1, dq2, tau1, tau2):
+    """Joint accelerations ``(ddq1, ddq2)`` of eq. (2) [rad/s^2] from ``s_i = sin q_i``,
+    ``c_i = cos q_i`` (see :func:`accelerations`)."""
+    d11, d12, d22 = mass_matrix_terms_trig(p, c2)
+    c1v, c2v = coriolis_terms_trig(p, s2, dq1, dq2)
+    g1, g2 = gravity_terms_trig(p, s1, c1, s2, c2)
+    f1 = tau1 - c1v - g1
+    f2 = tau2 - c2v - g2
+    det = d11 * d22 - d12 * d12
+    return (d22 * f1 - d12 * f2) / det, (d11 * f2 - d12 * f1) / det
+
+
+@kernel
 def accelerations(p, q1, q2, dq1, dq2, tau1, tau2):
     """Joint accelerations ``(ddq1, ddq2)`` of eq. (2) [rad/s^2].
 
     ``tau1`` is the total shoulder torque (motor plus any other), ``tau2`` the elbow torque
     (zero on the paper's plant, friction on a realistic one) [N m].
     """
-    d11, d12, d22 = mass_matrix_terms(p, q2)
-    c1, c2 = coriolis_terms(p, q2, dq1, dq2)
-    g1, g2 = gravity_terms(p, q1, q2)
-    f1 = tau1 - c1 - g1
-    f2 = tau2 - c2 - g2
-    det = d11 * d22 - d12 * d12
-    return (d22 * f1 - d12 * f2) / det, (d11 * f2 - d12 * f1) / det
+    return accelerations_trig(p, math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2),
+                              dq1, dq2, tau1, tau2)
+
+
+@kernel
+def friction_torques(b1, b2, fc1, fc2, eps, dq1, dq2):
+    """Smooth joint friction ``tau_f,i = -b_i dq_i - F_c,i tanh(dq_i / eps)`` [N m].
+
+    Viscous coefficients ``b1, b2`` [N m s/rad], Coulomb levels ``fc1, fc2`` [N m], smoothing
+    velocity ``eps`` [rad/s] > 0.  Not in the paper (an imperfection of issue 3, see
+    :mod:`pendubot.simulation.imperfections`); it enters eq. (2) as ``tau_j``, in the plant only.
+    """
+    return (-b1 * dq1 - fc1 * math.tanh(dq1 / eps), -b2 * dq2 - fc2 * math.tanh(dq2 / eps))
 
 
 @kernel

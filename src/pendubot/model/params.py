@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
@@ -18,6 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import PendubotError
+from ..io import read_toml
 
 __all__ = ["PendubotParams", "PARAM_FIELDS", "N_PARAMS"]
 
@@ -114,14 +114,5 @@ class PendubotParams:
     @classmethod
     def from_toml(cls, path: str | Path) -> "PendubotParams":
         """Read a TOML file whose top-level keys are fields (missing ones keep Table 1 values)."""
-        path = Path(path)
-        try:
-            with path.open("rb") as fh:
-                data = tomllib.load(fh)
-        except FileNotFoundError:
-            raise PendubotError(f"parameter file not found: {path}") from None
-        except OSError as exc:
-            raise PendubotError(f"cannot read parameter file {path}: {exc.strerror}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise PendubotError(f"parameter file {path} is not valid TOML: {exc}") from None
+        data = read_toml(path, "parameter")
         return cls.from_mapping(data, source=str(path))

@@ -1,8 +1,10 @@
-"""Layer 4: the compiled closed loop, :func:`simulate` and :class:`Result`."""
+"""Layer 4: the compiled closed loop, :func:`simulate`, :func:`simulate_batch`, :class:`Result`."""
 
+from .batch import BatchResult, simulate_batch
 from .disturbance import Disturbance, TorquePulse
+from .imperfections import Imperfections
 from .result import METRIC_NAMES, Result
 from .simulate import DEFAULTS, simulate, step_count
 
-__all__ = ["simulate", "Result", "Disturbance", "TorquePulse", "DEFAULTS", "METRIC_NAMES",
-           "step_count"]
+__all__ = ["simulate", "simulate_batch", "Result", "BatchResult", "Disturbance", "TorquePulse",
+           "Imperfections", "DEFAULTS", "METRIC_NAMES", "step_count"]

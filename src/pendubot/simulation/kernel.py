@@ -1,19 +1,27 @@
-r"""The one compiled closed loop: plant, controller, exosystem, disturbance (section IV).
+r"""The one compiled closed loop: plant, controller, exosystem, disturbance (section IV),
+and the imperfections of :mod:`pendubot.simulation.imperfections`.
 
 Each step ``k`` (``t_k = k dt``):
 
-1. the law gives ``u_k = law(theta, t_k, x_k, w_k, z, dt)``;
-2. the applied torque ``tau_k = u_k + d(t_k)`` (disturbance pulses) is held over
-   ``[t_k, t_{k+1})`` (zero-order hold: the torque of row ``k`` of a trajectory);
-3. the plant (eq. (2)) advances by one fixed step, explicit Euler (the paper's solver)
-   ``x_{k+1} = x_k + dt f(x_k, tau_k)`` or classical RK4 with ``tau_k`` held;
+1. at a controller sample (every step by default, every ``m`` steps for a digital
+   controller of period ``h = m dt``), the sensors give the measured state ``x_m`` (noise,
+   encoder quantization, velocity estimation) and the law gives
+   ``u = law(theta, t_k, x_m, w_k, z, h)``, held until the next sample (zero-order hold);
+   without imperfections ``x_m = x_k`` and ``h = dt``;
+2. the applied torque ``tau_k`` (after delay, saturation, actuator lag, torque noise, plus
+   the disturbance pulses ``d(t_k)``; simply ``u + d(t_k)`` on the paper's ideal loop) is
+   held over ``[t_k, t_{k+1})`` (the torque of row ``k`` of a trajectory);
+3. the plant (eq. (2), with joint friction if any) advances by one fixed step, explicit
+   Euler (the paper's solver) ``x_{k+1} = x_k + dt f(x_k, tau_k)`` or classical RK4 with
+   ``tau_k`` held;
 4. the exosystem advances exactly, ``w_{k+1} = Phi w_k`` with ``Phi = expm(S dt)``;
 5. a non-finite state or a joint speed above ``max_speed`` stops the run ("diverged").
 
 Metrics are accumulated on the fly (so a batch needs no trajectory memory) in the array
 ``acc`` whose slots are the ``ACC_*`` constants below; :mod:`pendubot.simulation.result` turns
 them into the user-facing metrics.  Recording writes every ``record_every``-th step into
-``rec`` with columns ``t, q1, q2, dq1, dq2, u, tau, y_ref`` (``REC_COLUMNS``).
+``rec`` with columns ``t, q1, q2, dq1, dq2, u, tau, y_ref`` followed by the measured state
+the controller last used, ``q1_m, q2_m, dq1_m, dq2_m`` (``REC_COLUMNS``).
 """
 
 from __future__ import annotations
@@ -21,16 +29,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from .._jit import kernel
+from .._jit import kernel, loop_kernel
 
 from ..control.base import NZ
 from ..control.dispatch import evaluate_law
-from ..model.kernels import accelerations
+from ..model.kernels import accelerations, accelerations_trig, friction_torques
+from . import imperfections as _imp
+from .imperfections import standard_normal
 
 __all__ = [
     "run_closed_loop",
     "REC_COLUMNS",
     "N_ACC",
+    "N_REC",
     "METHOD_EULER",
     "METHOD_RK4",
     "METHODS",
@@ -38,7 +49,9 @@ __all__ = [
     "STATUS_DIVERGED",
 ]
 
-REC_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "u", "tau", "y_ref")
+REC_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "u", "tau", "y_ref", "q1_m", "q2_m", "dq1_m",
+               "dq2_m")
+N_REC = len(REC_COLUMNS)
 METHOD_EULER = 0
 METHOD_RK4 = 1
 METHODS = {"euler": METHOD_EULER, "rk4": METHOD_RK4}
@@ -73,35 +86,65 @@ def _disturbance(pulses, t):
 
 
 @kernel
-def _step(p, method, dt, x, tau):
-    """One fixed step of eq. (2) with the shoulder torque ``tau`` held; updates ``x`` in place."""
-    q1, q2, v1, v2 = x[0], x[1], x[2], x[3]
-    if method == METHOD_EULER:
-        a1, a2 = accelerations(p, q1, q2, v1, v2, tau, 0.0)
-        x[0] = q1 + dt * v1
-        x[1] = q2 + dt * v2
-        x[2] = v1 + dt * a1
-        x[3] = v2 + dt * a2
-        return
-    h2 = 0.5 * dt
-    k1a, k1b = accelerations(p, q1, q2, v1, v2, tau, 0.0)
-    k2a, k2b = accelerations(p, q1 + h2 * v1, q2 + h2 * v2, v1 + h2 * k1a, v2 + h2 * k1b, tau, 0.0)
-    v1b, v2b = v1 + h2 * k1a, v2 + h2 * k1b
-    k3a, k3b = accelerations(p, q1 + h2 * v1b, q2 + h2 * v2b, v1 + h2 * k2a, v2 + h2 * k2b, tau, 0.0)
-    v1c, v2c = v1 + h2 * k2a, v2 + h2 * k2b
-    k4a, k4b = accelerations(p, q1 + dt * v1c, q2 + dt * v2c, v1 + dt * k3a, v2 + dt * k3b, tau, 0.0)
-    v1d, v2d = v1 + dt * k3a, v2 + dt * k3b
-    s = dt / 6.0
-    x[0] = q1 + s * (v1 + 2.0 * v1b + 2.0 * v1c + v1d)
-    x[1] = q2 + s * (v2 + 2.0 * v2b + 2.0 * v2c + v2d)
-    x[2] = v1 + s * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
-    x[3] = v2 + s * (k1b + 2.0 * k2b + 2.0 * k3b + k4b)
+def _friction(imp, fric, v1, v2):
+    """Joint friction torques of ``imp`` at velocities ``v1, v2`` (zeros if not ``fric``)."""
+    if fric:
+        return friction_torques(imp[_imp.IMP_VISCOUS1], imp[_imp.IMP_VISCOUS2],
+                                imp[_imp.IMP_COULOMB1], imp[_imp.IMP_COULOMB2],
+                                imp[_imp.IMP_FRICTION_EPS], v1, v2)
+    return 0.0, 0.0
 
 
 @kernel
+def _accelerations(p, q1, q2, v1, v2, tau, imp, fric):
+    """Eq. (2) with the shoulder torque ``tau`` and, if ``fric``, the joint friction of ``imp``."""
+    if fric:
+        f1, f2 = _friction(imp, fric, v1, v2)
+        return accelerations(p, q1, q2, v1, v2, tau + f1, f2)
+    return accelerations(p, q1, q2, v1, v2, tau, 0.0)
+
+
+@kernel
+def _accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, imp, fric):
+    """As :func:`_accelerations`, from the sines and cosines of ``q1, q2``."""
+    if fric:
+        f1, f2 = _friction(imp, fric, v1, v2)
+        return accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau + f1, f2)
+    return accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, 0.0)
+
+
+@kernel
+def _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric):
+    """One fixed step of eq. (2) with the shoulder torque ``tau`` held from ``x = (q1, q2, v1,
+    v2)``; returns the next state.  ``trig = (sin q1, cos q1, sin q2, cos q2)`` at ``x``.
+    Friction (``fric``) is evaluated at every stage, from the stage's velocities.
+    """
+    s1, c1, s2, c2 = trig
+    if method == METHOD_EULER:
+        a1, a2 = _accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, imp, fric)
+        return q1 + dt * v1, q2 + dt * v2, v1 + dt * a1, v2 + dt * a2
+    h2 = 0.5 * dt
+    k1a, k1b = _accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, imp, fric)
+    v1b, v2b = v1 + h2 * k1a, v2 + h2 * k1b
+    k2a, k2b = _accelerations(p, q1 + h2 * v1, q2 + h2 * v2, v1b, v2b, tau, imp, fric)
+    v1c, v2c = v1 + h2 * k2a, v2 + h2 * k2b
+    k3a, k3b = _accelerations(p, q1 + h2 * v1b, q2 + h2 * v2b, v1c, v2c, tau, imp, fric)
+    v1d, v2d = v1 + dt * k3a, v2 + dt * k3b
+    k4a, k4b = _accelerations(p, q1 + dt * v1c, q2 + dt * v2c, v1d, v2d, tau, imp, fric)
+    s = dt / 6.0
+    return (q1 + s * (v1 + 2.0 * v1b + 2.0 * v1c + v1d),
+            q2 + s * (v2 + 2.0 * v2b + 2.0 * v2c + v2d),
+            v1 + s * (k1a + 2.0 * k2a + 2.0 * k3a + k4a),
+            v2 + s * (k1b + 2.0 * k2b + 2.0 * k3b + k4b))
+
+
+@loop_kernel
 def run_closed_loop(p, law_id, theta, z0, w0, Phi, Q, x0, dt, n_steps, method, pulses,
-                    max_speed, record_every, rec, acc):
+                    max_speed, imp, rng, record_every, rec, acc):
     """Run one closed loop for ``n_steps`` steps of ``dt``.
+
+    The single-run path (:func:`pendubot.simulate`) and every run of a batch
+    (:func:`pendubot.simulate_batch`) are this function.
 
     Parameters
     ----------
@@ -127,10 +170,14 @@ def run_closed_loop(p, law_id, theta, z0, w0, Phi, Q, x0, dt, n_steps, method, p
         Disturbance pulses ``[t_on, t_off, amplitude N m]``.
     max_speed : float
         Divergence threshold on ``|dq1|`` and ``|dq2|`` [rad/s].
+    imp : (N_IMP,) float64
+        Imperfections (layout in :mod:`pendubot.simulation.imperfections`).
+    rng : (2, 4) uint64
+        Generator state (measurement and torque streams), advanced in place.
     record_every : int
         Record rows at ``k = 0, r, 2r, ...``; ``rec`` must have ``n_steps // r + 1`` rows
         (or 0 rows to record nothing).
-    rec : (nrec, 8) float64
+    rec : (nrec, N_REC) float64
         Output trajectory (columns ``REC_COLUMNS``).
     acc : (N_ACC,) float64
         Output accumulators (slots ``ACC_*``).
@@ -145,60 +192,190 @@ def run_closed_loop(p, law_id, theta, z0, w0, Phi, Q, x0, dt, n_steps, method, p
         Index of the first state found diverged (``-1`` if none); it diverged at ``k_div dt``.
     """
     nw = w0.shape[0]
-    x = x0.copy()
+    # The state and the accumulators live in scalars (registers) during the loop; the law
+    # reads the measured state from the array xm.
+    q1 = x0[0]
+    q2 = x0[1]
+    v1 = x0[2]
+    v2 = x0[3]
+    xm = x0.copy()
     w = w0.copy()
     wn = np.empty(nw)
     z = z0.copy()
     do_rec = rec.shape[0] > 0
-    for i in range(N_ACC):
-        acc[i] = 0.0
-    acc[ACC_Q1_MIN] = x[0]
-    acc[ACC_Q1_MAX] = x[0]
-    acc[ACC_MAX_ABS_DQ1] = abs(x[2])
+    # -- imperfections (module imperfections) --------------------------------------------
+    lim = imp[_imp.IMP_TORQUE_LIMIT]
+    lag = imp[_imp.IMP_LAG]
+    lag_on = lag > 0.0
+    a_lag = 0.0
+    c_lag = 0.0
+    if lag_on:
+        a_lag = math.exp(-dt / lag)
+        c_lag = -(lag / dt) * math.expm1(-dt / lag)
+    s_lag = 0.0
+    nd = int(imp[_imp.IMP_DELAY_STEPS])
+    ring = np.zeros(max(nd, 1))
+    i_ring = 0
+    m = int(imp[_imp.IMP_CTRL_STEPS])
+    h = m * dt
+    counts1 = imp[_imp.IMP_COUNTS1]
+    counts2 = imp[_imp.IMP_COUNTS2]
+    dl1 = 2.0 * math.pi / counts1 if counts1 > 0.0 else 0.0
+    dl2 = 2.0 * math.pi / counts2 if counts2 > 0.0 else 0.0
+    fc = imp[_imp.IMP_VEL_CUTOFF]
+    vel_est = fc > 0.0
+    a_v = 0.0
+    if vel_est and not math.isinf(fc):
+        a_v = math.exp(-2.0 * math.pi * fc * h)
+    sq1 = imp[_imp.IMP_SIGMA_Q1]
+    sq2 = imp[_imp.IMP_SIGMA_Q2]
+    sv1 = imp[_imp.IMP_SIGMA_V1]
+    sv2 = imp[_imp.IMP_SIGMA_V2]
+    noisy = sq1 > 0.0 or sq2 > 0.0 or sv1 > 0.0 or sv2 > 0.0
+    sensing = noisy or dl1 > 0.0 or dl2 > 0.0 or vel_est
+    stau = imp[_imp.IMP_SIGMA_TAU]
+    fric = (imp[_imp.IMP_VISCOUS1] > 0.0 or imp[_imp.IMP_VISCOUS2] > 0.0
+            or imp[_imp.IMP_COULOMB1] > 0.0 or imp[_imp.IMP_COULOMB2] > 0.0)
+    qp1 = 0.0
+    qp2 = 0.0
+    vh1 = 0.0
+    vh2 = 0.0
+    # -- accumulators (slots ACC_*) ------------------------------------------------------
+    a_steps = 0.0
+    a_sum_abs_e = 0.0
+    a_sum_e2 = 0.0
+    a_max_abs_e = 0.0
+    a_max_abs_tau = 0.0
+    a_sum_tau2 = 0.0
+    a_tv_u = 0.0
+    a_q1_min = q1
+    a_q1_max = q1
+    a_sum_abs_e_2nd = 0.0
+    a_steps_2nd = 0.0
+    a_max_abs_dq1 = abs(v1)
+    # -------------------------------------------------------------------------------------
     half = n_steps // 2
     n_rec = 0
+    u = 0.0
     u_prev = 0.0
     status = STATUS_OK
     k_div = -1
+    to_sample = 0  # steps until the next controller sample
+    to_rec = 0  # steps until the next recorded row
     for k in range(n_steps + 1):
         t = k * dt
-        u = evaluate_law(law_id, theta, t, x, w, z, dt)
-        tau = u + _disturbance(pulses, t)
+        # sin and cos of the angles, for the plant; a law evaluated at the true state makes
+        # the same calls on the same values, which the compiler then evaluates only once.
+        trig = (math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2))
+        if to_sample == 0:
+            to_sample = m
+            if sensing:
+                q1m = q1
+                q2m = q2
+                v1m = v1
+                v2m = v2
+                n3 = 0.0
+                n4 = 0.0
+                if noisy:
+                    q1m += sq1 * standard_normal(rng, _imp.STREAM_MEASUREMENT)
+                    q2m += sq2 * standard_normal(rng, _imp.STREAM_MEASUREMENT)
+                    n3 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
+                    n4 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
+                if dl1 > 0.0:
+                    q1m = dl1 * math.floor(q1m / dl1 + 0.5)
+                if dl2 > 0.0:
+                    q2m = dl2 * math.floor(q2m / dl2 + 0.5)
+                if vel_est:
+                    if k == 0:
+                        qp1 = q1m
+                        qp2 = q2m
+                    r1 = (q1m - qp1) / h
+                    r2 = (q2m - qp2) / h
+                    vh1 = r1 + a_v * (vh1 - r1)
+                    vh2 = r2 + a_v * (vh2 - r2)
+                    qp1 = q1m
+                    qp2 = q2m
+                    v1m = vh1
+                    v2m = vh2
+                if noisy:
+                    v1m += sv1 * n3
+                    v2m += sv2 * n4
+                xm[0] = q1m
+                xm[1] = q2m
+                xm[2] = v1m
+                xm[3] = v2m
+                u = evaluate_law(law_id, theta, t, xm, w, z, h)
+            else:
+                # (a call of its own: here the law's sin/cos of xm[0], xm[1] are provably
+                # those of q1, q2 above, and the compiler evaluates them once)
+                xm[0] = q1
+                xm[1] = q2
+                xm[2] = v1
+                xm[3] = v2
+                u = evaluate_law(law_id, theta, t, xm, w, z, h)
+        to_sample -= 1
+        # actuator: delay, saturation, lag, torque noise; then the disturbance pulses
+        ud = u
+        if nd > 0:
+            ud = ring[i_ring]
+            ring[i_ring] = u
+            i_ring += 1
+            if i_ring == nd:
+                i_ring = 0
+        if ud > lim:
+            ud = lim
+        elif ud < -lim:
+            ud = -lim
+        if lag_on:
+            tm = ud + (s_lag - ud) * c_lag
+            s_lag = ud + (s_lag - ud) * a_lag
+        else:
+            tm = ud
+        if stau > 0.0:
+            tm += stau * standard_normal(rng, _imp.STREAM_TORQUE)
+        tau = tm + _disturbance(pulses, t)
         yref = 0.0
         for j in range(nw):
             yref += Q[j] * w[j]
-        if do_rec and k % record_every == 0:
-            rec[n_rec, 0] = t
-            rec[n_rec, 1] = x[0]
-            rec[n_rec, 2] = x[1]
-            rec[n_rec, 3] = x[2]
-            rec[n_rec, 4] = x[3]
-            rec[n_rec, 5] = u
-            rec[n_rec, 6] = tau
-            rec[n_rec, 7] = yref
-            n_rec += 1
+        if do_rec:
+            if to_rec == 0:
+                to_rec = record_every
+                rec[n_rec, 0] = t
+                rec[n_rec, 1] = q1
+                rec[n_rec, 2] = q2
+                rec[n_rec, 3] = v1
+                rec[n_rec, 4] = v2
+                rec[n_rec, 5] = u
+                rec[n_rec, 6] = tau
+                rec[n_rec, 7] = yref
+                rec[n_rec, 8] = xm[0]
+                rec[n_rec, 9] = xm[1]
+                rec[n_rec, 10] = xm[2]
+                rec[n_rec, 11] = xm[3]
+                n_rec += 1
+            to_rec -= 1
         if k == n_steps:
             break
         if not math.isfinite(tau):
             status = STATUS_DIVERGED
             k_div = k
             break
-        e = abs(x[1] - yref)
-        acc[ACC_STEPS] += 1.0
-        acc[ACC_SUM_ABS_E] += e
-        acc[ACC_SUM_E2] += e * e
-        if e > acc[ACC_MAX_ABS_E]:
-            acc[ACC_MAX_ABS_E] = e
-        if abs(tau) > acc[ACC_MAX_ABS_TAU]:
-            acc[ACC_MAX_ABS_TAU] = abs(tau)
-        acc[ACC_SUM_TAU2] += tau * tau * dt
+        e = abs(q2 - yref)
+        a_steps += 1.0
+        a_sum_abs_e += e
+        a_sum_e2 += e * e
+        if e > a_max_abs_e:
+            a_max_abs_e = e
+        if abs(tau) > a_max_abs_tau:
+            a_max_abs_tau = abs(tau)
+        a_sum_tau2 += tau * tau * dt
         if k > 0:
-            acc[ACC_TV_U] += abs(u - u_prev)
+            a_tv_u += abs(u - u_prev)
         u_prev = u
         if k >= half:
-            acc[ACC_SUM_ABS_E_2ND] += e
-            acc[ACC_STEPS_2ND] += 1.0
-        _step(p, method, dt, x, tau)
+            a_sum_abs_e_2nd += e
+            a_steps_2nd += 1.0
+        q1, q2, v1, v2 = _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric)
         for i in range(nw):
             s = 0.0
             for j in range(nw):
@@ -206,15 +383,27 @@ def run_closed_loop(p, law_id, theta, z0, w0, Phi, Q, x0, dt, n_steps, method, p
             wn[i] = s
         for i in range(nw):
             w[i] = wn[i]
-        if not (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2])
-                and math.isfinite(x[3])) or abs(x[2]) > max_speed or abs(x[3]) > max_speed:
+        if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(v1)
+                and math.isfinite(v2)) or abs(v1) > max_speed or abs(v2) > max_speed:
             status = STATUS_DIVERGED
             k_div = k + 1
             break
-        if x[0] < acc[ACC_Q1_MIN]:
-            acc[ACC_Q1_MIN] = x[0]
-        if x[0] > acc[ACC_Q1_MAX]:
-            acc[ACC_Q1_MAX] = x[0]
-        if abs(x[2]) > acc[ACC_MAX_ABS_DQ1]:
-            acc[ACC_MAX_ABS_DQ1] = abs(x[2])
+        if q1 < a_q1_min:
+            a_q1_min = q1
+        if q1 > a_q1_max:
+            a_q1_max = q1
+        if abs(v1) > a_max_abs_dq1:
+            a_max_abs_dq1 = abs(v1)
+    acc[ACC_STEPS] = a_steps
+    acc[ACC_SUM_ABS_E] = a_sum_abs_e
+    acc[ACC_SUM_E2] = a_sum_e2
+    acc[ACC_MAX_ABS_E] = a_max_abs_e
+    acc[ACC_MAX_ABS_TAU] = a_max_abs_tau
+    acc[ACC_SUM_TAU2] = a_sum_tau2
+    acc[ACC_TV_U] = a_tv_u
+    acc[ACC_Q1_MIN] = a_q1_min
+    acc[ACC_Q1_MAX] = a_q1_max
+    acc[ACC_SUM_ABS_E_2ND] = a_sum_abs_e_2nd
+    acc[ACC_STEPS_2ND] = a_steps_2nd
+    acc[ACC_MAX_ABS_DQ1] = a_max_abs_dq1
     return n_rec, status, k_div

@@ -66,7 +66,8 @@ class Result:
     u : ndarray, (nrec,)
         Controller output [N m].
     tau : ndarray, (nrec,)
-        Torque applied to the plant over the step (controller output plus disturbance) [N m].
+        Torque applied to the plant over the step (the controller output after delay,
+        saturation, actuator lag and torque noise, plus the disturbance) [N m].
     y_ref : ndarray, (nrec,)
         Reference for ``q2`` [rad].
     status : str
@@ -76,7 +77,11 @@ class Result:
     dt : float
         Integration step [s].
     config : dict
-        Everything the run was configured with (JSON-friendly).
+        Everything the run was configured with (JSON-friendly), the imperfections under
+        ``"imperfections"``.
+    x_meas : ndarray, (nrec, 4), or None
+        The measured state the controller last used at ``t[k]`` (after noise, quantization
+        and velocity estimation; equal to ``x`` at controller samples of an ideal loop).
     """
 
     t: np.ndarray
@@ -89,6 +94,7 @@ class Result:
     dt: float
     config: dict = field(default_factory=dict)
     _metrics: dict = field(default_factory=dict, repr=False)
+    x_meas: np.ndarray | None = None
 
     @property
     def q1(self) -> np.ndarray:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -11,9 +12,10 @@ from ..errors import PendubotError, require_positive
 from ..model import Pendubot, as_state
 from . import kernel as _k
 from .disturbance import Disturbance
+from .imperfections import IMP_CTRL_STEPS, Imperfections
 from .result import Result, metrics_from_accumulators
 
-__all__ = ["simulate", "DEFAULTS", "step_count"]
+__all__ = ["simulate", "DEFAULTS", "step_count", "prepare_run", "RunSetup", "result_from_arrays"]
 
 #: Defaults of :func:`simulate`, in one place (the CLI reads them too).
 DEFAULTS = {
@@ -44,16 +46,94 @@ def _record_every(value) -> int:
     return int(value)
 
 
+@dataclass(frozen=True, eq=False)
+class RunSetup:
+    """A validated scenario, ready for :func:`pendubot.simulation.kernel.run_closed_loop`.
+
+    Attributes
+    ----------
+    n_steps : int
+        Steps of ``dt``.
+    dt : float
+        Step [s].
+    method : int
+        ``METHOD_EULER`` or ``METHOD_RK4``.
+    x0 : ndarray, (4,)
+        Initial state.
+    pulses : ndarray, (npulse, 3)
+        Disturbance pulses.
+    imp : ndarray, (N_IMP,)
+        Imperfections array.
+    rng : ndarray, (2, 4) uint64
+        Initial generator state from the imperfections' seed.
+    config : dict
+        JSON-friendly description (``Result.config``).
+    """
+
+    n_steps: int
+    dt: float
+    method: int
+    x0: np.ndarray
+    pulses: np.ndarray
+    imp: np.ndarray
+    rng: np.ndarray
+    config: dict
+
+
+def prepare_run(plant: Pendubot, controller: ControllerDesign, duration: float, dt: float,
+                method: str, x0, disturbance: Disturbance | None,
+                imperfections: Imperfections | None, max_speed: float,
+                record_every: int | None) -> RunSetup:
+    """Validate one scenario (the arguments of :func:`simulate`); raises PendubotError."""
+    if not isinstance(plant, Pendubot):
+        raise PendubotError(f"plant must be a Pendubot, got {type(plant).__name__}")
+    if not isinstance(controller, ControllerDesign):
+        raise PendubotError(f"controller must be a controller design, got {type(controller).__name__}")
+    n = step_count(duration, dt)
+    dt = float(dt)
+    if method not in _k.METHODS:
+        raise PendubotError(f"unknown method {method!r}; use one of {', '.join(_k.METHODS)}")
+    x0 = as_state(x0, "initial state x0")
+    max_speed = require_positive("max_speed", max_speed)
+    disturbance = Disturbance.none() if disturbance is None else disturbance
+    if not isinstance(disturbance, Disturbance):
+        raise PendubotError("disturbance must be a Disturbance")
+    imperfections = Imperfections() if imperfections is None else imperfections
+    if not isinstance(imperfections, Imperfections):
+        raise PendubotError(f"imperfections must be an Imperfections, got "
+                            f"{type(imperfections).__name__}")
+    imp = imperfections.as_array(dt, n)
+    ref = controller.reference
+    config = {
+        "controller": controller.NAME,
+        "duration": float(duration),
+        "dt": dt,
+        "method": method,
+        "x0": x0.tolist(),
+        "record_every": record_every,
+        "max_speed": max_speed,
+        "disturbance": disturbance.to_dict(),
+        "imperfections": imperfections.to_dict(),
+        "controller_period": imp[IMP_CTRL_STEPS] * dt,
+        "reference": ref.to_dict(),
+        "plant_params": plant.params.to_dict(),
+        "design_params": controller.params.to_dict(),
+    }
+    return RunSetup(n, dt, _k.METHODS[method], x0, disturbance.as_array(), imp,
+                    imperfections.rng_state(), config)
+
+
 def simulate(plant: Pendubot, controller: ControllerDesign, duration: float = DEFAULTS["duration"],
              dt: float = DEFAULTS["dt"], method: str = DEFAULTS["method"], x0=DEFAULTS["x0"],
              disturbance: Disturbance | None = None, record_every: int = DEFAULTS["record_every"],
-             max_speed: float = DEFAULTS["max_speed"]) -> Result:
+             max_speed: float = DEFAULTS["max_speed"],
+             imperfections: Imperfections | None = None) -> Result:
     """Simulate the closed loop of ``plant`` and ``controller`` with fixed steps (section IV).
 
     Parameters
     ----------
     plant : Pendubot
-        The plant integrated (may differ from the controller's design model).
+        The plant integrated (may differ from the controller's design model: model mismatch).
     controller : ControllerDesign
         A design such as :class:`~pendubot.TSFuzzyRegulator` or
         :class:`~pendubot.SlidingModeController`; its reference drives ``y_ref``.
@@ -71,47 +151,36 @@ def simulate(plant: Pendubot, controller: ControllerDesign, duration: float = DE
         Keep every ``record_every``-th step in the trajectory (metrics use every step).
     max_speed : float
         A joint speed above this [rad/s], or a non-finite state, ends the run as diverged.
+    imperfections : Imperfections, optional
+        Torque limit, actuator lag and delay, digital controller rate, encoders, velocity
+        estimation, noise (seeded), friction (:mod:`pendubot.simulation.imperfections`);
+        none by default (the paper's ideal loop).
 
     Returns
     -------
     Result
+        ``u`` is the controller output, ``tau`` the torque applied to the plant.
     """
-    if not isinstance(plant, Pendubot):
-        raise PendubotError(f"plant must be a Pendubot, got {type(plant).__name__}")
-    if not isinstance(controller, ControllerDesign):
-        raise PendubotError(f"controller must be a controller design, got {type(controller).__name__}")
-    n = step_count(duration, dt)
-    dt = float(dt)
-    if method not in _k.METHODS:
-        raise PendubotError(f"unknown method {method!r}; use one of {', '.join(_k.METHODS)}")
-    x0 = as_state(x0, "initial state x0")
     r = _record_every(record_every)
-    max_speed = require_positive("max_speed", max_speed)
-    disturbance = Disturbance.none() if disturbance is None else disturbance
-    if not isinstance(disturbance, Disturbance):
-        raise PendubotError("disturbance must be a Disturbance")
+    setup = prepare_run(plant, controller, duration, dt, method, x0, disturbance, imperfections,
+                        max_speed, r)
     ref = controller.reference
-    rec = np.empty((n // r + 1, len(_k.REC_COLUMNS)))
+    n = setup.n_steps
+    rec = np.empty((n // r + 1, _k.N_REC))
     acc = np.zeros(_k.N_ACC)
     n_rec, status, k_div = _k.run_closed_loop(
         plant.p, controller.LAW_ID, controller.law_params(), controller.initial_law_state(),
-        ref.w0.copy(), ref.transition(dt), ref.Q.copy(), x0, dt, n, _k.METHODS[method],
-        disturbance.as_array(), max_speed, r, rec, acc)
-    rec = rec[:n_rec]
-    config = {
-        "controller": controller.NAME,
-        "duration": float(duration),
-        "dt": dt,
-        "method": method,
-        "x0": x0.tolist(),
-        "record_every": r,
-        "max_speed": max_speed,
-        "disturbance": disturbance.to_dict(),
-        "reference": ref.to_dict(),
-        "plant_params": plant.params.to_dict(),
-        "design_params": controller.params.to_dict(),
-    }
+        ref.w0.copy(), ref.transition(setup.dt), ref.Q.copy(), setup.x0, setup.dt, n,
+        setup.method, setup.pulses, setup.config["max_speed"],
+        setup.imp, setup.rng, r, rec, acc)
+    return result_from_arrays(rec[:n_rec], acc, status, k_div, setup.dt, setup.config)
+
+
+def result_from_arrays(rec: np.ndarray, acc: np.ndarray, status: int, k_div: int, dt: float,
+                       config: dict) -> Result:
+    """Wrap one run's recorded rows ``rec`` (nrec, N_REC) and accumulators in a :class:`Result`."""
     return Result(t=rec[:, 0], x=rec[:, 1:5], u=rec[:, 5], tau=rec[:, 6], y_ref=rec[:, 7],
                   status="ok" if status == _k.STATUS_OK else "diverged",
                   diverged_at=None if k_div < 0 else k_div * dt, dt=dt, config=config,
-                  _metrics=metrics_from_accumulators(acc, dt, status, k_div))
+                  _metrics=metrics_from_accumulators(acc, dt, status, k_div),
+                  x_meas=rec[:, 8:12])

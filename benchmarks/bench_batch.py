@@ -1,0 +1,139 @@
+"""Single-run and batch throughput of the compiled closed loop (issue 3's targets).
+
+Run with ``.venv/bin/python benchmarks/bench_batch.py`` (``--quick`` for a short check,
+``--runs N``, ``--duration S`` to choose the batch).  Prints one table:
+
+- ns per Euler step of the TS closed loop, single run (the paper's 20 s scenario at
+  dt = 5e-5, no trajectory), after compilation, best of several runs;
+- the same with every imperfection on (torque limit, lag, delay, 1 kHz controller, encoders,
+  velocity estimation, noise, friction);
+- a Monte Carlo batch (``--runs`` runs of the paper scenario, plant parameters drawn +-10 %
+  uniformly, Fig. 8 disturbance) on 1 thread and on every thread: wall time, steps per
+  second in total, ns per step per thread, and the speed-up;
+- memory of a batch per run, without trajectories and with ``record_every`` = 1, 100.
+
+Targets (issue 3): <= 50 ns per step single run; 1,000 runs of the 20 s scenario (4e8 steps)
+in <= 6 s on 2 cores (7e7 steps/s); 2 cores >= 1.7x one core.  Timings depend on what else
+the machine is running: run it on an otherwise idle machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import os
+import platform
+import time
+
+import numba
+import numpy as np
+
+import pendubot as pb
+from pendubot.simulation import kernel as K
+
+
+def best_of(fn, repeats: int) -> float:
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def drawn_plants(nominal: pb.PendubotParams, runs: int, spread: float, seed: int):
+    rng = np.random.default_rng(seed)
+    names = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2")
+    out = []
+    for _ in range(runs):
+        f = 1.0 + spread * rng.uniform(-1.0, 1.0, len(names))
+        out.append(pb.Pendubot(dataclasses.replace(
+            nominal, **{n: getattr(nominal, n) * fi for n, fi in zip(names, f)})))
+    return out
+
+
+def steps_taken(batch: pb.BatchResult, n_steps: int) -> int:
+    d = batch.metrics["diverged_at"]
+    return int(np.sum(np.where(np.isnan(d), n_steps, np.round(d / batch.dt))))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=1000)
+    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--dt", type=float, default=5e-5)
+    ap.add_argument("--quick", action="store_true", help="100 runs of 2 s, fewer repeats")
+    args = ap.parse_args()
+    if args.quick:
+        args.runs, args.duration = 100, 2.0
+    repeats = 3 if args.quick else 5
+    plant = pb.Pendubot()
+    ts = pb.TSFuzzyRegulator.paper(plant)
+    n_single = pb.simulation.step_count(20.0, 5e-5)
+    cores = numba.config.NUMBA_NUM_THREADS
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+          f"numba {numba.__version__} ({cores} threads), python {platform.python_version()}")
+    rows = []
+
+    # -- single run ------------------------------------------------------------------------
+    t0 = time.perf_counter()
+    pb.simulate(plant, ts, duration=0.01, record_every=10 ** 6)
+    first = time.perf_counter() - t0
+    single = best_of(lambda: pb.simulate(plant, ts, duration=20.0, record_every=10 ** 6),
+                     repeats) / n_single * 1e9
+    rows.append(("single run, TS, paper scenario", f"{single:.1f} ns/step",
+                 "<= 50 ns/step", single <= 50))
+    real = pb.Imperfections(torque_limit=5.0, actuator_lag=0.002, input_delay=1e-3,
+                            controller_rate=1000.0, encoder_counts=4096, velocity_cutoff=100.0,
+                            angle_noise=1e-4, velocity_noise=1e-3, torque_noise=0.01,
+                            viscous_friction=0.005, coulomb_friction=0.005, seed=1)
+    pb.simulate(plant, ts, duration=0.01, imperfections=real)
+    imperfect = best_of(lambda: pb.simulate(plant, ts, duration=20.0, record_every=10 ** 6,
+                                            imperfections=real), repeats) / n_single * 1e9
+    rows.append(("single run, TS, every imperfection", f"{imperfect:.1f} ns/step", "", None))
+
+    # -- batch -----------------------------------------------------------------------------
+    plants = drawn_plants(plant.params, args.runs, 0.10, seed=2021)
+    n = pb.simulation.step_count(args.duration, args.dt)
+    kw = dict(duration=args.duration, dt=args.dt, disturbance=pb.Disturbance.paper())
+    pb.simulate_batch(plants[:2], ts, duration=0.01, dt=args.dt)  # compile / load
+    timing = {}
+    for threads in sorted({1, cores}):
+        t0 = time.perf_counter()
+        batch = pb.simulate_batch(plants, ts, threads=threads, **kw)
+        wall = time.perf_counter() - t0
+        steps = steps_taken(batch, n)
+        timing[threads] = (wall, steps)
+        rows.append((f"batch {args.runs} x {args.duration:g} s, {threads} thread(s)",
+                     f"{wall:.2f} s, {steps / wall:.3g} steps/s, "
+                     f"{wall * threads / steps * 1e9:.1f} ns/step/thread", "", None))
+    if cores > 1:
+        speedup = timing[1][0] / timing[cores][0]
+        rows.append((f"speed-up {cores} threads vs 1", f"{speedup:.2f}x", ">= 1.7x",
+                     speedup >= 1.7))
+    wall, steps = timing[cores]
+    rate = steps / wall
+    rows.append(("throughput, all threads", f"{rate:.3g} steps/s", ">= 7e7 steps/s", rate >= 7e7))
+    rows.append(("1000 x 20 s paper runs (4e8 steps), projected", f"{4e8 / rate:.1f} s",
+                 "<= 6 s", 4e8 / rate <= 6))
+    ok = int(np.sum(batch.ok))
+    rows.append(("runs that stayed bounded", f"{ok} / {args.runs}", "", None))
+
+    # -- memory ----------------------------------------------------------------------------
+    for r in (None, 100, 1):
+        nrec = 0 if r is None else n // r + 1
+        per_run = (nrec * K.N_REC + K.N_ACC + 3) * 8
+        rows.append((f"memory per run, record_every={r}", f"{per_run / 1024:.1f} KiB",
+                     "independent of duration" if r is None else "", None))
+
+    print(f"first call (compile or load from cache): {first:.2f} s")
+    w = max(len(r[0]) for r in rows)
+    print(f"{'measurement':<{w}}  {'result':<48} {'target':<24} met")
+    for name, value, target, met in rows:
+        flag = "" if met is None else ("yes" if met else "NO")
+        print(f"{name:<{w}}  {value:<48} {target:<24} {flag}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,373 @@
+"""Monte Carlo campaigns: many runs with drawn plant parameters, written in resumable chunks.
+
+A campaign is a :class:`MonteCarloSpec` (controller, number of runs, parameter spread, seed,
+scenario, success criteria).  Run ``i`` depends on ``(spec, i)`` only:
+
+* its random stream is ``SeedSequence(spec.seed, spawn_key=(i,))``; the first child draws the
+  plant parameters, the second gives the run's noise ``seed`` (recorded in ``runs.csv``);
+* parameters: each varied field is multiplied by a factor ``1 + spread * z`` with
+  ``z ~ U(-1, 1)`` (``distribution="uniform"``: every value within +-spread) or
+  ``z ~ N(0, 1)`` truncated to ``|z| <= 2`` (``distribution="normal"``: spread is one standard
+  deviation); a draw that gives an invalid parameter set (``lc1 > l1``) is drawn again from
+  the same stream, so the result is still a function of ``(seed, i)``;
+* the controller is designed on the nominal parameters (model mismatch is the point).
+
+So chunks can run in any order, on any machine, and a resumed or distributed campaign gives
+exactly the rows of an uninterrupted local one.  Files in the campaign directory::
+
+    campaign.json        the spec (a resume must match it)
+    chunks/chunk-NNNNNN.csv   one per chunk, each written atomically
+    runs.csv             all rows, in run order (written when every chunk is done)
+    summary.json         success rate and metric percentiles
+
+(``histograms.png``, the distributions of the main metrics, is drawn by
+:func:`pendubot.report.campaigns.montecarlo`.)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from ..errors import PendubotError, require_positive
+from ..io import atomic_write_text, prepare_out_dir, write_csv, write_json
+from ..model import PARAM_FIELDS, PendubotParams
+from .scenario import Scenario, SuccessCriteria
+
+__all__ = [
+    "MonteCarloSpec",
+    "DISTRIBUTIONS",
+    "VARIED_DEFAULT",
+    "draw_run",
+    "run_chunk",
+    "run_montecarlo",
+    "RUN_COLUMNS",
+    "summarize",
+]
+
+DISTRIBUTIONS = ("uniform", "normal")
+#: Physical parameters varied by default (``g`` is not uncertain).
+VARIED_DEFAULT = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2")
+#: Numeric metric columns of ``runs.csv`` (from ``Result.metrics()``).
+METRIC_COLUMNS = ("mean_abs_error", "rms_error", "max_abs_error", "max_abs_tau",
+                  "control_energy", "chattering", "q1_min", "q1_max",
+                  "mean_abs_error_second_half")
+RUN_COLUMNS = (("run", "seed") + PARAM_FIELDS + METRIC_COLUMNS
+               + ("diverged", "diverged_at", "success"))
+_MAX_REDRAWS = 1000
+
+
+@dataclass(frozen=True)
+class MonteCarloSpec:
+    """Everything that defines a campaign (and so must match on ``--resume``).
+
+    Attributes
+    ----------
+    controller : str
+        Controller name (``pendubot.control.registry``).
+    runs : int
+        Number of runs, >= 1.
+    spread : float
+        Relative spread of each varied parameter, ``0 <= spread < 1`` (0.1 = 10 %).
+    distribution : {"uniform", "normal"}
+        See the module docstring.
+    seed : int
+        Campaign seed, >= 0.
+    varied : tuple of str
+        Parameters drawn (the others stay nominal).
+    scenario : Scenario
+        Duration, step, solver, reference, disturbance and imperfections of every run.
+    criteria : SuccessCriteria
+        When a run counts as a success.
+    chunk_size : int
+        Runs per chunk file (the unit of atomic writing and of distribution).
+    nominal : PendubotParams
+        Nominal parameters (the controller's design model).
+    """
+
+    controller: str = "ts"
+    runs: int = 100
+    spread: float = 0.10
+    distribution: str = "uniform"
+    seed: int = 0
+    varied: tuple[str, ...] = VARIED_DEFAULT
+    scenario: Scenario = field(default_factory=Scenario)
+    criteria: SuccessCriteria = field(default_factory=SuccessCriteria)
+    chunk_size: int = 50
+    nominal: PendubotParams = field(default_factory=PendubotParams)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.runs, bool) or not isinstance(self.runs, (int, np.integer)) or self.runs < 1:
+            raise PendubotError(f"number of runs must be a whole number >= 1, got {self.runs!r}")
+        try:
+            spread = float(self.spread)
+        except (TypeError, ValueError):
+            raise PendubotError(f"spread must be a number, got {self.spread!r}") from None
+        if not (math.isfinite(spread) and 0.0 <= spread < 1.0):
+            raise PendubotError(f"spread must be at least 0 % and below 100 %, got "
+                                f"{spread * 100:g} %")
+        if self.distribution not in DISTRIBUTIONS:
+            raise PendubotError(f"unknown distribution {self.distribution!r}; use "
+                                f"{' or '.join(DISTRIBUTIONS)}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise PendubotError(f"seed must be a whole number >= 0, got {self.seed!r}")
+        bad = [v for v in self.varied if v not in PARAM_FIELDS]
+        if bad:
+            raise PendubotError(f"unknown parameter(s) to vary: {', '.join(bad)}")
+        if (isinstance(self.chunk_size, bool) or not isinstance(self.chunk_size, (int, np.integer))
+                or self.chunk_size < 1):
+            raise PendubotError(f"chunk size must be a whole number >= 1, got {self.chunk_size!r}")
+        object.__setattr__(self, "spread", spread)
+        object.__setattr__(self, "runs", int(self.runs))
+        object.__setattr__(self, "seed", int(self.seed))
+        object.__setattr__(self, "chunk_size", int(self.chunk_size))
+        object.__setattr__(self, "varied", tuple(self.varied))
+
+    @property
+    def n_chunks(self) -> int:
+        """Number of chunks."""
+        return -(-self.runs // self.chunk_size)
+
+    def chunk_range(self, k: int) -> tuple[int, int]:
+        """Runs ``[start, stop)`` of chunk ``k``."""
+        return k * self.chunk_size, min((k + 1) * self.chunk_size, self.runs)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly form (``campaign.json``)."""
+        return {
+            "controller": self.controller, "runs": self.runs, "spread": self.spread,
+            "distribution": self.distribution, "seed": self.seed, "varied": list(self.varied),
+            "scenario": self.scenario.to_dict(), "criteria": asdict(self.criteria),
+            "chunk_size": self.chunk_size, "nominal": self.nominal.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "MonteCarloSpec":
+        """Inverse of :meth:`to_dict`."""
+        d = dict(d)
+        d["varied"] = tuple(d["varied"])
+        d["scenario"] = Scenario.from_dict(d["scenario"])
+        crit = dict(d["criteria"])
+        d["criteria"] = SuccessCriteria(**crit)
+        d["nominal"] = PendubotParams.from_mapping(d["nominal"])
+        return cls(**d)
+
+
+def draw_run(spec: MonteCarloSpec, i: int) -> tuple[PendubotParams, int]:
+    """Plant parameters and noise seed of run ``i`` (a function of ``(spec.seed, i)`` only)."""
+    ss_params, ss_noise = np.random.SeedSequence(spec.seed, spawn_key=(int(i),)).spawn(2)
+    rng = np.random.default_rng(ss_params)
+    noise_seed = int(ss_noise.generate_state(1, dtype=np.uint32)[0])
+    nominal = spec.nominal.to_dict()
+    for _ in range(_MAX_REDRAWS):
+        if spec.distribution == "uniform":
+            z = rng.uniform(-1.0, 1.0, size=len(spec.varied))
+        else:
+            z = rng.standard_normal(size=len(spec.varied))
+            while np.any(np.abs(z) > 2.0):
+                bad = np.abs(z) > 2.0
+                z[bad] = rng.standard_normal(size=int(bad.sum()))
+        values = dict(nominal)
+        for name, zi in zip(spec.varied, z):
+            values[name] = nominal[name] * (1.0 + spec.spread * zi)
+        try:
+            return PendubotParams(**values), noise_seed
+        except PendubotError:
+            continue
+    raise PendubotError(f"run {i}: no valid parameter set in {_MAX_REDRAWS} draws "
+                        "(the spread makes lc1 > l1 too likely)")
+
+
+def run_chunk(spec_dict: dict[str, Any], start: int, stop: int) -> np.ndarray:
+    """Rows of ``runs.csv`` for runs ``start .. stop-1``, shape (stop - start, len(RUN_COLUMNS)).
+
+    Takes the spec as a plain dict so that it ships to Dask workers unchanged.
+    """
+    from ..control.registry import make_controller
+    from ..model import Pendubot
+
+    spec = MonteCarloSpec.from_dict(spec_dict)
+    sc = spec.scenario
+    design = make_controller(spec.controller, Pendubot(spec.nominal), sc.reference())
+    draws = [draw_run(spec, i) for i in range(start, stop)]
+    metrics = sc.run_many(design, [p for p, _ in draws], [s for _, s in draws])
+    rows = np.empty((stop - start, len(RUN_COLUMNS)))
+    for r, (i, (params, seed), m) in enumerate(zip(range(start, stop), draws, metrics)):
+        ok = spec.criteria.success(m, sc)
+        rows[r] = ([i, seed] + [getattr(params, f) for f in PARAM_FIELDS]
+                   + [m[c] for c in METRIC_COLUMNS]
+                   + [m["status"] != "ok", np.nan if m["diverged_at"] is None else m["diverged_at"],
+                      ok])
+    return rows
+
+
+def _chunk_path(out: Path, k: int) -> Path:
+    return out / "chunks" / f"chunk-{k:06d}.csv"
+
+
+def _read_chunk(path: Path, expected_rows: int) -> np.ndarray | None:
+    try:
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (OSError, ValueError):
+        return None
+    if data.shape != (expected_rows, len(RUN_COLUMNS)):
+        return None
+    return data
+
+
+def summarize(rows: np.ndarray, spec: MonteCarloSpec) -> dict[str, Any]:
+    """Success rate and percentiles (5, 25, 50, 75, 95) of every metric over all finite values."""
+    col = {c: j for j, c in enumerate(RUN_COLUMNS)}
+    out: dict[str, Any] = {
+        "runs": int(rows.shape[0]),
+        "success_rate": float(np.mean(rows[:, col["success"]])) if rows.size else float("nan"),
+        "diverged": int(np.sum(rows[:, col["diverged"]])),
+        "percentiles": {},
+        "spec": spec.to_dict(),
+    }
+    for c in METRIC_COLUMNS:
+        v = rows[:, col[c]]
+        v = v[np.isfinite(v)]
+        out["percentiles"][c] = (
+            {f"p{q}": float(np.percentile(v, q)) for q in (5, 25, 50, 75, 95)} if v.size else None)
+    return out
+
+
+class _Progress:
+    """A one-line progress bar with rate and ETA on stderr (tqdm when available)."""
+
+    def __init__(self, total: int, done: int, enabled: bool) -> None:
+        self.enabled = enabled
+        self.bar = None
+        if enabled:
+            try:
+                from tqdm import tqdm
+                self.bar = tqdm(total=total, initial=done, unit="run", desc="montecarlo",
+                                file=sys.stderr, dynamic_ncols=True)
+            except ImportError:  # pragma: no cover - tqdm is a dependency
+                self.bar = None
+
+    def update(self, n: int) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _connect(scheduler: str, timeout: float):
+    try:
+        from dask.distributed import Client
+    except ImportError:  # pragma: no cover - distributed is a dependency
+        raise PendubotError("--scheduler needs dask.distributed (pip install distributed)") from None
+    try:
+        return Client(scheduler, timeout=timeout)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise PendubotError(f"cannot reach the Dask scheduler at {scheduler} within "
+                            f"{timeout:g} s ({type(exc).__name__})") from None
+
+
+def run_montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, *, resume: bool = False,
+                   scheduler: str | None = None, progress: bool = True,
+                   connect_timeout: float = 5.0,
+                   on_chunk: Callable[[int], None] | None = None) -> dict[str, Any]:
+    """Run (or resume) a campaign into ``out``; returns the summary.
+
+    Parameters
+    ----------
+    spec : MonteCarloSpec
+    out : path
+        Campaign directory.
+    resume : bool
+        Continue a campaign whose ``campaign.json`` in ``out`` equals ``spec``; chunks already
+        written are kept, the rest run.
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (``tcp://host:8786``); chunks run there.
+        Without it, chunks run in this process on all local cores.
+    progress : bool
+        Show a progress bar with an ETA on stderr.
+    connect_timeout : float
+        Seconds to wait for the scheduler before giving up with a clear error.
+    on_chunk : callable, optional
+        Called with the chunk index after each chunk is written (used by tests to interrupt).
+    """
+    out = prepare_out_dir(out)
+    meta = out / "campaign.json"
+    spec_dict = spec.to_dict()
+    # Connect first: an unreachable scheduler must leave the directory untouched.
+    client = _connect(scheduler, connect_timeout) if scheduler is not None else None
+    try:
+        return _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk) -> dict[str, Any]:
+    if meta.exists():
+        try:
+            old = json.loads(meta.read_text())
+        except (OSError, ValueError):
+            raise PendubotError(f"{meta} is unreadable; use another output directory") from None
+        if not resume:
+            raise PendubotError(f"{out} already holds a campaign; pass --resume to continue it "
+                                "or choose another directory")
+        if old != json.loads(json.dumps(spec_dict)):
+            diff = sorted(k for k in set(old) | set(spec_dict) if old.get(k) != json.loads(
+                json.dumps(spec_dict)).get(k))
+            raise PendubotError(f"cannot resume: {out} was written with other settings "
+                                f"({', '.join(diff)} differ)")
+    else:
+        if resume:
+            raise PendubotError(f"nothing to resume: {out} holds no campaign.json")
+        if (out / "runs.csv").exists() or (out / "chunks").exists():
+            raise PendubotError(f"{out} holds results of another campaign; choose another directory")
+        atomic_write_text(meta, json.dumps(spec_dict, indent=2) + "\n")
+    (out / "chunks").mkdir(exist_ok=True)
+
+    chunks: dict[int, np.ndarray] = {}
+    for k in range(spec.n_chunks):
+        a, b = spec.chunk_range(k)
+        path = _chunk_path(out, k)
+        if path.exists():
+            data = _read_chunk(path, b - a)
+            if data is not None:
+                chunks[k] = data
+    pending = [k for k in range(spec.n_chunks) if k not in chunks]
+    bar = _Progress(spec.runs, sum(len(v) for v in chunks.values()), progress)
+
+    def store(k: int, rows: np.ndarray) -> None:
+        write_csv(_chunk_path(out, k), RUN_COLUMNS, rows)
+        chunks[k] = rows
+        bar.update(rows.shape[0])
+        if on_chunk is not None:
+            on_chunk(k)
+
+    try:
+        if client is None:
+            for k in pending:
+                store(k, run_chunk(spec_dict, *spec.chunk_range(k)))
+        else:
+            from dask.distributed import as_completed
+
+            futures = {client.submit(run_chunk, spec_dict, *spec.chunk_range(k), pure=False): k
+                       for k in pending}
+            for fut in as_completed(futures):
+                store(futures[fut], fut.result())
+    finally:
+        bar.close()
+
+    rows = np.vstack([chunks[k] for k in range(spec.n_chunks)])
+    write_csv(out / "runs.csv", RUN_COLUMNS, rows)
+    summary = summarize(rows, spec)
+    write_json(out / "summary.json", summary)
+    return summary

@@ -1,0 +1,116 @@
+"""One comparison of every controller of the package on the same scenarios (issue 4, item 6).
+
+Scenarios (all on the paper's reference, 20 s at dt = 5e-5 with Euler, upright start, the
+controller designed on Table 1):
+
+``nominal``
+    the paper's ideal plant;
+``disturbed``
+    with :meth:`pendubot.Disturbance.paper` (shoulder-torque pulses at 4 s and 8 s);
+``mismatch``
+    the plant 10 % off the model: every physical parameter but ``g`` multiplied by 1.1 in the
+    plant only (``lc1 <= l1`` still holds);
+``torque_limit``
+    the shoulder torque saturated at ``TORQUE_LIMIT`` = 5 N m (below the TS law's start-up
+    peak of about 8 N m).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+from ..model import Pendubot, PendubotParams
+from ..simulation import Result
+from .scenario import Scenario
+
+__all__ = ["COMPARISON_SCENARIOS", "TORQUE_LIMIT", "MISMATCH_FACTOR", "Comparison",
+           "compare_controllers"]
+
+TORQUE_LIMIT = 5.0  # [N m]
+MISMATCH_FACTOR = 1.1
+COMPARISON_SCENARIOS = ("nominal", "disturbed", "mismatch", "torque_limit")
+
+
+def _plant_and_scenario(name: str, base: Scenario,
+                        nominal: PendubotParams) -> tuple[PendubotParams, Scenario]:
+    if name == "nominal":
+        return nominal, base
+    if name == "disturbed":
+        return nominal, base.replace(disturbance="paper")
+    if name == "mismatch":
+        fields = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2")
+        return nominal.scaled({f: MISMATCH_FACTOR for f in fields}), base
+    if name == "torque_limit":
+        return nominal, base.replace(imperfections={"torque_limit": TORQUE_LIMIT})
+    raise ValueError(name)  # pragma: no cover - names come from COMPARISON_SCENARIOS
+
+
+@dataclass(frozen=True, eq=False)
+class Comparison:
+    """Results of every (scenario, controller) pair.
+
+    Attributes
+    ----------
+    controllers : tuple of str
+    scenarios : tuple of str
+    results : dict
+        ``(scenario, controller) -> Result`` (trajectories decimated by ``record_every``;
+        metrics over every step).
+    errors : dict
+        ``controller -> message`` for a controller whose design was refused.
+    """
+
+    controllers: tuple[str, ...]
+    scenarios: tuple[str, ...]
+    results: Mapping[tuple[str, str], Result]
+    errors: Mapping[str, str]
+
+    def table(self) -> list[dict[str, Any]]:
+        """One row per pair: scenario, controller and its metrics."""
+        return [{"scenario": s, "controller": c, **self.results[s, c].metrics()}
+                for s in self.scenarios for c in self.controllers if (s, c) in self.results]
+
+
+def compare_controllers(controllers: Sequence[str] | None = None, *,
+                        scenarios: Sequence[str] = COMPARISON_SCENARIOS,
+                        base: Scenario | None = None, nominal: PendubotParams | None = None,
+                        record_every: int = 100) -> Comparison:
+    """Run every controller on every scenario of the module docstring.
+
+    Parameters
+    ----------
+    controllers : sequence of str, optional
+        Names in :mod:`pendubot.control.registry` (default: all of them).
+    scenarios : sequence of str
+        A subset of ``COMPARISON_SCENARIOS``.
+    base : Scenario
+        The nominal scenario (default: the paper's).
+    nominal : PendubotParams
+        Design model (Table 1).
+    record_every : int
+        Trajectory decimation for the figures.
+    """
+    from ..control.registry import CONTROLLERS, make_controller
+    from ..errors import PendubotError
+
+    names = tuple(CONTROLLERS) if controllers is None else tuple(controllers)
+    bad = [s for s in scenarios if s not in COMPARISON_SCENARIOS]
+    if bad:
+        raise PendubotError(f"unknown comparison scenario(s) {', '.join(bad)}; "
+                            f"known: {', '.join(COMPARISON_SCENARIOS)}")
+    base = Scenario() if base is None else base
+    nominal = PendubotParams() if nominal is None else nominal
+    results: dict[tuple[str, str], Result] = {}
+    errors: dict[str, str] = {}
+    for c in names:
+        try:
+            design = make_controller(c, Pendubot(nominal), base.reference())
+        except PendubotError as exc:
+            errors[c] = str(exc)
+            continue
+        for s in scenarios:
+            params, sc = _plant_and_scenario(s, base, nominal)
+            results[s, c] = sc.run(Pendubot(params), design, record_every=record_every)
+    return Comparison(tuple(c for c in names if c not in errors), tuple(scenarios), results,
+                      errors)

@@ -1,0 +1,231 @@
+r"""Metrics of a recorded trajectory, optionally over a time window.
+
+The compiled loop accumulates the metrics of a whole run on the fly
+(:func:`pendubot.simulation.result.metrics_from_accumulators`, definitions in the docstring of
+:mod:`pendubot.simulation.result`).  This module computes the same quantities from the recorded
+arrays of a :class:`~pendubot.Result`, so that a user can take them over part of a run (e.g.
+the last 10 s, after the transient).  With ``record_every = 1`` and no window they equal
+``Result.metrics()`` to rounding; with ``record_every = N`` they are the same sums over every
+N-th step (rows spaced ``N dt`` apart), an approximation.
+
+Definitions (``simulation/result.py``), with ``e_k = q2(t_k) - y_ref(t_k)`` and the sums over
+the ``n`` steps ``k`` that were taken (a step is a row whose torque was applied over
+``[t_k, t_k + dt)``; the last row of a run that ended normally is the final state, not a
+step)::
+
+    mean_abs_error   (1/n) sum |e_k|                                      [rad]
+    rms_error        sqrt((1/n) sum e_k^2)                                [rad]
+    max_abs_error    max |e_k|                                            [rad]
+    max_abs_tau      max |tau_k|                                          [N m]
+    control_energy   sum tau_k^2 dt                                       [N^2 m^2 s]
+    chattering       sum_{k >= 1} |u_k - u_{k-1}| / (n dt)                [N m / s]
+    q1_min, q1_max   extrema of q1 over the states reached                [rad]
+
+A window ``(t_from, t_to)`` [s] keeps the states with ``t_from <= t_k <= t_to`` (for the
+extrema of ``q1``) and, among them, the steps (for everything else); the total variation of
+``chattering`` runs over consecutive steps inside the window.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import PendubotError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..simulation import Result
+
+__all__ = [
+    "TRAJECTORY_METRICS",
+    "mean_abs_error",
+    "rms_error",
+    "max_abs_error",
+    "max_abs_tau",
+    "control_energy",
+    "chattering",
+    "trajectory_metrics",
+    "result_metrics",
+]
+
+#: Keys of :func:`trajectory_metrics` (a subset of ``Result.metrics()``, same definitions).
+TRAJECTORY_METRICS = ("mean_abs_error", "rms_error", "max_abs_error", "max_abs_tau",
+                      "control_energy", "chattering", "q1_min", "q1_max")
+
+
+def _vector(name: str, values) -> np.ndarray:
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.ndim != 1:
+        raise PendubotError(f"{name} must be one-dimensional, got shape {arr.shape}")
+    return arr
+
+
+def mean_abs_error(error) -> float:
+    """``(1/n) sum |e_k|`` [rad] over the steps, the paper's "average tracking error".
+
+    Parameters
+    ----------
+    error : array_like, shape (n,)
+        Tracking errors ``q2 - y_ref`` of the steps [rad].
+    """
+    e = _vector("error", error)
+    return float(np.mean(np.abs(e))) if e.size else math.nan
+
+
+def rms_error(error) -> float:
+    """``sqrt((1/n) sum e_k^2)`` [rad]; ``error`` of shape (n,) [rad]."""
+    e = _vector("error", error)
+    return float(math.sqrt(np.mean(e * e))) if e.size else math.nan
+
+
+def max_abs_error(error) -> float:
+    """``max |e_k|`` [rad]; ``error`` of shape (n,) [rad] (0 for no step, as in the loop)."""
+    e = _vector("error", error)
+    return float(np.max(np.abs(e))) if e.size else 0.0
+
+
+def max_abs_tau(tau) -> float:
+    """``max |tau_k|`` [N m]; ``tau`` of shape (n,) [N m] (0 for no step, as in the loop)."""
+    t = _vector("tau", tau)
+    return float(np.max(np.abs(t))) if t.size else 0.0
+
+
+def control_energy(tau, dt: float) -> float:
+    """``sum tau_k^2 dt`` [N^2 m^2 s]: the integral of ``tau^2`` with ``tau`` held per step.
+
+    Parameters
+    ----------
+    tau : array_like, shape (n,)
+        Applied torques of the steps [N m].
+    dt : float
+        Time each torque is held [s].
+    """
+    t = _vector("tau", tau)
+    return float(np.sum(t * t) * dt)
+
+
+def chattering(u, dt: float) -> float:
+    """Total variation of ``u`` per second, ``sum_{k>=1} |u_k - u_{k-1}| / (n dt)`` [N m/s].
+
+    Parameters
+    ----------
+    u : array_like, shape (n,)
+        Controller outputs of consecutive steps [N m].
+    dt : float
+        Time between them [s].
+    """
+    v = _vector("u", u)
+    if not v.size:
+        return math.nan
+    return float(np.sum(np.abs(np.diff(v))) / (v.size * dt))
+
+
+def _window_mask(t: np.ndarray, window, spacing: float) -> np.ndarray:
+    if window is None:
+        return np.ones(t.shape, dtype=bool)
+    try:
+        t_from, t_to = (float(v) for v in window)
+    except (TypeError, ValueError):
+        raise PendubotError(f"window must be two times (t_from, t_to) in s, got {window!r}") \
+            from None
+    if not (math.isfinite(t_from) and math.isfinite(t_to)) or t_to <= t_from:
+        raise PendubotError(f"window must have finite t_from < t_to, got ({t_from:g}, {t_to:g})")
+    slack = 1e-9 * spacing  # t_k = k dt is rounded; keep a row that lies on a boundary
+    return (t >= t_from - slack) & (t <= t_to + slack)
+
+
+def trajectory_metrics(t, x, u, tau, y_ref, *, dt: float, n_steps: int | None = None,
+                       window=None) -> dict[str, float]:
+    """The metrics of the module docstring from recorded arrays.
+
+    Parameters
+    ----------
+    t : array_like, shape (nrec,)
+        Row times [s], increasing.
+    x : array_like, shape (nrec, 4)
+        States ``[q1, q2, dq1, dq2]`` [rad, rad, rad/s, rad/s].
+    u, tau, y_ref : array_like, shape (nrec,)
+        Controller output [N m], applied torque [N m], reference for ``q2`` [rad].
+    dt : float
+        Time between consecutive rows [s] (the step, for ``record_every = 1``).
+    n_steps : int, optional
+        How many leading rows are steps; default ``nrec - 1`` (a run that ended normally,
+        whose last row is the final state).
+    window : (float, float), optional
+        ``(t_from, t_to)`` [s]; default the whole trajectory.
+
+    Returns
+    -------
+    dict
+        ``TRAJECTORY_METRICS`` keys to floats.
+
+    Raises
+    ------
+    PendubotError
+        On inconsistent shapes, a bad window, or a window holding no step.
+    """
+    t = _vector("t", t)
+    nrec = t.size
+    x = np.asarray(x, dtype=np.float64)
+    if x.shape != (nrec, 4):
+        raise PendubotError(f"x must have shape ({nrec}, 4), got {x.shape}")
+    u, tau, y_ref = (_vector(n, v) for n, v in (("u", u), ("tau", tau), ("y_ref", y_ref)))
+    if not (u.size == tau.size == y_ref.size == nrec):
+        raise PendubotError("t, x, u, tau and y_ref must have the same number of rows")
+    dt = float(dt)
+    if not math.isfinite(dt) or dt <= 0:
+        raise PendubotError(f"dt must be finite and > 0, got {dt!r}")
+    n_steps = max(nrec - 1, 0) if n_steps is None else int(n_steps)
+    if not 0 <= n_steps <= nrec:
+        raise PendubotError(f"n_steps must lie in [0, {nrec}], got {n_steps}")
+    inside = _window_mask(t, window, dt)
+    steps = inside.copy()
+    steps[n_steps:] = False
+    if not steps.any():
+        raise PendubotError(f"window {window!r} holds no step of the trajectory "
+                            f"(t from {t[0] if nrec else 0:g} s to {t[-1] if nrec else 0:g} s)")
+    e = x[steps, 1] - y_ref[steps]
+    q1 = x[inside, 0]
+    return {
+        "mean_abs_error": mean_abs_error(e),
+        "rms_error": rms_error(e),
+        "max_abs_error": max_abs_error(e),
+        "max_abs_tau": max_abs_tau(tau[steps]),
+        "control_energy": control_energy(tau[steps], dt),
+        "chattering": chattering(u[steps], dt),
+        "q1_min": float(np.min(q1)),
+        "q1_max": float(np.max(q1)),
+    }
+
+
+def result_metrics(result: "Result", window=None) -> dict[str, float]:
+    """:func:`trajectory_metrics` of a :class:`~pendubot.Result`.
+
+    The steps are the rows before the end of the run (its ``duration``, or ``diverged_at``
+    for a run that diverged); rows are ``record_every * dt`` apart.
+
+    Parameters
+    ----------
+    result : Result
+    window : (float, float), optional
+        ``(t_from, t_to)`` [s], e.g. ``(10, 20)`` for the last 10 s of the paper run.
+
+    Returns
+    -------
+    dict
+        ``TRAJECTORY_METRICS`` keys to floats; equal to ``result.metrics()`` (to rounding)
+        for ``record_every = 1`` and no window.
+    """
+    dt = float(result.dt)
+    every = int(result.config.get("record_every", 1))
+    if result.diverged_at is not None:
+        t_end = float(result.diverged_at)
+    else:
+        t_end = float(result.config.get("duration", result.t[-1] if result.t.size else 0.0))
+    k_end = int(round(t_end / dt))
+    k = np.rint(np.asarray(result.t) / dt).astype(np.int64)
+    n_steps = int(np.count_nonzero(k < k_end))
+    return trajectory_metrics(result.t, result.x, result.u, result.tau, result.y_ref,
+                              dt=dt * every, n_steps=n_steps, window=window)

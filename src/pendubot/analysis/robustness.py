@@ -1,0 +1,213 @@
+"""Robustness benchmark for tracking controllers (issue 3, item 5).
+
+Adapted to tracking from the categories of the robustness benchmark of the open-source
+``double_pendulum`` project (DFKI underactuated lab: model parameters, velocity-measurement
+noise, torque noise, torque responsiveness, time delay, perturbations).  Every run is the
+benchmark's scenario (default: the paper's, 20 s at dt = 5e-5 with Euler) with ONE imperfection
+of ONE category, the controller designed on the nominal model:
+
+``model``
+    each physical parameter ``m1 m2 l1 lc1 lc2 I1 I2`` alone scaled by
+    0.75, 0.80, ..., 1.25 (without 1.00) in the plant only (70 runs, less those that are
+    not a physical arm: with Table 1, ``l1 x 0.75 < lc1`` is left out);
+``velocity_noise``
+    Gaussian noise on both measured joint velocities, sigma in ``VELOCITY_NOISE`` [rad/s];
+``torque_noise``
+    Gaussian noise on the applied shoulder torque, sigma in ``TORQUE_NOISE`` [N m];
+``actuator_lag``
+    a first-order actuator lag, time constants in ``LAG`` [s] (the torque response);
+``delay``
+    a pure input delay, ``DELAY`` [s];
+``perturbation``
+    ``N_PERTURBATION`` runs, each with four random shoulder-torque pulses (onset uniform in
+    the run's 10 %-90 %, 0.1 s long, amplitude uniform in +-[0.5, 2] N m, random sign).
+
+A run succeeds by :class:`~pendubot.analysis.scenario.SuccessCriteria` (status ok, q1 in its
+band, torque within the limit, second-half mean |q2 - y_ref| under the threshold).  The score
+of a category is its fraction of successful runs; the overall score is the mean of the six.
+Noise seeds and perturbations derive from ``numpy.random.SeedSequence(seed)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import PendubotError
+from ..model import Pendubot, PendubotParams
+from ..simulation import Disturbance, TorquePulse
+from .scenario import Scenario, SuccessCriteria
+
+__all__ = ["CATEGORIES", "RobustnessRun", "RobustnessResult", "robustness_runs",
+           "run_robustness"]
+
+CATEGORIES = ("model", "velocity_noise", "torque_noise", "actuator_lag", "delay", "perturbation")
+MODEL_PARAMETERS = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2")
+MODEL_FACTORS = tuple(round(f, 2) for f in np.linspace(0.75, 1.25, 11) if abs(f - 1) > 1e-9)
+VELOCITY_NOISE = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 2.0)
+TORQUE_NOISE = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 2.0)
+LAG = (0.001, 0.002, 0.005, 0.01, 0.015, 0.02, 0.03, 0.05, 0.075, 0.1)
+DELAY = (0.0005, 0.001, 0.002, 0.005, 0.01, 0.015, 0.02, 0.03, 0.05, 0.1)
+N_PERTURBATION = 10
+
+
+@dataclass(frozen=True)
+class RobustnessRun:
+    """One run of the benchmark.
+
+    Attributes
+    ----------
+    category : str
+    parameter : str
+        What was changed (a parameter name, ``sigma``, ``T``, ``delay``, ``pulses``).
+    level : float
+        Its value (factor, [rad/s], [N m], [s], or the perturbation index).
+    plant : PendubotParams
+    imperfections : dict
+    disturbance : Disturbance
+    """
+
+    category: str
+    parameter: str
+    level: float
+    plant: PendubotParams
+    imperfections: dict
+    disturbance: Disturbance
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "level", float(self.level))
+
+
+@dataclass(frozen=True, eq=False)
+class RobustnessResult:
+    """Outcome of :func:`run_robustness` for one controller.
+
+    Attributes
+    ----------
+    controller : str
+    runs : tuple of RobustnessRun
+    metrics : tuple of dict
+        ``Result.metrics()`` of each run.
+    success : ndarray of bool, shape (nruns,)
+    scores : dict
+        Category -> fraction of successful runs, plus ``"overall"`` (their mean).
+    """
+
+    controller: str
+    runs: tuple[RobustnessRun, ...]
+    metrics: tuple[dict, ...]
+    success: np.ndarray
+    scores: dict[str, float] = field(default_factory=dict)
+    failures: tuple = ()
+
+    def table(self) -> list[dict[str, Any]]:
+        """One row per run: category, parameter, level, success and the main metrics."""
+        rows = []
+        for r, m, ok in zip(self.runs, self.metrics, self.success):
+            rows.append({"category": r.category, "parameter": r.parameter, "level": r.level,
+                         "success": bool(ok), "status": m["status"],
+                         "mean_abs_error_second_half": m["mean_abs_error_second_half"],
+                         "max_abs_tau": m["max_abs_tau"], "q1_min": m["q1_min"],
+                         "q1_max": m["q1_max"], "diverged_at": m["diverged_at"],
+                         "failure": "" if ok else (self.failures[len(rows)] if self.failures
+                                                   else "")})
+        return rows
+
+    def failure_counts(self) -> dict[str, int]:
+        """How many runs failed for each reason (:meth:`SuccessCriteria.failure`)."""
+        out: dict[str, int] = {}
+        for f in self.failures:
+            if f:
+                out[f] = out.get(f, 0) + 1
+        return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+
+def robustness_runs(scenario: Scenario, nominal: PendubotParams, seed: int = 0,
+                    categories: tuple[str, ...] = CATEGORIES) -> list[RobustnessRun]:
+    """The list of runs of the benchmark (module docstring), deterministic in ``seed``."""
+    bad = [c for c in categories if c not in CATEGORIES]
+    if bad:
+        raise PendubotError(f"unknown robustness categories {', '.join(bad)}; "
+                            f"known: {', '.join(CATEGORIES)}")
+    base = dict(scenario.imperfections)
+    scen_dist = scenario.disturbance_object()
+    runs: list[RobustnessRun] = []
+    for cat in categories:
+        if cat == "model":
+            for name in MODEL_PARAMETERS:
+                for f in MODEL_FACTORS:
+                    try:
+                        plant = nominal.scaled({name: f})
+                    except PendubotError:  # e.g. l1 x 0.75 < lc1: not a physical arm
+                        continue
+                    runs.append(RobustnessRun(cat, name, f, plant, base, scen_dist))
+        elif cat == "velocity_noise":
+            runs += [RobustnessRun(cat, "sigma", s, nominal, {**base, "velocity_noise": s},
+                                   scen_dist) for s in VELOCITY_NOISE]
+        elif cat == "torque_noise":
+            runs += [RobustnessRun(cat, "sigma", s, nominal, {**base, "torque_noise": s},
+                                   scen_dist) for s in TORQUE_NOISE]
+        elif cat == "actuator_lag":
+            runs += [RobustnessRun(cat, "T", s, nominal, {**base, "actuator_lag": s}, scen_dist)
+                     for s in LAG]
+        elif cat == "delay":
+            dt = scenario.dt
+            runs += [RobustnessRun(cat, "delay", round(d / dt) * dt, nominal,
+                                   {**base, "input_delay": round(d / dt) * dt}, scen_dist)
+                     for d in DELAY]
+        elif cat == "perturbation":
+            rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1,)))
+            T = scenario.duration
+            for j in range(N_PERTURBATION):
+                starts = np.sort(rng.uniform(0.1 * T, 0.9 * T, size=4))
+                amps = rng.uniform(0.5, 2.0, size=4) * rng.choice([-1.0, 1.0], size=4)
+                pulses = tuple(scen_dist.pulses) + tuple(
+                    TorquePulse(float(s), 0.1, float(a)) for s, a in zip(starts, amps))
+                runs.append(RobustnessRun(cat, "pulses", float(j), nominal, base,
+                                          Disturbance(pulses)))
+    return runs
+
+
+def run_robustness(controller: str, *, scenario: Scenario | None = None,
+                   criteria: SuccessCriteria | None = None,
+                   nominal: PendubotParams | None = None, seed: int = 0,
+                   categories: tuple[str, ...] = CATEGORIES,
+                   options: dict | None = None) -> RobustnessResult:
+    """Run the benchmark for the controller registered as ``controller``.
+
+    Parameters
+    ----------
+    controller : str
+        Name in :mod:`pendubot.control.registry`.
+    scenario : Scenario
+        Base scenario (default: the paper's).
+    criteria : SuccessCriteria
+        Success test (defaults documented there).
+    nominal : PendubotParams
+        Design model (Table 1 by default).
+    seed : int
+        Seed of the noise and of the perturbations.
+    options : dict
+        Controller options (``make_controller``).
+    """
+    from ..control.registry import make_controller
+
+    scenario = Scenario() if scenario is None else scenario
+    criteria = SuccessCriteria() if criteria is None else criteria
+    nominal = PendubotParams() if nominal is None else nominal
+    design = make_controller(controller, Pendubot(nominal), scenario.reference(), **(options or {}))
+    runs = robustness_runs(scenario, nominal, seed, categories)
+    seeds = np.random.SeedSequence(seed, spawn_key=(2,)).generate_state(len(runs), np.uint32)
+    metrics = scenario.run_many(design, [r.plant for r in runs], [int(s) for s in seeds],
+                                disturbances=[r.disturbance for r in runs],
+                                imperfections=[r.imperfections for r in runs])
+    failures = tuple(criteria.failure(m) or "" for m in metrics)
+    success = np.array([not f for f in failures], dtype=bool)
+    cats = [r.category for r in runs]
+    scores = {c: float(np.mean([ok for ok, rc in zip(success, cats) if rc == c]))
+              for c in categories}
+    scores["overall"] = float(np.mean([scores[c] for c in categories]))
+    return RobustnessResult(controller, tuple(runs), tuple(metrics), success, scores, failures)

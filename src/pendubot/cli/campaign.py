@@ -1,0 +1,141 @@
+"""``pendubot montecarlo`` and ``pendubot robustness``: argument parsing only.
+
+``montecarlo`` is :func:`pendubot.report.campaigns.montecarlo` on a
+:class:`pendubot.analysis.campaign.MonteCarloSpec`; ``robustness`` is
+:func:`pendubot.report.campaigns.robustness`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Sequence
+
+from ..analysis.campaign import DISTRIBUTIONS, VARIED_DEFAULT, MonteCarloSpec
+from ..analysis.scenario import SuccessCriteria
+from ..control import CONTROLLERS
+from ..errors import PendubotError
+from ..io import prepare_out_dir
+from .options import add_scenario_options, params_from_file, scenario_from_args
+
+__all__ = ["add_commands", "parse_spread"]
+
+
+def parse_spread(text: str) -> float:
+    """``"10%"`` or ``"0.1"`` -> 0.1 (a fraction)."""
+    t = str(text).strip()
+    try:
+        v = float(t[:-1]) / 100.0 if t.endswith("%") else float(t)
+    except ValueError:
+        raise PendubotError(f"--spread must be a percentage like 10% or a fraction like 0.1, "
+                            f"got {text!r}") from None
+    return v
+
+
+def _add_criteria(p: argparse.ArgumentParser) -> None:
+    d = SuccessCriteria()
+    g = p.add_argument_group("success criteria")
+    g.add_argument("--max-error", type=float, default=d.max_error, metavar="RAD",
+                   help="threshold on the second-half mean |q2 - y_ref| [rad] (default %(default)g)")
+    g.add_argument("--max-torque", type=float, default=d.max_torque, metavar="NM",
+                   help="torque limit of a successful run [N m] (default %(default)g)")
+    g.add_argument("--q1-band", default=f"{d.q1_min:.6g},{d.q1_max:.6g}", metavar="LO,HI",
+                   help="band for q1 [rad] (default %(default)s: the TS membership support)")
+
+
+def _criteria(args: argparse.Namespace) -> SuccessCriteria:
+    parts = str(args.q1_band).split(",")
+    try:
+        lo, hi = (float(v) for v in parts)
+    except ValueError:
+        raise PendubotError(f"--q1-band must be two numbers LO,HI in rad, got {args.q1_band!r}") \
+            from None
+    return SuccessCriteria(q1_min=lo, q1_max=hi, max_torque=args.max_torque,
+                           max_error=args.max_error)
+
+
+def add_commands(sub, positive_int) -> None:
+    """Add ``montecarlo`` and ``robustness`` to the sub-parsers ``sub``."""
+    mc = sub.add_parser("montecarlo", help="Monte Carlo campaign over drawn plant parameters "
+                        "(chunked, resumable, local cores or a Dask cluster)")
+    mc.add_argument("--controller", required=True, choices=list(CONTROLLERS))
+    mc.add_argument("--runs", type=positive_int, required=True, metavar="N")
+    mc.add_argument("--spread", default="10%", metavar="P",
+                    help="relative spread of each varied parameter, 0 <= P < 100 %% "
+                         "(e.g. 10%% or 0.1; default %(default)s)")
+    mc.add_argument("--distribution", choices=DISTRIBUTIONS, default="uniform",
+                    help="uniform: factor 1 + P U(-1, 1); normal: 1 + P N(0, 1) truncated at "
+                         "2 sigma (default %(default)s)")
+    mc.add_argument("--vary", default=",".join(VARIED_DEFAULT), metavar="NAMES",
+                    help="comma-separated parameters to draw (default %(default)s)")
+    mc.add_argument("--seed", type=int, default=0, metavar="S",
+                    help="campaign seed: parameters and noise of run i follow from (S, i)")
+    mc.add_argument("--chunk-size", type=positive_int, default=50, metavar="N",
+                    help="runs per chunk file (default %(default)s)")
+    mc.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
+                    help="nominal parameters (the design model; Table 1 by default)")
+    mc.add_argument("--resume", action="store_true",
+                    help="continue the campaign in --out (its settings must match)")
+    mc.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (default: this "
+                         "machine's cores)")
+    mc.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
+                    help="seconds to wait for the scheduler (default %(default)g)")
+    mc.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_scenario_options(mc, seed=False)
+    _add_criteria(mc)
+    mc.add_argument("--out", required=True, type=Path, metavar="DIR")
+    mc.set_defaults(run=_cmd_montecarlo)
+
+    rb = sub.add_parser("robustness", help="robustness benchmark: parameters +-25 %%, noise, "
+                        "lag, delay, perturbations; score per category")
+    rb.add_argument("--controller", required=True, choices=list(CONTROLLERS) + ["all"],
+                    help="controller to score, or 'all'")
+    rb.add_argument("--seed", type=int, default=0, metavar="S")
+    add_scenario_options(rb, seed=False)
+    _add_criteria(rb)
+    rb.add_argument("--out", required=True, type=Path, metavar="DIR")
+    rb.set_defaults(run=_cmd_robustness)
+
+
+def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    from ..report.campaigns import montecarlo
+
+    if args.plant_params is not None:
+        raise PendubotError("montecarlo draws the plant parameters itself; use --params for the "
+                            "nominal parameters")
+    require = args.connect_timeout
+    if not (math.isfinite(require) and require > 0):
+        raise PendubotError(f"--connect-timeout must be > 0 s, got {require!r}")
+    spec = MonteCarloSpec(
+        controller=args.controller, runs=args.runs, spread=parse_spread(args.spread),
+        distribution=args.distribution, seed=args.seed,
+        varied=tuple(v.strip() for v in args.vary.split(",") if v.strip()),
+        scenario=scenario_from_args(args), criteria=_criteria(args),
+        chunk_size=args.chunk_size, nominal=params_from_file(args.params))
+    prepare_out_dir(args.out)
+    s = montecarlo(spec, args.out, resume=args.resume, scheduler=args.scheduler,
+                   progress=not args.no_progress, connect_timeout=args.connect_timeout)
+    p = s["percentiles"]["mean_abs_error"]
+    print(f"{spec.controller}: {s['runs']} runs, success rate {s['success_rate'] * 100:.1f} %, "
+          f"{s['diverged']} diverged")
+    if p:
+        print(f"  mean |e| median {p['p50']:.4g} rad (5-95 %: {p['p5']:.4g} .. {p['p95']:.4g})")
+    print(f"wrote {Path(args.out) / 'runs.csv'}, summary.json, histograms.png")
+    return 0
+
+
+def _cmd_robustness(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    from ..report.campaigns import robustness, robustness_markdown
+
+    if args.plant_params is not None:
+        raise PendubotError("robustness varies the plant itself; --plant-params does not apply")
+    names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
+    scenario = scenario_from_args(args)
+    criteria = _criteria(args)
+    prepare_out_dir(args.out)
+    results = robustness(names, args.out, scenario=scenario, criteria=criteria, seed=args.seed)
+    print(robustness_markdown(results))
+    print(f"wrote {Path(args.out) / 'robustness.csv'}, robustness.json, robustness.md and figures")
+    return 0

@@ -1,0 +1,347 @@
+"""The ``pendubot`` command: ``simulate``, ``design``, ``reproduce``, ``--version``.
+
+This module parses arguments and turns errors into messages, nothing else; every command is a
+thin call into the package:
+
+``pendubot simulate --controller NAME ... --out DIR``
+    :func:`pendubot.control.make_controller` then :func:`pendubot.simulate`; writes
+    ``DIR/trajectory.csv`` (columns ``t,q1,q2,dq1,dq2,u,tau,y_ref``: row ``k`` is the state
+    at ``t_k`` and the torques held over ``[t_k, t_{k+1})``, full double precision) and
+    ``DIR/metrics.json`` (``Result.metrics()`` and the whole configuration), both at once
+    through :func:`pendubot.io.result_dir`, and prints a short summary.
+``pendubot design --controller NAME ...``
+    prints ``design.describe()``.
+``pendubot reproduce --out DIR``
+    :func:`pendubot.report.reproduce` (section IV of the paper from one command).
+
+Controller names come from :data:`pendubot.control.CONTROLLERS`, switching functions from
+:data:`pendubot.control.SWITCHING`, integrators from the simulator and defaults from
+:data:`pendubot.simulation.DEFAULTS`: nothing is listed twice.
+
+Exit status: 0 success (a run that diverged is a result, not an error: see ``status``),
+2 bad input (one line ``pendubot: error: ...`` on stderr, no result files written),
+1 a command that is not available in this installation, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import inspect
+import math
+import re
+import shlex
+import sys
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from .. import __version__
+from ..control import CONTROLLERS, SWITCHING, ControllerDesign, make_controller
+from ..errors import PendubotError, require_positive
+from ..io import prepare_out_dir, result_dir, write_csv, write_json
+from ..model import Pendubot, PendubotParams, as_state
+from ..reference import Exosystem
+from ..simulation import DEFAULTS, Disturbance, Result, simulate, step_count
+from ..simulation.kernel import METHODS
+from .analysis import add_commands as add_analysis_commands
+from .campaign import add_commands as add_campaign_commands
+from .options import add_scenario_options, params_from_file, scenario_from_args
+
+__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_USAGE", "EXIT_UNAVAILABLE", "EXIT_INTERRUPTED"]
+
+EXIT_OK = 0
+EXIT_UNAVAILABLE = 1
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+PROG = "pendubot"
+
+TRAJECTORY_FILE = "trajectory.csv"
+#: Columns of trajectory.csv: those of :meth:`pendubot.Result.table`.
+TRAJECTORY_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "u", "tau", "y_ref")
+METRICS_FILE = "metrics.json"
+
+
+class _UsageError(Exception):
+    """An argparse usage error, reported as one line (exit status 2)."""
+
+
+class _Unavailable(Exception):
+    """A command whose implementation is missing from this installation (exit status 1)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors are exceptions, so that :func:`main` prints one line."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # No option of this tool starts with a digit, so "-1e-4" or "-0.5,0,0,0" is a value
+        # (argparse alone accepts only "-1" and "-1.5" as negative numbers).
+        self._negative_number_matcher = re.compile(r"^-\.?\d")
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise _UsageError(f"{message} (see '{self.prog} --help')")
+
+
+# -- argument types ---------------------------------------------------------------------------
+
+def _positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+# -- parser -----------------------------------------------------------------------------------
+
+def _controller_help() -> str:
+    return "; ".join(f"{name}: {spec.summary}" for name, spec in CONTROLLERS.items())
+
+
+def _add_model_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("controller, plant and reference")
+    g.add_argument("--controller", required=True, choices=list(CONTROLLERS),
+                   help=_controller_help())
+    g.add_argument("--switching", choices=list(SWITCHING), default=None,
+                   help="switching function of the sliding-mode law (controller default when "
+                        "omitted)")
+    g.add_argument("--phi", type=float, default=None, metavar="W",
+                   help="boundary-layer width of sat/tanh switching [1/s]")
+    g.add_argument("--amplitude", type=float, default=None, metavar="RAD",
+                   help="reference amplitude k of y_ref = k sin(omega t) [rad] (default: "
+                        "Exosystem.sine's)")
+    g.add_argument("--omega", type=float, default=None, metavar="RAD/S",
+                   help="reference frequency omega [rad/s] (default: Exosystem.sine's)")
+    g.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
+                   help="TOML file whose top-level keys are PendubotParams fields (m1, m2, l1, "
+                        "lc1, lc2, I1, I2, g); used for the plant and the design; missing keys "
+                        "keep Table 1 values")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``pendubot`` command."""
+    parser = _Parser(prog=PROG, description="The Pendubot and its tracking controllers "
+                     "(LACCEI 2021 paper, with the corrections of corrections.md).")
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    sim = sub.add_parser("simulate", help="simulate one closed loop and write its trajectory "
+                         "and metrics")
+    _add_model_options(sim)
+    add_scenario_options(sim)
+    g = sim.add_argument_group("output")
+    g.add_argument("--record-every", type=_positive_int, default=DEFAULTS["record_every"],
+                   metavar="N", help="write every N-th step to trajectory.csv (metrics use "
+                                     "every step; default: %(default)s)")
+    g.add_argument("--out", required=True, type=Path, metavar="DIR",
+                   help=f"output directory for {TRAJECTORY_FILE} and {METRICS_FILE}")
+    sim.set_defaults(run=_cmd_simulate)
+
+    des = sub.add_parser("design", help="print a controller design (rules, gains, A1/A2 checks)")
+    _add_model_options(des)
+    des.set_defaults(run=_cmd_design)
+
+    rep = sub.add_parser("reproduce", help="reproduce the paper's section IV (figures, metrics, "
+                         "report) into DIR")
+    rep.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory")
+    rep.add_argument("--duration", type=float, default=None, metavar="S",
+                     help="length of each run [s] (default: reproduce's)")
+    rep.add_argument("--dt", type=float, default=None, metavar="S",
+                     help="integration step [s] (default: reproduce's)")
+    rep.set_defaults(run=_cmd_reproduce)
+
+    add_campaign_commands(sub, _positive_int)
+    add_analysis_commands(sub)
+    return parser
+
+
+# -- building blocks (each a thin call into the package) --------------------------------------
+
+def _plant(args: argparse.Namespace) -> Pendubot:
+    """The design model (``--params``, Table 1 by default)."""
+    return Pendubot(params_from_file(args.params))
+
+
+def _reference(args: argparse.Namespace) -> tuple[Exosystem, dict[str, Any]]:
+    """The sine reference and its effective settings (defaults read from ``Exosystem.sine``)."""
+    given = {k: v for k, v in (("amplitude", args.amplitude), ("omega", args.omega))
+             if v is not None}
+    ref = Exosystem.sine(**given)
+    bound = inspect.signature(Exosystem.sine).bind(**given)
+    bound.apply_defaults()
+    return ref, {"kind": "sine", **bound.arguments, **ref.to_dict()}
+
+
+def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
+    return {k: v for k, v in (("switching", args.switching), ("phi", args.phi)) if v is not None}
+
+
+def _design(args: argparse.Namespace, plant: Pendubot, reference: Exosystem) -> ControllerDesign:
+    return make_controller(args.controller, plant, reference, **_controller_options(args))
+
+
+def _design_settings(design: ControllerDesign) -> dict[str, Any]:
+    """The design's scalar and small-array fields (for metrics.json)."""
+    out: dict[str, Any] = {}
+    if not dataclasses.is_dataclass(design):
+        return out
+    for f in dataclasses.fields(design):
+        if f.name.startswith("_") or f.name in ("params", "reference"):
+            continue
+        v = getattr(design, f.name)
+        if isinstance(v, (bool, int, float, str)) or v is None:
+            out[f.name] = v
+        elif isinstance(v, np.ndarray) and v.size <= 64:
+            out[f.name] = v.tolist()
+    return out
+
+
+# -- commands ---------------------------------------------------------------------------------
+
+def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    # Validate everything before running and before touching the output directory.
+    design_plant = _plant(args)
+    plant = design_plant if args.plant_params is None else Pendubot(
+        params_from_file(args.plant_params))
+    scenario = scenario_from_args(args)
+    reference, ref_settings = _reference(args)
+    design = _design(args, design_plant, reference)
+    prepare_out_dir(args.out)
+
+    res = simulate(plant, design, record_every=args.record_every,
+                   **scenario.simulate_kwargs())
+    table = res.table()
+    if table.shape[1] != len(TRAJECTORY_COLUMNS):  # pragma: no cover - a bug, not bad input
+        raise RuntimeError(f"Result.table() has {table.shape[1]} columns, expected "
+                           f"{', '.join(TRAJECTORY_COLUMNS)}")
+    metrics = res.metrics()
+    record = {
+        "command": shlex.join([PROG, *argv]),
+        "argv": [PROG, *argv],
+        "pendubot_version": __version__,
+        "status": metrics["status"],
+        "diverged_at": metrics["diverged_at"],
+        "metrics": metrics,
+        "config": res.config,
+        "controller": {"name": design.NAME, "options": _controller_options(args),
+                       "settings": _design_settings(design)},
+        "scenario": scenario.to_dict(),
+        "params": design_plant.params.to_dict(),
+        "params_file": None if args.params is None else str(args.params),
+        "plant_params": plant.params.to_dict(),
+        "plant_params_file": None if args.plant_params is None else str(args.plant_params),
+        "reference": ref_settings,
+        "trajectory": {"file": TRAJECTORY_FILE, "columns": list(TRAJECTORY_COLUMNS),
+                       "rows": int(res.t.size)},
+    }
+    try:
+        with result_dir(args.out) as stage:
+            write_csv(stage / TRAJECTORY_FILE, TRAJECTORY_COLUMNS, table)
+            write_json(stage / METRICS_FILE, record)
+    except OSError as exc:
+        raise PendubotError(f"cannot write results into {args.out}: "
+                            f"{exc.strerror or exc}") from None
+    print(_summary(args, res))
+    return EXIT_OK
+
+
+def _summary(args: argparse.Namespace, res: Result) -> str:
+    m = res.metrics()
+    c = res.config
+    lines = [
+        f"{args.controller}: {c['duration']:g} s at dt = {c['dt']:g} s ({c['method']}), "
+        f"disturbance {'none' if not c['disturbance']['pulses'] else 'pulses'}",
+        f"  status      {m['status']}",
+        f"  mean |e|    {m['mean_abs_error']:.6g} rad",
+        f"  max |e|     {m['max_abs_error']:.6g} rad",
+        f"  q1 range    [{m['q1_min']:.6g}, {m['q1_max']:.6g}] rad",
+        f"  max |tau|   {m['max_abs_tau']:.6g} N m",
+    ]
+    if m["diverged_at"] is not None:
+        lines.append(f"  diverged at t = {m['diverged_at']:.6g} s")
+    out = Path(args.out)
+    lines.append(f"wrote {out / TRAJECTORY_FILE} ({res.t.size} rows) and {out / METRICS_FILE}")
+    return "\n".join(lines)
+
+
+def _cmd_design(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    plant = _plant(args)
+    reference, _ = _reference(args)
+    print(_design(args, plant, reference).describe())
+    return EXIT_OK
+
+
+def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    options = {k: v for k, v in (("duration", args.duration), ("dt", args.dt)) if v is not None}
+    for name, value in options.items():
+        require_positive(name, value)
+    try:
+        from ..report import reproduce
+    except ImportError as exc:
+        if exc.name != "pendubot.report":
+            raise
+        raise _Unavailable("the reproduce command is not available: pendubot.report.reproduce "
+                           "is missing from this installation") from None
+    if options:  # validate against reproduce's own defaults for what was not given
+        bound = inspect.signature(reproduce).bind_partial(**options)
+        bound.apply_defaults()
+        step_count(bound.arguments["duration"], bound.arguments["dt"])
+    prepare_out_dir(args.out)
+    path = reproduce(args.out, **options)
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
+# -- entry point ------------------------------------------------------------------------------
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _exit_code(exc: SystemExit) -> int:
+    if exc.code is None:
+        return EXIT_OK
+    return exc.code if isinstance(exc.code, int) else EXIT_UNAVAILABLE
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``pendubot`` command with ``argv`` (``sys.argv[1:]`` when None).
+
+    Returns
+    -------
+    int
+        The exit status: 0 success, 2 bad input (one line on stderr), 1 unavailable
+        command, 130 interrupted.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help, --version
+            return _exit_code(exc)
+        return args.run(args, argv)
+    except (_UsageError, PendubotError) as exc:
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except _Unavailable as exc:
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_UNAVAILABLE
+    except MemoryError:
+        print(f"{PROG}: error: not enough memory for this run; record fewer rows "
+              "(--record-every) or shorten --duration", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

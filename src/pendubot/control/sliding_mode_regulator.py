@@ -1,0 +1,698 @@
+r"""Sliding-mode regulator: a sliding surface on the whole state error, so that q1 stays bounded.
+
+The paper's surface (section III-B) involves ``q2`` alone and leaves ``q1``, the unstable zero
+dynamics, to itself (corrections.md, "What the paper does not show").  This regulator slides on
+a surface of the *whole* state error ``x - x_ss`` instead, chosen so that the motion on it is a
+stable third-order motion of ``(q1, q2, dq1, dq2)`` about the steady state.
+
+**Steady state** (design choice, ``steady_state=``).
+
+* ``"orbit"`` (default): the exact steady state in which ``q2 = y_ref`` holds, the periodic
+  orbit ``x*(psi) = [q1*(psi), y_ref, dq1*(psi), dy_ref]`` of the zero dynamics, computed by
+  :func:`pendubot.control.exact.find_periodic_orbit` (Fourier collocation) and evaluated in
+  the law from the exosystem state (``sin psi``, ``cos psi`` from ``w``, :func:`orbit_q1`).
+* ``"francis"``: the TS regulator's Francis solutions (4) of each rule, ``x0_i + Pi_i w``
+  (corrections 1-3), blended by the normalised memberships ``mu_i(q1)`` of eq. (3) exactly as
+  the TS law blends its rules, ``x_ss(q1, w) = sum_i mu_i(q1) (x0_i + Pi_i w)``.
+
+Why the orbit by default: since link 2 is statically balanced only upright, a steady state whose
+``q1`` is off by ``delta`` forces a ``q2`` error of about ``delta`` on any surface that keeps
+``q1`` bounded (the zero dynamics are unstable, so ``q1`` must be fed back down to frequency
+zero).  The blended Francis ``q1`` has only the first harmonic of the reference, while the
+orbit (paper reference: ``q1* = pi/2 - 0.973 sin psi + 0.0070 sin 3 psi + ...``, ``q1`` in
+``[0.59, 2.55]`` rad) has odd harmonics: the blend is off by up to 7.4e-3 rad in ``q1`` and
+2.2e-2 rad/s in ``dq1``, which gives a mean ``|q2 - y_ref|`` of 0.036 rad over 20 s with the
+default surface (0.032 in the second half), against 0.005 (3.5e-5 in the second half) on the
+orbit.  The blend stays available: it needs no boundary-value solve and exists whenever the
+Francis equations do (conditions A1, A2), also where no periodic orbit is found.
+
+**Surface** (design choice).  Per TS operating point ``i`` a regular-form design (Utkin's
+method) on the linearisation ``(A_i, B_i)`` of the TS rule (with the ``G1`` feed-forward of
+eq. (5): the sliding motion does not depend on a state feedback, so its poles are the bare
+plant's too).  With ``B_i = [0, 0, b3, b4]^T`` the coordinates::
+
+    z = T x = [q1, q2, nu, sigma],   nu = b4 dq1 - b3 dq2,   sigma = (b3 dq1 + b4 dq2) / |b|^2
+
+give ``T B_i = [0, 0, 0, 1]^T`` (``nu`` is, up to the factor ``b4``, the paper's regular-form
+coordinate ``x3' = x3 - g3 g4^-1 x4``); with ``z_r = (q1, q2, nu)``, ``dz_r/dt = A11 z_r +
+A12 sigma`` and ``k_i = control.place(A11, A12, poles)``, the surface ``sigma + k_i z_r = 0``
+carries the motion ``dz_r/dt = (A11 - A12 k_i) z_r`` with the chosen poles (also the non-zero
+eigenvalues of ``(I - B_i (lambda_i^T B_i)^-1 lambda_i^T) A_i`` for ``lambda_i^T = [k_i, 1] T``,
+:func:`sliding_surface_vector`).
+
+A surface that is linear in ``x`` has the input gain ``lambda^T B(x)``, ``B(x) = [0, 0, g3,
+g4]`` with ``(g3, g4) = D(q2)^-1 [1, 0]^T``: that direction turns with ``q2``, and for the
+Table 1 Pendubot the gain of such a surface changes sign within 25 to 72 deg of the operating
+point's ``q2`` (measured: it fails the input-gain check for every pole set tried).  The
+surface therefore uses the regular-form coordinates of the *nonlinear* model at the current
+elbow angle, ``b = b(q2) = (g3(q2), g4(q2))`` (:func:`input_direction`), with the gains
+``k(q1) = sum_i mu_i(q1) k_i`` blended by the memberships of ``q1``::
+
+    s = lambda(q1, q2)^T (x - x_ss),
+    lambda = [k_1, k_2, k_3 g4 + g3 / |b|^2, -k_3 g3 + g4 / |b|^2]       (k = k(q1), b = b(q2))
+
+At each operating point at rest this is rule ``i``'s linear design, and its input gain is
+``lambda^T B(x) = 1`` for every state (``b_perp . b = 0``).  ``s`` is in N m s and ``ds/dt``
+in N m.  The design still evaluates the gain over a grid of the operating region (``q1`` over
+the membership span ``[a_0, a_last]``, every elbow angle ``q2`` in ``[-pi, pi]``) and refuses
+a design whose gain falls below ``MIN_INPUT_GAIN = 0.2``.
+
+**Law**: the equivalent control from the nonlinear model plus a reaching law::
+
+    ds/dt = F(x, w) + lambda^T B(x) u,
+    F = lambda^T (f0(x) - dx_ss/dt|_q1) + dq1 (dlambda/dq1^T e - lambda^T dx_ss/dq1)
+        + dq2 dlambda/dq2^T e,                                    e = x - x_ss
+    u = (-F - kappa s - eta psi(s)) / (lambda^T B(x))
+
+with ``f0 = [dq1, dq2, ddq(tau = 0)]`` (:func:`pendubot.model.kernels.accelerations`) and
+``dx_ss/dt|_q1`` the exosystem-driven rate (orbit: ``[dq1*, dy, ddq1*, ddy]``; blend:
+``sum mu_i Pi_i S w``), so that on the design model ``ds/dt = -kappa s - eta psi(s)`` and
+``s ds/dt < 0`` off the surface (outside the boundary layer ``|s| < phi`` for ``sat``).  A
+matched torque disturbance ``d`` adds ``d`` to ``ds/dt``; ``|d| < eta`` keeps the sliding
+condition.  ``psi`` is any of :data:`pendubot.control.sliding_mode.SWITCHING`: ``sign``,
+``sat(s / phi)`` (default), ``tanh(s / phi)``, or super-twisting, which replaces
+``-eta psi(s)`` by ``v = -k1 |s|^(1/2) sign(s) + zeta``, ``dzeta/dt = -k2 sign(s)``
+(``zeta = z[0]``, ``k1 = 1.5 sqrt(L)``, ``k2 = 1.1 L``, ``L = eta / ST_RISE_TIME`` unless
+given: a matched disturbance of size ``eta`` building up in 0.1 s).
+
+Default gains (design choices, tuned on the paper scenario and checked on others by
+``tests/test_smr.py``): sliding poles ``(-8, -10, -12)`` 1/s, faster than the zero dynamics'
+unstable pole (+4.7 1/s at upright for Table 1) so the sliding motion dominates it (slower
+poles, ``(-5, -6, -7)``: mean error 0.0079 rad over 20 s; faster, ``(-12, -15, -18)``:
+0.0043 rad but twice the peak torque); ``kappa = 20`` 1/s (reaching time constant 50 ms);
+``eta = 2`` N m (twice the ``Disturbance.paper()`` pulse); ``phi = 0.01`` N m s
+(boundary-layer gain ``eta / phi = 200`` 1/s, well inside the Euler stability limit ``2 / dt``
+for ``dt <= 2e-4`` s).
+
+Law parameter array ``theta`` (flat float64)::
+
+    [0:8] design-model parameters   [8] nr   [9] nw   [10] kappa   [11] eta   [12] phi
+    [13] switching id   [14] k1   [15] k2   [16] steady-state id (STEADY_STATES)
+    [17] i_s   [18] i_c   (sine/cosine modes of w)   [19] a [rad/s]   [20] nq (harmonics)
+    [21 : 23+nr] breakpoints a [rad]
+    then per rule (stride 7 + 8 nw): x0 (4), k (3), Pi (4 x nw, row-major),
+    Pi S (4 x nw, row-major)
+    then Q (nw), Q S (nw), Q S^2 (nw), and the q1* coefficients (2 nq + 1)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+import control as ct
+
+from .._jit import kernel
+from ..errors import PendubotError, require_positive
+from ..model import Pendubot, PendubotParams
+from ..model.kernels import accelerations, mass_matrix_terms, regular_form_terms
+from ..reference import Exosystem
+from .base import LAW_SMR, ControllerDesign
+from .exact import ZeroDynamicsOrbit, find_periodic_orbit, oscillator_modes
+from .sliding_mode import SUPER_TWISTING, SWITCHING, ST_RISE_TIME, super_twisting, \
+    super_twisting_gains, switching_function
+from .ts_fuzzy import PAPER_BREAKPOINTS_DEG, TSFuzzyRegulator, membership
+
+__all__ = ["SlidingModeRegulator", "SMRRule", "smr_law", "sliding_surface_vector",
+           "input_direction", "orbit_q1", "DEFAULT_SLIDING_POLES", "MIN_INPUT_GAIN",
+           "STEADY_STATES"]
+
+#: Default poles of the sliding motion [1/s] (module docstring).
+DEFAULT_SLIDING_POLES = (-8.0, -10.0, -12.0)
+#: Smallest admissible input gain ``lambda^T B(x)`` of the surface (design value 1).
+MIN_INPUT_GAIN = 0.2
+
+_OFF = 21  # start of the breakpoints in theta
+#: Steady-state kinds -> id in the compiled law.
+STEADY_STATES = {"orbit": 0, "francis": 1}
+_SS_ORBIT = 0
+
+
+@kernel
+def orbit_q1(theta, base, nq, s1, c1, a):
+    """``q1*(psi)`` and its first two time derivatives from its Fourier coefficients.
+
+    ``q1* = c0 + sum_{k=1..nq} (a_k cos k psi + b_k sin k psi)``, ``dpsi/dt = a``, with the
+    coefficients ``[c0, a_1..a_nq, b_1..b_nq]`` at ``theta[base:]`` (the series of
+    :class:`pendubot.control.exact.ZeroDynamicsOrbit`); ``s1 = sin psi``, ``c1 = cos psi``,
+    the harmonics by the Chebyshev recurrence ``c_{k+1} = 2 c1 c_k - c_{k-1}`` (same for sin).
+
+    Returns
+    -------
+    q1s, dq1s, ddq1s : float
+        [rad, rad/s, rad/s^2].
+    """
+    q1s = theta[base]
+    dq1s = 0.0
+    ddq1s = 0.0
+    c_prev, s_prev = 1.0, 0.0
+    ck, sk = c1, s1
+    for k in range(1, nq + 1):
+        ak = theta[base + k]
+        bk = theta[base + nq + k]
+        v = ak * ck + bk * sk
+        q1s += v
+        dq1s += k * (bk * ck - ak * sk)
+        ddq1s -= k * k * v
+        c_next = 2.0 * c1 * ck - c_prev
+        s_next = 2.0 * c1 * sk - s_prev
+        c_prev, s_prev = ck, sk
+        ck, sk = c_next, s_next
+    return q1s, a * dq1s, a * a * ddq1s
+
+
+@kernel
+def _membership_slope(a, i, x1):
+    """``dM_i/dx1`` of the triangular membership of section III-A (0 outside its support)."""
+    lo, mid, hi = a[i], a[i + 1], a[i + 2]
+    rise = (x1 - lo) / (mid - lo)
+    fall = (hi - x1) / (hi - mid)
+    if min(rise, fall) <= 0.0:
+        return 0.0
+    return 1.0 / (mid - lo) if rise < fall else -1.0 / (hi - mid)
+
+
+@kernel
+def input_direction(p, q2):
+    """Input direction ``b = D^-1 [1, 0]^T = (g3, g4)`` of section III-B and ``db/dq2``.
+
+    ``g3, g4`` come from :func:`pendubot.model.kernels.regular_form_terms`.  The derivative uses
+    that ``D`` of eq. (1) is affine in ``cos q2``: ``D(q2) = D(pi/2) + cos(q2) M``, so
+    ``dD/dq2 = -sin(q2) M = D(q2 + pi/2) - D(pi/2)`` (both from
+    :func:`pendubot.model.kernels.mass_matrix_terms`), and ``db/dq2 = -D^-1 (dD/dq2) b``.
+
+    Returns
+    -------
+    g3, g4, dg3, dg4 : float
+        [rad/s^2 per N m] and their ``q2``-derivatives [per rad].
+    """
+    g3, g4, _, _ = regular_form_terms(p, 0.0, q2, 0.0, 0.0)
+    d11, d12, d22 = mass_matrix_terms(p, q2)
+    e11, e12, e22 = mass_matrix_terms(p, q2 + 0.5 * math.pi)
+    c11, c12, c22 = mass_matrix_terms(p, 0.5 * math.pi)
+    r1 = (e11 - c11) * g3 + (e12 - c12) * g4  # (dD/dq2) b
+    r2 = (e12 - c12) * g3 + (e22 - c22) * g4
+    det = d11 * d22 - d12 * d12
+    return g3, g4, -(d22 * r1 - d12 * r2) / det, -(d11 * r2 - d12 * r1) / det
+
+
+@kernel
+def smr_law(theta, t, x, w, z, h):
+    """The sliding-mode regulator's law (module docstring) on the ``theta`` layout above.
+
+    Parameters
+    ----------
+    theta : (ntheta,) float64
+        Law parameters.
+    t : float
+        Time [s] (unused: the law is time-invariant given ``w``).
+    x : (4,) float64
+        State ``[q1, q2, dq1, dq2]`` [rad, rad, rad/s, rad/s].
+    w : (nw,) float64
+        Exosystem state.
+    z : (NZ,) float64
+        Law state; ``z[0]`` is the super-twisting integrator (unused otherwise).
+    h : float
+        Controller period [s].
+
+    Returns
+    -------
+    float
+        Shoulder torque command ``u`` [N m].
+    """
+    nr = int(theta[8])
+    nw = int(theta[9])
+    kappa, eta, phi = theta[10], theta[11], theta[12]
+    kind = int(theta[13])
+    r0 = _OFF + nr + 2
+    stride = 7 + 8 * nw
+    q1 = x[0]
+    # the two rules that can be active (as in ts_law): a[j] <= q1 < a[j+1]
+    j = 0
+    while j < nr + 2 and theta[_OFF + j] <= q1:
+        j += 1
+    j -= 1
+    i_f = max(min(j - 1, nr - 1), 0)
+    i_r = min(max(j, 0), nr - 1)
+    m_f = membership(theta, _OFF + i_f, q1)
+    dm_f = _membership_slope(theta, _OFF + i_f, q1)
+    m_r = 0.0
+    dm_r = 0.0
+    if i_r != i_f:
+        m_r = membership(theta, _OFF + i_r, q1)
+        dm_r = _membership_slope(theta, _OFF + i_r, q1)
+    tot = m_f + m_r
+    if tot <= 0.0:  # outside every support: the nearest rule alone
+        mu_f, mu_r, dmu_f, dmu_r = 1.0, 0.0, 0.0, 0.0
+    else:  # normalised memberships of eq. (3) and their q1-derivatives
+        dtot = dm_f + dm_r
+        mu_f = m_f / tot
+        mu_r = m_r / tot
+        dmu_f = (dm_f * tot - m_f * dtot) / (tot * tot)
+        dmu_r = (dm_r * tot - m_r * dtot) / (tot * tot)
+    bf = r0 + stride * i_f
+    br = r0 + stride * i_r
+    # blended surface gains k(q1) and dk/dq1
+    k0 = mu_f * theta[bf + 4] + mu_r * theta[br + 4]
+    k1 = mu_f * theta[bf + 5] + mu_r * theta[br + 5]
+    k2 = mu_f * theta[bf + 6] + mu_r * theta[br + 6]
+    dk0 = dmu_f * theta[bf + 4] + dmu_r * theta[br + 4]
+    dk1 = dmu_f * theta[bf + 5] + dmu_r * theta[br + 5]
+    dk2 = dmu_f * theta[bf + 6] + dmu_r * theta[br + 6]
+    # lambda(q1, q2) and its partial derivatives (module docstring)
+    g3, g4, dg3, dg4 = input_direction(theta, x[1])
+    nb = g3 * g3 + g4 * g4
+    dnb = 2.0 * (g3 * dg3 + g4 * dg4)
+    lam0, lam1 = k0, k1
+    lam2 = k2 * g4 + g3 / nb
+    lam3 = -k2 * g3 + g4 / nb
+    dl2_dq2 = k2 * dg4 + dg3 / nb - g3 * dnb / (nb * nb)
+    dl3_dq2 = -k2 * dg3 + dg4 / nb - g4 * dnb / (nb * nb)
+    # the steady state: x_ss and its time derivative at fixed q1 (x_ss, dx_ss/dt|_q1)
+    orbit = int(theta[16]) == _SS_ORBIT
+    o0 = o1 = o2 = o3 = 0.0  # orbit x* = [q1*, y, dq1*, dy]
+    v2 = v3 = 0.0  # ddq1*, ddy
+    if orbit:
+        i_s = int(theta[17])
+        i_c = int(theta[18])
+        rr = math.hypot(w[i_s], w[i_c])
+        ob = r0 + stride * nr  # Q, Q S, Q S^2, then the q1* coefficients
+        for m in range(nw):
+            o1 += theta[ob + m] * w[m]
+            o3 += theta[ob + nw + m] * w[m]
+            v3 += theta[ob + 2 * nw + m] * w[m]
+        o0, o2, v2 = orbit_q1(theta, ob + 3 * nw, int(theta[20]), w[i_s] / rr, w[i_c] / rr,
+                              theta[19])
+    a1, a2 = accelerations(theta, x[0], x[1], x[2], x[3], 0.0, 0.0)
+    s = 0.0
+    f_lam = 0.0  # lambda^T (f0 - dx_ss/dt at fixed q1)
+    dlq1_e = 0.0  # dlambda/dq1^T e
+    dlq2_e = 0.0  # dlambda/dq2^T e
+    lam_dxss = 0.0  # lambda^T dx_ss/dq1
+    for k in range(4):
+        if orbit:  # x_ss = x*(psi(w)), independent of q1
+            if k == 0:
+                xs, dxs_dq1, dxs_dt = o0, 0.0, o2
+            elif k == 1:
+                xs, dxs_dq1, dxs_dt = o1, 0.0, o3
+            elif k == 2:
+                xs, dxs_dq1, dxs_dt = o2, 0.0, v2
+            else:
+                xs, dxs_dq1, dxs_dt = o3, 0.0, v3
+        else:  # x_ss = sum mu_i (x0_i + Pi_i w): blend of the rules' Francis solutions
+            xs_f = theta[bf + k]
+            xs_r = theta[br + k]
+            pw_f = 0.0  # Pi S w
+            pw_r = 0.0
+            for m in range(nw):
+                xs_f += theta[bf + 7 + k * nw + m] * w[m]
+                xs_r += theta[br + 7 + k * nw + m] * w[m]
+                pw_f += theta[bf + 7 + 4 * nw + k * nw + m] * w[m]
+                pw_r += theta[br + 7 + 4 * nw + k * nw + m] * w[m]
+            xs = mu_f * xs_f + mu_r * xs_r
+            dxs_dq1 = dmu_f * xs_f + dmu_r * xs_r
+            dxs_dt = mu_f * pw_f + mu_r * pw_r
+        e = x[k] - xs
+        if k == 0:
+            lam, dlq1, dlq2, f0 = lam0, dk0, 0.0, x[2]
+        elif k == 1:
+            lam, dlq1, dlq2, f0 = lam1, dk1, 0.0, x[3]
+        elif k == 2:
+            lam, dlq1, dlq2, f0 = lam2, dk2 * g4, dl2_dq2, a1
+        else:
+            lam, dlq1, dlq2, f0 = lam3, -dk2 * g3, dl3_dq2, a2
+        s += lam * e
+        f_lam += lam * (f0 - dxs_dt)
+        dlq1_e += dlq1 * e
+        dlq2_e += dlq2 * e
+        lam_dxss += lam * dxs_dq1
+    F = f_lam + x[2] * (dlq1_e - lam_dxss) + x[3] * dlq2_e
+    gain = lam2 * g3 + lam3 * g4  # lambda^T B(x) (= 1 by construction)
+    if kind == SUPER_TWISTING:
+        v = super_twisting(s, z, theta[14], theta[15], h)
+        return (-F - kappa * s + v) / gain
+    return (-F - kappa * s - eta * switching_function(kind, s, phi)) / gain
+
+
+def sliding_surface_vector(A, B, poles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Surface vector ``lambda`` placing the sliding-motion poles of ``(A, B)`` (module docstring).
+
+    Parameters
+    ----------
+    A : (4, 4) array_like
+        Linearised state matrix [1/s units per state].
+    B : (4, 1) array_like
+        Input column ``[0, 0, b3, b4]^T`` [rad/s^2 per N m in rows 3, 4].
+    poles : (3,) array_like
+        Poles of the sliding motion [1/s], negative real parts.
+
+    Returns
+    -------
+    k : (3,) ndarray
+        Gains of the reduced system, ``sigma = -k z_r`` on the surface.
+    lam : (4,) ndarray
+        ``lambda^T = [k, 1] T``, with ``lambda^T B = 1`` [N m s/rad, N m s/rad, N m s^2/rad,
+        N m s^2/rad].
+    sliding_poles : (3,) ndarray
+        Eigenvalues of the reduced motion ``A11 - A12 k`` (the placed poles).
+
+    Raises
+    ------
+    PendubotError
+        If ``B`` acts on the positions, is zero, or the reduced pair is not controllable.
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float).reshape(4)
+    pl = np.asarray(poles, dtype=complex).ravel()
+    if pl.shape != (3,) or np.any(pl.real >= 0):
+        raise PendubotError("the sliding motion needs 3 poles, all with negative real parts")
+    b3, b4 = B[2], B[3]
+    nb2 = b3 * b3 + b4 * b4
+    if abs(B[0]) + abs(B[1]) > 1e-12 * math.sqrt(nb2) or nb2 == 0.0:
+        raise PendubotError("the input must act on the accelerations only, B = [0, 0, b3, b4]")
+    T = np.array([[1.0, 0.0, 0.0, 0.0],
+                  [0.0, 1.0, 0.0, 0.0],
+                  [0.0, 0.0, b4, -b3],
+                  [0.0, 0.0, b3 / nb2, b4 / nb2]])
+    At = T @ A @ np.linalg.inv(T)
+    A11, A12 = At[:3, :3], At[:3, 3:]
+    if np.linalg.matrix_rank(ct.ctrb(A11, A12)) < 3:
+        raise PendubotError("the reduced (regular-form) system is not controllable, so the "
+                            "sliding motion cannot be placed")
+    try:
+        k = np.asarray(ct.place(A11, A12, pl), dtype=float).reshape(1, 3)
+    except Exception as exc:  # python-control raises ValueError / ControlArgument
+        raise PendubotError(f"placing the sliding poles failed: {exc}") from None
+    lam = (np.hstack([k, [[1.0]]]) @ T).ravel()
+    return k.ravel(), lam, np.linalg.eigvals(A11 - A12 @ k)
+
+
+def _velocity_part(k3, g3, g4):
+    """Velocity coefficients ``k3 b_perp + b / |b|^2`` of ``lambda`` (NumPy, broadcasting)."""
+    nb = g3 * g3 + g4 * g4
+    return k3 * g4 + g3 / nb, -k3 * g3 + g4 / nb
+
+
+@dataclass(frozen=True, eq=False)
+class SMRRule:
+    """One operating point of the sliding-mode regulator.
+
+    Attributes
+    ----------
+    index : int
+        Rule number, from 1 (as the TS rules).
+    x0 : ndarray, shape (4,)
+        Operating point ``[q1^0, q2^0, 0, 0]`` [rad, rad, rad/s, rad/s].
+    A : ndarray, (4, 4)
+    B : ndarray, (4, 1)
+        Linearisation of the TS rule (with the ``G1`` feed-forward of eq. (5)).
+    Pi : ndarray, (4, nw)
+        Francis solution (4) of the TS rule: steady state ``x0 + Pi w``.
+    k : ndarray, (3,)
+        Regular-form surface gains ``k_i`` (on ``q1``, ``q2``, ``nu``).
+    lam : ndarray, (4,)
+        Surface vector ``lambda_i`` of the linearisation at ``x0``, ``lambda_i^T B = 1``.
+    sliding_poles : ndarray, (3,)
+        Poles of the sliding motion of the linearisation [1/s].
+    """
+
+    index: int
+    x0: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    Pi: np.ndarray
+    k: np.ndarray
+    lam: np.ndarray
+    sliding_poles: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class SlidingModeRegulator(ControllerDesign):
+    """Sliding-mode regulator on the whole state error (see the module docstring).
+
+    Attributes
+    ----------
+    params : PendubotParams
+        Design model.
+    reference : Exosystem
+    breakpoints : ndarray, (nr + 2,)
+        Membership breakpoints ``a`` [rad] (those of the TS regulator).
+    rules : tuple of SMRRule
+    poles : tuple of float
+        Sliding-motion poles [1/s].
+    kappa : float
+        Linear reaching gain [1/s], > 0.
+    eta : float
+        Switching gain [N m], > 0: matched torque disturbances ``|G d| < eta`` are rejected.
+    phi : float
+        Boundary-layer width of ``sat``/``tanh`` [N m s], > 0.
+    switching : str
+        A name of :data:`~pendubot.control.sliding_mode.SWITCHING`; ``"sat"`` by default.
+    st_L : float
+        Super-twisting bound ``L`` [N m/s] (``eta / ST_RISE_TIME`` unless given).
+    steady_state : str
+        ``"orbit"`` (default): ``x_ss`` is the periodic orbit of the zero dynamics
+        (:func:`pendubot.control.exact.find_periodic_orbit`); ``"francis"``: the blended Francis
+        solutions of the TS rules (module docstring).
+    orbit : ZeroDynamicsOrbit or None
+        The orbit used (``steady_state="orbit"``).
+    input_gain_range : tuple of float
+        ``(min, max)`` of ``lambda^T B(x)`` over the checked operating region.
+    """
+
+    LAW_ID: ClassVar[int] = LAW_SMR
+    NAME: ClassVar[str] = "smr"
+
+    params: PendubotParams
+    reference: Exosystem
+    breakpoints: np.ndarray
+    rules: tuple[SMRRule, ...]
+    poles: tuple[float, ...] = DEFAULT_SLIDING_POLES
+    kappa: float = 20.0
+    eta: float = 2.0
+    phi: float = 0.01
+    switching: str = "sat"
+    st_L: float | None = None
+    steady_state: str = "orbit"
+    orbit: ZeroDynamicsOrbit | None = None
+    input_gain_range: tuple[float, float] = (1.0, 1.0)
+    _theta: np.ndarray = field(default=None, repr=False)
+
+    @classmethod
+    def paper(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
+              poles=DEFAULT_SLIDING_POLES, kappa: float = 20.0, eta: float = 2.0,
+              phi: float = 0.01, switching: str = "sat", st_L: float | None = None,
+              steady_state: str = "orbit") -> "SlidingModeRegulator":
+        """Design on the paper's TS operating points and memberships (section III-A).
+
+        Parameters
+        ----------
+        plant : Pendubot, optional
+            Design model (Table 1 when omitted).
+        reference : Exosystem, optional
+            Reference for ``q2`` (``Exosystem.sine()`` when omitted).
+        poles : (3,) array_like
+            Sliding-motion poles [1/s].
+        kappa, eta, phi, switching, st_L
+            Reaching law (class attributes).
+        steady_state : {"orbit", "francis"}
+            Which steady state the surface is built on (class attributes).
+
+        Raises
+        ------
+        PendubotError
+            If a TS rule cannot be designed (A1/A2), the sliding poles cannot be placed, the
+            periodic orbit does not exist (``steady_state="orbit"``), or the input gain of the
+            surface comes near zero in the operating region; the message says which and where.
+        """
+        return cls.design(plant, reference, breakpoints=np.radians(PAPER_BREAKPOINTS_DEG),
+                          poles=poles, kappa=kappa, eta=eta, phi=phi, switching=switching,
+                          st_L=st_L, steady_state=steady_state)
+
+    @classmethod
+    def design(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
+               breakpoints, poles=DEFAULT_SLIDING_POLES, kappa: float = 20.0,
+               eta: float = 2.0, phi: float = 0.01, switching: str = "sat",
+               st_L: float | None = None, steady_state: str = "orbit") -> "SlidingModeRegulator":
+        """Design on the operating points ``q1^0 = breakpoints[1:-1]`` (as the TS design).
+
+        Parameters are those of :meth:`paper`, plus ``breakpoints`` (nr + 2,) [rad].
+        """
+        plant = Pendubot() if plant is None else plant
+        reference = Exosystem.sine() if reference is None else reference
+        if steady_state not in STEADY_STATES:
+            raise PendubotError(f"unknown steady state {steady_state!r}; use one of "
+                                f"{', '.join(STEADY_STATES)}")
+        orbit = None
+        if steady_state == "orbit":
+            try:
+                orbit = find_periodic_orbit(plant, reference)
+            except PendubotError as exc:
+                raise PendubotError(f"sliding-mode regulator: no periodic steady state: {exc} "
+                                    "(steady_state='francis' uses the blended Francis "
+                                    "solutions instead)") from None
+        ts = TSFuzzyRegulator.design(plant, reference, breakpoints=breakpoints)
+        pl = np.asarray(poles, dtype=float).ravel()
+        if pl.shape != (3,) or not np.all(np.isfinite(pl)):
+            raise PendubotError(f"the sliding motion needs 3 finite real poles, got {poles!r}")
+        rules = []
+        for r in ts.rules:
+            try:
+                k, lam, sp = sliding_surface_vector(r.A, r.B, pl)
+            except PendubotError as exc:
+                raise PendubotError(f"sliding-mode regulator, rule {r.index}: {exc}") from None
+            rules.append(SMRRule(r.index, r.x0, r.A, r.B, r.Pi, k, lam, sp))
+        return cls(params=plant.params, reference=reference, breakpoints=ts.breakpoints,
+                   rules=tuple(rules), poles=tuple(pl.tolist()), kappa=kappa, eta=eta,
+                   phi=phi, switching=switching, st_L=st_L, steady_state=steady_state,
+                   orbit=orbit)
+
+    def __post_init__(self) -> None:
+        kappa = require_positive("reaching gain kappa", self.kappa)
+        eta = require_positive("switching gain eta", self.eta)
+        phi = require_positive("boundary-layer width phi", self.phi)
+        if self.switching not in SWITCHING:
+            raise PendubotError(f"unknown switching function {self.switching!r}; "
+                                f"use one of {', '.join(SWITCHING)}")
+        st_L = eta / ST_RISE_TIME if self.st_L is None else require_positive(
+            "super-twisting perturbation-rate bound st_L", self.st_L)
+        k1, k2 = super_twisting_gains(st_L)
+        if self.steady_state not in STEADY_STATES:
+            raise PendubotError(f"unknown steady state {self.steady_state!r}; use one of "
+                                f"{', '.join(STEADY_STATES)}")
+        if (self.steady_state == "orbit") != isinstance(self.orbit, ZeroDynamicsOrbit):
+            raise PendubotError("steady_state='orbit' needs the orbit (and only it does); "
+                                "build the design with SlidingModeRegulator.paper or .design")
+        gmin, gmax, where = self._input_gain_check()
+        if not gmin >= MIN_INPUT_GAIN:
+            raise PendubotError(
+                f"sliding-mode regulator: the input gain lambda^T B(x) of the surface falls to "
+                f"{gmin:.3g} at q1 = {math.degrees(where[0]):.1f} deg, q2 = "
+                f"{math.degrees(where[1]):.1f} deg (it must stay >= {MIN_INPUT_GAIN} of its "
+                "design value 1 over the operating region); choose other sliding poles or "
+                "operating points")
+        for name, v in (("kappa", kappa), ("eta", eta), ("phi", phi), ("st_L", float(st_L)),
+                        ("input_gain_range", (gmin, gmax))):
+            object.__setattr__(self, name, v)
+        nw = self.reference.nw
+        S = self.reference.S
+        Q = self.reference.Q
+        if self.orbit is not None:
+            i_s, i_c, a = oscillator_modes(self.reference)
+            coeffs = self.orbit.coeffs
+            nq = self.orbit.harmonics
+        else:
+            i_s = i_c = nq = 0
+            a = 0.0
+            coeffs = np.zeros(1)
+        parts = [self.params.as_array(),
+                 [len(self.rules), nw, kappa, eta, phi, SWITCHING[self.switching], k1, k2,
+                  STEADY_STATES[self.steady_state], i_s, i_c, a, nq],
+                 self.breakpoints]
+        for r in self.rules:
+            parts += [r.x0, r.k, r.Pi.ravel(), (r.Pi @ S).ravel()]
+        parts += [Q, Q @ S, Q @ S @ S, coeffs]
+        theta = np.concatenate([np.asarray(p, dtype=float) for p in parts])
+        theta.setflags(write=False)
+        object.__setattr__(self, "_theta", theta)
+
+    # -- design checks and inspection -----------------------------------------------------
+    def _weights(self, q1) -> np.ndarray:
+        """Normalised memberships ``mu_i(q1)``, shape (n, nr); nearest rule outside the span."""
+        q = np.atleast_1d(np.asarray(q1, dtype=float))
+        a = self.breakpoints
+        nr = len(self.rules)
+        M = np.array([[membership(a, i, v) for i in range(nr)] for v in q])
+        tot = M.sum(axis=1)
+        out = np.where(tot[:, None] > 0, M / np.where(tot > 0, tot, 1.0)[:, None], 0.0)
+        centres = a[1:-1]
+        for n in np.flatnonzero(tot <= 0):
+            out[n, np.argmin(np.abs(q[n] - centres))] = 1.0
+        return out
+
+    def _input_gain_check(self, n_q1: int = 181, n_q2: int = 361):
+        """``(min, max, (q1, q2) of the min)`` of ``lambda(q1, q2)^T B(q2)`` over the region."""
+        q1 = np.linspace(self.breakpoints[0], self.breakpoints[-1], n_q1)
+        q2 = np.linspace(-math.pi, math.pi, n_q2)
+        k = self._weights(q1) @ np.array([r.k for r in self.rules])  # (n_q1, 3)
+        g = np.array([self._input_column(v)[2:] for v in q2])  # (n_q2, 2)
+        lam = _velocity_part(k[:, None, 2], g[None, :, 0], g[None, :, 1])
+        G = lam[0] * g[None, :, 0] + lam[1] * g[None, :, 1]  # (n_q1, n_q2)
+        i, j = np.unravel_index(np.argmin(G), G.shape)
+        return float(G.min()), float(G.max()), (float(q1[i]), float(q2[j]))
+
+    def _input_column(self, q2: float) -> np.ndarray:
+        """``B(x) = [0, 0, g3, g4]`` of the design model at elbow angle ``q2``, shape (4,)."""
+        g3, g4, _, _ = regular_form_terms(self.params.as_array(), 0.0, float(q2), 0.0, 0.0)
+        return np.array([0.0, 0.0, g3, g4])
+
+    def law_params(self) -> np.ndarray:
+        """Flat ``theta`` of the compiled law (layout in the module docstring)."""
+        return self._theta
+
+    def steady_state_at(self, q1, w) -> np.ndarray:
+        """Steady state ``x_ss(q1, w)``, shape (4,) [rad, rad, rad/s, rad/s].
+
+        The orbit ``x*(psi)`` with ``(sin psi, cos psi)`` from ``w`` (``q1`` unused), or the
+        blended Francis solutions ``sum mu_i(q1) (x0_i + Pi_i w)``.
+        """
+        w = np.asarray(w, dtype=float)
+        if self.orbit is not None:
+            i_s, i_c, _ = oscillator_modes(self.reference)
+            return self.orbit.state(math.atan2(w[i_s], w[i_c]))
+        mu = self._weights(float(q1))[0]
+        return sum(m * (r.x0 + r.Pi @ w) for m, r in zip(mu, self.rules))
+
+    def surface_vector(self, x) -> np.ndarray:
+        """``lambda(q1, q2)`` of the module docstring at state ``x`` (4,), shape (4,)."""
+        x = np.asarray(x, dtype=float)
+        mu = self._weights(float(x[0]))[0]
+        k = sum(m * r.k for m, r in zip(mu, self.rules))
+        _, _, g3, g4 = self._input_column(x[1])
+        return np.array([k[0], k[1], *_velocity_part(k[2], g3, g4)])
+
+    def sliding_variable(self, x, w) -> float:
+        """``s = lambda(q1, q2)^T (x - x_ss(q1, w))`` [N m s] at state ``x`` (4,) and ``w``."""
+        x = np.asarray(x, dtype=float)
+        return float(self.surface_vector(x) @ (x - self.steady_state_at(x[0], w)))
+
+    def describe(self) -> str:
+        """Human-readable listing (used by ``pendubot design``)."""
+        opts = dict(precision=5, suppress_small=True, max_line_width=110)
+        if self.switching == "super-twisting":
+            k1, k2 = super_twisting_gains(self.st_L)
+            sw = (f"+ v, super-twisting v = -k1 |s|^(1/2) sign(s) + zeta, dzeta/dt = -k2 "
+                  f"sign(s), L = {self.st_L:.4g} N m/s, k1 = {k1:.4g}, k2 = {k2:.4g}")
+        else:
+            sw = f"- eta {self.switching}(s" + ("" if self.switching == "sign" else
+                                                f" / {self.phi:g}") + f"), eta = {self.eta:g} N m"
+        if self.orbit is not None:
+            o = self.orbit
+            ss = (f"  steady state x_ss = periodic orbit of the zero dynamics ({o.harmonics} "
+                  f"harmonics, residual {o.residual:.1e} N m), q1* in "
+                  f"[{o.q1(np.linspace(0, 2 * math.pi, 721)).min():.4f}, "
+                  f"{o.q1(np.linspace(0, 2 * math.pi, 721)).max():.4f}] rad")
+        else:
+            ss = ("  steady state x_ss = sum mu_i(q1) (x0_i + Pi_i w) (TS Francis solutions, "
+                  "blended)")
+        lines = [
+            "Sliding-mode regulator (surface on the whole state error; q1 is controlled)",
+            ss,
+            "  surface s = lambda(q1, q2)^T (x - x_ss), regular form of the nonlinear model at q2,",
+            "    lambda = [k1, k2, k3 g4 + g3/|b|^2, -k3 g3 + g4/|b|^2], k = sum mu_i(q1) k_i, "
+            "b = (g3, g4)(q2)",
+            "  sliding poles [1/s] = " + np.array2string(np.asarray(self.poles), **opts),
+            f"  reaching law ds/dt = -kappa s {sw}, kappa = {self.kappa:g} 1/s",
+            f"  input gain lambda^T B(x) over q1 in [{math.degrees(self.breakpoints[0]):.0f}, "
+            f"{math.degrees(self.breakpoints[-1]):.0f}] deg, q2 in [-180, 180] deg: "
+            f"[{self.input_gain_range[0]:.4g}, {self.input_gain_range[1]:.4g}] "
+            f"(required >= {MIN_INPUT_GAIN})",
+        ]
+        for r in self.rules:
+            lines += [f"  rule {r.index}: q1^0 = {math.degrees(r.x0[0]):.2f} deg, q2^0 = "
+                      f"{math.degrees(r.x0[1]):.2f} deg, k = " + np.array2string(r.k, **opts)
+                      + ", lambda at rest = " + np.array2string(r.lam, **opts)
+                      + ", sliding poles = " + np.array2string(r.sliding_poles.real, **opts)]
+        return "\n".join(lines)

@@ -1,0 +1,89 @@
+"""The sections of the ``reproduce`` report that go beyond the paper.
+
+* the internal (zero) dynamics of ``q2`` and what they do to the paper's sliding mode
+  (:func:`pendubot.report.analysis.analysis_section`);
+* every controller of the package compared on the same scenarios
+  (:func:`pendubot.report.compare.comparison_section`);
+* the robustness scores of every controller side by side
+  (:func:`pendubot.analysis.robustness.run_robustness`);
+* which controller to pick, read off those numbers.
+"""
+
+from __future__ import annotations
+
+from ..analysis.compare import compare_controllers
+from ..analysis.robustness import CATEGORIES, run_robustness
+from ..analysis.scenario import Scenario, SuccessCriteria
+from ..control.registry import CONTROLLERS
+from ..plots.robustness import scores_figure
+from .analysis import analysis_section
+from .campaigns import robustness_markdown
+from .compare import comparison_section
+from .reproduce import ReportSection
+
+__all__ = ["beyond_sections", "robustness_section"]
+
+
+def robustness_section(results, scenario: Scenario, criteria: SuccessCriteria) -> ReportSection:
+    """The scores of every controller, side by side, with the success rule stated."""
+    body = "\n".join([
+        f"Each controller, designed on Table 1, runs the scenario ({scenario.duration:g} s, "
+        f"dt = {scenario.dt:g} s) with one imperfection at a time, in the categories of the "
+        "robustness benchmark of the open-source double_pendulum project adapted to tracking: "
+        "each physical parameter alone scaled by 0.75 ... 1.25 in the plant only; velocity "
+        "measurement noise; torque noise; actuator lag; input delay; random torque pulses "
+        "(levels in `pendubot.analysis.robustness`). A run succeeds when it does not diverge, "
+        f"q1 stays in [{criteria.q1_min:.3g}, {criteria.q1_max:.3g}] rad, |tau| stays under "
+        f"{criteria.max_torque:g} N m and the mean |q2 - y_ref| over the second half is under "
+        f"{criteria.max_error:g} rad. A score is the fraction of successful runs; overall is "
+        "the mean of the six.",
+        "",
+        robustness_markdown(results),
+        "",
+        "Run `pendubot robustness --controller NAME --out DIR` for every run and level.",
+        "",
+        "![robustness scores](robustness_scores.png)",
+    ])
+    return ReportSection("Robustness scores", body,
+                         (("robustness_scores.png", scores_figure(results)),))
+
+
+def _pick(cmp, results) -> ReportSection:
+    score = {r.controller: r.scores["overall"] for r in results}
+    why = {r.controller: r.failure_counts() for r in results}
+    band = SuccessCriteria()
+    lines = []
+    for c in cmp.controllers:
+        rows = [r for r in cmp.table() if r["controller"] == c]
+        held = [r for r in rows if r["status"] == "ok" and band.q1_min <= r["q1_min"]
+                and r["q1_max"] <= band.q1_max]
+        worst = max((r["mean_abs_error_second_half"] for r in held), default=float("nan"))
+        lines.append(f"- `{c}`: {CONTROLLERS[c].summary}. Completed {len(held)} of "
+                     f"{len(rows)} comparison scenarios with q1 bounded (worst second-half mean "
+                     f"|e| {worst:.2g} rad); robustness score {score.get(c, float('nan')):.2f}"
+                     + (" (failed runs: " + ", ".join(f"{n} {k}" for k, n in why[c].items())
+                        + ")" if why.get(c) else "") + ".")
+    best = sorted(cmp.controllers, key=lambda c: (-score.get(c, 0.0), c))
+    body = "\n".join([
+        "From the numbers above (they are recomputed on every run of `reproduce`):", "",
+        *lines, "",
+        f"Highest robustness score: `{best[0]}`. The paper's sliding mode tracks q2 most "
+        "closely while it lasts, but it leaves q1 to unstable zero dynamics and is no choice for "
+        "a real Pendubot; the TS regulator is robust but tracks with a visible error; the "
+        "sliding-mode regulator and the exact regulator both hold q1 on the bounded periodic "
+        "orbit and track far better. Read the robustness categories against your hardware "
+        "(noise, delay, torque limit) before choosing.",
+    ])
+    return ReportSection("Which controller to pick", body)
+
+
+def beyond_sections(*, duration: float = 20.0, dt: float = 5e-5,
+                    seed: int = 0) -> list[ReportSection]:
+    """All four sections, on the scenario ``duration`` / ``dt`` of the paper's reference."""
+    scenario = Scenario(duration=duration, dt=dt)
+    criteria = SuccessCriteria()
+    cmp = compare_controllers(base=scenario)
+    results = [run_robustness(c, scenario=scenario, criteria=criteria, seed=seed,
+                              categories=CATEGORIES) for c in cmp.controllers]
+    return [analysis_section(duration=duration, dt=dt), comparison_section(cmp),
+            robustness_section(results, scenario, criteria), _pick(cmp, results)]

@@ -1,0 +1,82 @@
+"""Campaign outputs with their figures: Monte Carlo and the robustness benchmark.
+
+Thin layer over :mod:`pendubot.analysis.campaign` and :mod:`pendubot.analysis.robustness`
+that adds the figures (``histograms.png``, ``robustness_<name>.png``) and the tables.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import asdict
+import io as _io
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..analysis.campaign import RUN_COLUMNS, MonteCarloSpec, run_montecarlo
+from ..analysis.robustness import RobustnessResult, run_robustness
+from ..analysis.scenario import Scenario, SuccessCriteria
+from ..io import atomic_write_text, result_dir, write_json
+from ..plots.campaign import save_histograms
+from ..plots.figures import save_figure
+from ..plots.robustness import robustness_figure, scores_figure
+
+__all__ = ["montecarlo", "robustness", "robustness_markdown"]
+
+
+def montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, **options: Any) -> dict[str, Any]:
+    """:func:`pendubot.analysis.campaign.run_montecarlo`, then ``histograms.png``."""
+    summary = run_montecarlo(spec, out, **options)
+    rows = np.loadtxt(Path(out) / "runs.csv", delimiter=",", skiprows=1, ndmin=2)
+    save_histograms(rows, RUN_COLUMNS, Path(out) / "histograms.png",
+                    title=f"{spec.controller}: {spec.runs} runs, spread {spec.spread * 100:g} % "
+                          f"({spec.distribution})")
+    return summary
+
+
+def _csv(rows: list[dict[str, Any]]) -> str:
+    buf = _io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (repr(float(v)) if isinstance(v, (float, np.floating)) else
+                        ("" if v is None else v)) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def robustness_markdown(results: Sequence[RobustnessResult]) -> str:
+    """A Markdown table of the scores, one column per controller."""
+    cats = list(results[0].scores)
+    head = "| category | " + " | ".join(r.controller for r in results) + " |"
+    sep = "|---|" + "---:|" * len(results)
+    lines = [head, sep]
+    for c in cats:
+        lines.append(f"| {c} | " + " | ".join(f"{r.scores[c]:.2f}" for r in results) + " |")
+    return "\n".join(lines)
+
+
+def robustness(controllers: Sequence[str], out: str | os.PathLike, *,
+               scenario: Scenario | None = None, criteria: SuccessCriteria | None = None,
+               seed: int = 0, **options: Any) -> list[RobustnessResult]:
+    """Run the benchmark for each controller and write, atomically, into ``out``:
+    ``robustness.csv`` (every run), ``robustness.json`` (scores and settings),
+    ``robustness.md`` (the score table), ``robustness_<name>.png`` per controller and, for more
+    than one, ``robustness_scores.png``."""
+    scenario = Scenario() if scenario is None else scenario
+    criteria = SuccessCriteria() if criteria is None else criteria
+    results = [run_robustness(c, scenario=scenario, criteria=criteria, seed=seed, **options)
+               for c in controllers]
+    rows = [{"controller": r.controller, **row} for r in results for row in r.table()]
+    with result_dir(out) as stage:
+        atomic_write_text(stage / "robustness.csv", _csv(rows))
+        write_json(stage / "robustness.json", {
+            "scores": {r.controller: r.scores for r in results},
+            "scenario": scenario.to_dict(), "criteria": asdict(criteria), "seed": seed})
+        atomic_write_text(stage / "robustness.md", robustness_markdown(results) + "\n")
+        for r in results:
+            save_figure(robustness_figure(r), stage / f"robustness_{r.controller}.png")
+        if len(results) > 1:
+            save_figure(scores_figure(results), stage / "robustness_scores.png")
+    return results

@@ -1,0 +1,106 @@
+"""The controller comparison as files and as a section of the ``reproduce`` report."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+from ..analysis.compare import (COMPARISON_SCENARIOS, MISMATCH_FACTOR, TORQUE_LIMIT, Comparison,
+                                compare_controllers)
+from ..analysis.scenario import SuccessCriteria
+from ..io import atomic_write_text, result_dir, write_json
+from ..plots.compare import comparison_figure
+from ..plots.figures import save_figure
+from .reproduce import ReportSection
+
+__all__ = ["comparison_markdown", "comparison_section", "write_comparison", "compare"]
+
+_COLUMNS = (("status", "status"), ("mean_abs_error", "mean abs e [rad]"),
+            ("mean_abs_error_second_half", "2nd half [rad]"), ("max_abs_error", "max abs e [rad]"),
+            ("q1_min", "q1 min [rad]"), ("q1_max", "q1 max [rad]"),
+            ("max_abs_tau", "max abs tau [N m]"), ("chattering", "chattering [N m/s]"),
+            ("diverged_at", "diverged at [s]"))
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, str):
+        return v
+    return f"{v:.3g}" if abs(v) < 1e4 else f"{v:.2e}"
+
+
+def comparison_markdown(cmp: Comparison) -> str:
+    """One Markdown table: a row per (scenario, controller)."""
+    lines = ["| scenario | controller | " + " | ".join(h for _, h in _COLUMNS) + " |",
+             "|---|---|" + "---:|" * len(_COLUMNS)]
+    for row in cmp.table():
+        lines.append(f"| {row['scenario']} | {row['controller']} | "
+                     + " | ".join(_fmt(row[k]) for k, _ in _COLUMNS) + " |")
+    for c, msg in cmp.errors.items():
+        lines.append(f"\nController {c} could not be designed: {msg}")
+    return "\n".join(lines)
+
+
+def _advice(cmp: Comparison) -> str:
+    """Which controller to pick, from the numbers: most scenarios completed with q1 inside the
+    band of :class:`~pendubot.analysis.scenario.SuccessCriteria`, then the worst mean error."""
+    band = SuccessCriteria()
+
+    def held(r) -> bool:
+        return r["status"] == "ok" and band.q1_min <= r["q1_min"] and r["q1_max"] <= band.q1_max
+
+    def key(c: str):
+        rows = [r for r in cmp.table() if r["controller"] == c]
+        good = [r for r in rows if held(r)]
+        err = max((r["mean_abs_error"] for r in good), default=float("inf"))
+        return (-len(good), err)
+
+    parts = []
+    for c in sorted(cmp.controllers, key=key):
+        n_good, err = key(c)
+        parts.append(f"`{c}` ({-n_good} of {len(cmp.scenarios)} scenarios completed with q1 "
+                     f"in [{band.q1_min:.3g}, {band.q1_max:.3g}] rad"
+                     + (f", worst mean |e| among them {err:.3g} rad)" if n_good else ")"))
+    return ("Ranked by the scenarios completed with q1 bounded, then by the worst mean tracking "
+            "error among them: " + "; ".join(parts) + ".")
+
+
+def _duration(cmp: Comparison) -> float:
+    return next(iter(cmp.results.values())).config["duration"] if cmp.results else float("nan")
+
+
+def comparison_section(cmp: Comparison) -> ReportSection:
+    """A report section: the scenarios, the table, the overlay figures, a recommendation."""
+    body = "\n".join([
+        f"Every controller of the package on the same scenarios, {_duration(cmp):g} s of the "
+        "paper's reference, designed on Table 1: `nominal`; `disturbed` "
+        "(the torque pulses of Fig. 8); `mismatch` (every physical parameter but g multiplied "
+        f"by {MISMATCH_FACTOR:g} in the plant only); `torque_limit` (the shoulder torque "
+        f"saturated at {TORQUE_LIMIT:g} N m).",
+        "",
+        comparison_markdown(cmp),
+        "",
+        _advice(cmp),
+        "",
+        *[f"![{s}](compare_{s}.png)" for s in cmp.scenarios],
+    ])
+    figs = tuple((f"compare_{s}.png", comparison_figure(cmp, s)) for s in cmp.scenarios)
+    return ReportSection("Controller comparison", body, figs)
+
+
+def write_comparison(cmp: Comparison, out: str | os.PathLike) -> None:
+    """``compare.md``, ``compare.json`` and one ``compare_<scenario>.png`` each, atomically."""
+    sec = comparison_section(cmp)
+    with result_dir(out) as stage:
+        atomic_write_text(stage / "compare.md", f"# {sec.title}\n\n{sec.body}\n")
+        write_json(stage / "compare.json", {"rows": cmp.table(), "errors": dict(cmp.errors)})
+        for name, fig in sec.figures:
+            save_figure(fig, stage / name)
+
+
+def compare(out: str | os.PathLike, **options: Any) -> Comparison:
+    """:func:`pendubot.analysis.compare.compare_controllers` then :func:`write_comparison`."""
+    cmp = compare_controllers(**options)
+    write_comparison(cmp, out)
+    return cmp

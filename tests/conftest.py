@@ -1,0 +1,32 @@
+"""Shared, session-scoped fixtures: the paper plant and designs, the symbolic reference model."""
+
+from __future__ import annotations
+
+import pytest
+
+import pendubot as pb
+from reference_impl import SymbolicPendubot, derive_symbolic_pendubot
+
+
+@pytest.fixture(scope="session")
+def plant() -> pb.Pendubot:
+    """The paper's plant (Table 1)."""
+    return pb.Pendubot()
+
+
+@pytest.fixture(scope="session")
+def ts_paper(plant) -> pb.TSFuzzyRegulator:
+    """The paper's TS design (five rules, LQR gains), built once per session."""
+    return pb.TSFuzzyRegulator.paper(plant)
+
+
+@pytest.fixture(scope="session")
+def smc_paper(plant) -> pb.SlidingModeController:
+    """The paper's sliding-mode design (c = 10, rho = -2, sign)."""
+    return pb.SlidingModeController.paper(plant)
+
+
+@pytest.fixture(scope="session")
+def sym() -> SymbolicPendubot:
+    """The from-first-principles sympy model (derived once per session, ~1.5 s)."""
+    return derive_symbolic_pendubot()
