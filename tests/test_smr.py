@@ -15,7 +15,8 @@ import pytest
 import pendubot as pb
 from pendubot.control import sliding_mode_regulator as smr_mod
 from pendubot.control.sliding_mode_regulator import (SlidingModeRegulator, input_direction,
-                                                     orbit_q1, sliding_surface_vector)
+                                                     sliding_surface_vector)
+from pendubot.control.exact import orbit_series
 from reference_impl import paper_params, random_params, ts_membership
 
 EPS = 1e-6  # central-difference step for ds/dt
@@ -134,7 +135,7 @@ def test_compiled_orbit_series_matches_the_orbit(smr):
     o = smr.orbit
     theta = np.concatenate([[0.0], o.coeffs])
     for psi in np.linspace(0.1, 6.2, 9):
-        q, dq, ddq = orbit_q1(theta, 1, o.harmonics, math.sin(psi), math.cos(psi), o.omega)
+        q, dq, ddq = orbit_series(theta, 1, o.harmonics, math.sin(psi), math.cos(psi), o.omega)
         assert (q, dq, ddq) == pytest.approx((o.q1(psi), o.q1(psi, 1), o.q1(psi, 2)),
                                              rel=1e-10, abs=1e-10)
 

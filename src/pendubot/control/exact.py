@@ -102,6 +102,7 @@ __all__ = [
     "ZeroDynamicsOrbit",
     "find_periodic_orbit",
     "inverse_dynamics",
+    "orbit_series",
     "exact_law",
     "oscillator_modes",
     "DEFAULT_LQR_Q",
@@ -139,6 +140,39 @@ def _inverse_dynamics_rows(p, q1, q2, dq1, dq2, ddq1, ddq2, out):
         t1, t2 = inverse_dynamics(p, q1[i], q2[i], dq1[i], dq2[i], ddq1[i], ddq2[i])
         out[i, 0] = t1
         out[i, 1] = t2
+
+
+@kernel
+def orbit_series(theta, base, n, s1, c1, a):
+    """A Fourier series in the phase ``psi`` and its first two time derivatives.
+
+    ``f(psi) = c0 + sum_{k=1..n} (a_k cos k psi + b_k sin k psi)`` with the coefficients
+    ``[c0, a_1..a_n, b_1..b_n]`` at ``theta[base:]`` (the layout of
+    :class:`ZeroDynamicsOrbit` and of the periodic gains), ``s1 = sin psi``, ``c1 = cos psi``
+    and ``dpsi/dt = a``; the harmonics follow from ``c1, s1`` by the Chebyshev recurrence
+    ``c_{k+1} = 2 c1 c_k - c_{k-1}`` (the same for ``s``), so no trigonometric call is needed.
+
+    Returns
+    -------
+    f, df/dt, d2f/dt2 : float
+    """
+    f = theta[base]
+    df = 0.0
+    ddf = 0.0
+    c_prev, s_prev = 1.0, 0.0  # cos 0, sin 0
+    ck, sn = c1, s1  # cos psi, sin psi
+    for k in range(1, n + 1):
+        ak = theta[base + k]
+        bk = theta[base + n + k]
+        v = ak * ck + bk * sn
+        f += v
+        df += k * (bk * ck - ak * sn)
+        ddf -= k * k * v
+        c_next = 2.0 * c1 * ck - c_prev
+        s_next = 2.0 * c1 * sn - s_prev
+        c_prev, s_prev = ck, sn
+        ck, sn = c_next, s_next
+    return f, a * df, a * a * ddf
 
 
 @kernel
@@ -187,32 +221,11 @@ def exact_law(theta, t, x, w, z, h):
     bq = _HDR + 3 * nw
     bk = bq + 2 * nq + 1
     sk = 2 * nk + 1
-    q1s = theta[bq]
-    dq1s = 0.0
-    ddq1s = 0.0
-    k0 = theta[bk]
-    k1 = theta[bk + sk]
-    k2 = theta[bk + 2 * sk]
-    k3 = theta[bk + 3 * sk]
-    c_prev, s_prev = 1.0, 0.0  # cos 0, sin 0
-    ck, sn = c1, s1  # cos psi, sin psi
-    for k in range(1, nq + 1):  # nq == nk: both series padded to the same length
-        ak = theta[bq + k]
-        bkk = theta[bq + nq + k]
-        v = ak * ck + bkk * sn
-        q1s += v
-        dq1s += k * (bkk * ck - ak * sn)
-        ddq1s -= k * k * v
-        k0 += theta[bk + k] * ck + theta[bk + nk + k] * sn
-        k1 += theta[bk + sk + k] * ck + theta[bk + sk + nk + k] * sn
-        k2 += theta[bk + 2 * sk + k] * ck + theta[bk + 2 * sk + nk + k] * sn
-        k3 += theta[bk + 3 * sk + k] * ck + theta[bk + 3 * sk + nk + k] * sn
-        c_next = 2.0 * c1 * ck - c_prev
-        s_next = 2.0 * c1 * sn - s_prev
-        c_prev, s_prev = ck, sn
-        ck, sn = c_next, s_next
-    dq1s *= a
-    ddq1s *= a * a
+    q1s, dq1s, ddq1s = orbit_series(theta, bq, nq, s1, c1, a)
+    k0 = orbit_series(theta, bk, nk, s1, c1, a)[0]
+    k1 = orbit_series(theta, bk + sk, nk, s1, c1, a)[0]
+    k2 = orbit_series(theta, bk + 2 * sk, nk, s1, c1, a)[0]
+    k3 = orbit_series(theta, bk + 3 * sk, nk, s1, c1, a)[0]
     u_ff, _ = inverse_dynamics(theta, q1s, q2s, dq1s, dq2s, ddq1s, ddq2s)
     return u_ff - (k0 * (x[0] - q1s) + k1 * (x[1] - q2s) + k2 * (x[2] - dq1s)
                    + k3 * (x[3] - dq2s))

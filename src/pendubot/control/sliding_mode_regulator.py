@@ -10,7 +10,7 @@ stable third-order motion of ``(q1, q2, dq1, dq2)`` about the steady state.
 * ``"orbit"`` (default): the exact steady state in which ``q2 = y_ref`` holds, the periodic
   orbit ``x*(psi) = [q1*(psi), y_ref, dq1*(psi), dy_ref]`` of the zero dynamics, computed by
   :func:`pendubot.control.exact.find_periodic_orbit` (Fourier collocation) and evaluated in
-  the law from the exosystem state (``sin psi``, ``cos psi`` from ``w``, :func:`orbit_q1`).
+  the law from the exosystem state (``sin psi``, ``cos psi`` from ``w``, :func:`pendubot.control.exact.orbit_series`).
 * ``"francis"``: the TS regulator's Francis solutions (4) of each rule, ``x0_i + Pi_i w``
   (corrections 1-3), blended by the normalised memberships ``mu_i(q1)`` of eq. (3) exactly as
   the TS law blends its rules, ``x_ss(q1, w) = sum_i mu_i(q1) (x0_i + Pi_i w)``.
@@ -110,13 +110,13 @@ from ..model import Pendubot, PendubotParams
 from ..model.kernels import accelerations, mass_matrix_terms, regular_form_terms
 from ..reference import Exosystem
 from .base import LAW_SMR, ControllerDesign
-from .exact import ZeroDynamicsOrbit, find_periodic_orbit, oscillator_modes
+from .exact import ZeroDynamicsOrbit, find_periodic_orbit, orbit_series, oscillator_modes
 from .sliding_mode import SUPER_TWISTING, SWITCHING, ST_RISE_TIME, super_twisting, \
     super_twisting_gains, switching_function
 from .ts_fuzzy import PAPER_BREAKPOINTS_DEG, TSFuzzyRegulator, membership
 
 __all__ = ["SlidingModeRegulator", "SMRRule", "smr_law", "sliding_surface_vector",
-           "input_direction", "orbit_q1", "DEFAULT_SLIDING_POLES", "MIN_INPUT_GAIN",
+           "input_direction", "DEFAULT_SLIDING_POLES", "MIN_INPUT_GAIN",
            "STEADY_STATES"]
 
 #: Default poles of the sliding motion [1/s] (module docstring).
@@ -128,39 +128,6 @@ _OFF = 21  # start of the breakpoints in theta
 #: Steady-state kinds -> id in the compiled law.
 STEADY_STATES = {"orbit": 0, "francis": 1}
 _SS_ORBIT = 0
-
-
-@kernel
-def orbit_q1(theta, base, nq, s1, c1, a):
-    """``q1*(psi)`` and its first two time derivatives from its Fourier coefficients.
-
-    ``q1* = c0 + sum_{k=1..nq} (a_k cos k psi + b_k sin k psi)``, ``dpsi/dt = a``, with the
-    coefficients ``[c0, a_1..a_nq, b_1..b_nq]`` at ``theta[base:]`` (the series of
-    :class:`pendubot.control.exact.ZeroDynamicsOrbit`); ``s1 = sin psi``, ``c1 = cos psi``,
-    the harmonics by the Chebyshev recurrence ``c_{k+1} = 2 c1 c_k - c_{k-1}`` (same for sin).
-
-    Returns
-    -------
-    q1s, dq1s, ddq1s : float
-        [rad, rad/s, rad/s^2].
-    """
-    q1s = theta[base]
-    dq1s = 0.0
-    ddq1s = 0.0
-    c_prev, s_prev = 1.0, 0.0
-    ck, sk = c1, s1
-    for k in range(1, nq + 1):
-        ak = theta[base + k]
-        bk = theta[base + nq + k]
-        v = ak * ck + bk * sk
-        q1s += v
-        dq1s += k * (bk * ck - ak * sk)
-        ddq1s -= k * k * v
-        c_next = 2.0 * c1 * ck - c_prev
-        s_next = 2.0 * c1 * sk - s_prev
-        c_prev, s_prev = ck, sk
-        ck, sk = c_next, s_next
-    return q1s, a * dq1s, a * a * ddq1s
 
 
 @kernel
@@ -283,7 +250,7 @@ def smr_law(theta, t, x, w, z, h):
             o1 += theta[ob + m] * w[m]
             o3 += theta[ob + nw + m] * w[m]
             v3 += theta[ob + 2 * nw + m] * w[m]
-        o0, o2, v2 = orbit_q1(theta, ob + 3 * nw, int(theta[20]), w[i_s] / rr, w[i_c] / rr,
+        o0, o2, v2 = orbit_series(theta, ob + 3 * nw, int(theta[20]), w[i_s] / rr, w[i_c] / rr,
                               theta[19])
     a1, a2 = accelerations(theta, x[0], x[1], x[2], x[3], 0.0, 0.0)
     s = 0.0

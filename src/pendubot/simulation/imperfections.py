@@ -330,7 +330,7 @@ class Imperfections:
                                 f"integration rate 1 / dt = {1.0 / dt:g} Hz")
         return whole_steps(f"controller period 1 / ({self.controller_rate:g} Hz) =", period, dt)
 
-    def as_array(self, dt: float, n_steps: int | None = None, *, check: bool = True) -> np.ndarray:
+    def as_array(self, dt: float, n_steps: int | None = None) -> np.ndarray:
         """The flat parameter array of the module docstring, shape ``(N_IMP,)``.
 
         Parameters
@@ -339,30 +339,23 @@ class Imperfections:
             Integration step [s]: delay and controller period are counted in steps.
         n_steps : int, optional
             Steps of the run; a controller period longer than the run is refused.
-        check : bool
-            Refuse delays and periods that are not whole numbers of steps (else round them).
 
         Raises
         ------
         PendubotError
-            A delay or a controller period that is not a whole number of steps, or a
-            controller slower than the run.
+            A delay or a controller period that is not a whole number of steps, a
+            controller faster than ``1 / dt`` or slower than the run.
         """
         a = np.zeros(N_IMP)
         a[IMP_TORQUE_LIMIT] = self.torque_limit
         a[IMP_LAG] = self.actuator_lag
-        if check:
-            a[IMP_DELAY_STEPS] = whole_steps("input_delay", self.input_delay, dt)
-            m = self.controller_steps(dt)
-            if n_steps is not None and m > n_steps:
-                raise PendubotError(f"controller period 1 / {self.controller_rate:g} Hz = "
-                                    f"{1.0 / self.controller_rate:g} s is longer than the run "
-                                    f"({n_steps * dt:g} s)")
-            a[IMP_CTRL_STEPS] = m
-        else:
-            a[IMP_DELAY_STEPS] = round(self.input_delay / dt)
-            a[IMP_CTRL_STEPS] = 1 if self.controller_rate is None else max(
-                1, round(1.0 / (self.controller_rate * dt)))
+        a[IMP_DELAY_STEPS] = whole_steps("input_delay", self.input_delay, dt)
+        m = self.controller_steps(dt)
+        if n_steps is not None and m > n_steps:
+            raise PendubotError(f"controller period 1 / ({self.controller_rate:g} Hz) = "
+                                f"{1.0 / self.controller_rate:g} s is longer than the run "
+                                f"({n_steps * dt:g} s)")
+        a[IMP_CTRL_STEPS] = m
         a[IMP_COUNTS1], a[IMP_COUNTS2] = self.encoder_counts
         a[IMP_VEL_CUTOFF] = 0.0 if self.velocity_cutoff is None else self.velocity_cutoff
         a[IMP_SIGMA_Q1], a[IMP_SIGMA_Q2] = self.angle_noise
