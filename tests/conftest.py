@@ -21,6 +21,12 @@ def ts_paper(plant) -> pb.TSFuzzyRegulator:
 
 
 @pytest.fixture(scope="session")
+def ts(ts_paper) -> pb.TSFuzzyRegulator:
+    """Short name of :func:`ts_paper`."""
+    return ts_paper
+
+
+@pytest.fixture(scope="session")
 def smc_paper(plant) -> pb.SlidingModeController:
     """The paper's sliding-mode design (c = 10, rho = -2, sign)."""
     return pb.SlidingModeController.paper(plant)

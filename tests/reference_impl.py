@@ -215,3 +215,12 @@ def smc_law_reference(sym: SymbolicPendubot, p, c, rho, k, a, x, w, switching="s
     else:
         psi = math.tanh(s / phi)
     return float((-c * dq2 + c * qsw + qs2w) / g4 - p4 - rho * psi)
+
+
+def sample_states(rng, n):
+    """States with q2 within +-1 rad, moderate speeds; exosystem states on its orbit."""
+    x = np.column_stack([rng.uniform(0.0, math.pi, n), rng.uniform(-1, 1, n),
+                         rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)])
+    phase = rng.uniform(0, 2 * math.pi, n)
+    w = np.column_stack([np.ones(n), np.sin(phase), np.cos(phase)])
+    return x, w

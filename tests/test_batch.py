@@ -17,16 +17,6 @@ DURATION = 0.2
 
 
 @pytest.fixture(scope="module")
-def plant():
-    return pb.Pendubot()
-
-
-@pytest.fixture(scope="module")
-def ts(plant):
-    return pb.TSFuzzyRegulator.paper(plant)
-
-
-@pytest.fixture(scope="module")
 def scenario(plant):
     """Five different runs: plants, initial states, disturbances and imperfections."""
     scale = [1.0, 0.9, 1.1, 1.2, 0.8]

@@ -14,20 +14,11 @@ import pytest
 
 import pendubot as pb
 from pendubot.control.sliding_mode import SWITCHING
-from reference_impl import paper_params, smc_law_reference
+from reference_impl import paper_params, sample_states as _samples, smc_law_reference
 
 K_REF, A_REF = 1.0, 2 * math.pi / 5  # the paper reference y_ref = sin(2 pi t / 5)
 DT = 5e-5  # the paper's step: the sign law needs it (it diverges early at 1e-4)
 T_RUN = 6.0  # before the paper SM law's q1 runs away (~8.1 s)
-
-
-def _samples(rng, n):
-    """States with q2 within +-1 rad, moderate speeds; exosystem states on its orbit."""
-    x = np.column_stack([rng.uniform(0.0, math.pi, n), rng.uniform(-1, 1, n),
-                         rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)])
-    phase = rng.uniform(0, 2 * math.pi, n)
-    w = np.column_stack([np.ones(n), np.sin(phase), np.cos(phase)])
-    return x, w
 
 
 def _s(c, x, w):

@@ -24,16 +24,6 @@ DT = 1e-4
 MASK = (1 << 64) - 1
 
 
-@pytest.fixture(scope="module")
-def plant():
-    return pb.Pendubot()
-
-
-@pytest.fixture(scope="module")
-def ts(plant):
-    return pb.TSFuzzyRegulator.paper(plant)
-
-
 # -- an independent xoshiro256** (Blackman & Vigna) in plain Python ----------------------------
 class PyXoshiro:
     def __init__(self, seed: int):
@@ -59,7 +49,7 @@ class PyXoshiro:
 
 
 def reference_run(plant, design, n, dt, imp: pb.Imperfections, x0=(math.pi / 2, 0, 0, 0),
-                  disturbance=None, method="euler"):
+                  disturbance=None, method="euler", law_period=None):
     """Rows ``t q1 q2 dq1 dq2 u tau y_ref q1_m q2_m dq1_m dq2_m``, one per step, in Python."""
     ref = design.reference
     Phi = ref.transition(dt)
@@ -70,6 +60,7 @@ def reference_run(plant, design, n, dt, imp: pb.Imperfections, x0=(math.pi / 2, 
     gen = PyXoshiro(imp.seed)
     m = 1 if imp.controller_rate is None else int(round(1 / (imp.controller_rate * dt)))
     h = m * dt
+    h_law = h if law_period is None else law_period
     nd = int(round(imp.input_delay / dt))
     buf = deque([0.0] * nd)
     lag_state = 0.0
@@ -112,7 +103,7 @@ def reference_run(plant, design, n, dt, imp: pb.Imperfections, x0=(math.pi / 2, 
                 vm = list(vhat)
             vm = [vm[i] + imp.velocity_noise[i] * noise[2 + i] for i in range(2)]
             xm = np.array(qm + vm)
-            u = design.control(t, xm, w, z, h)
+            u = design.control(t, xm, w, z, h_law)
         if nd:
             buf.append(u)
             ud = buf.popleft()
@@ -332,3 +323,15 @@ def test_imperfections_round_trip_through_a_dict():
     assert pb.Imperfections.from_dict(pb.Imperfections().to_dict()) == pb.Imperfections()
     with pytest.raises(pb.PendubotError, match="unknown imperfection"):
         pb.Imperfections.from_dict({"tourque_limit": 1.0})
+
+
+def test_sampled_controller_gets_its_period_and_keeps_its_state(plant):
+    """The super-twisting law integrates ``z`` with its ``h``: it must be the controller period."""
+    st = pb.SlidingModeController.paper(plant, switching="super-twisting")
+    imp = pb.Imperfections(controller_rate=500.0)
+    res = pb.simulate(plant, st, duration=0.1, dt=DT, imperfections=imp)
+    expected = reference_run(plant, st, 1000, DT, imp)
+    np.testing.assert_allclose(compiled_rows(res), expected, rtol=0, atol=1e-10)
+    # the same loop with the law told h = dt (wrong for a 500 Hz controller) differs
+    wrong = reference_run(plant, st, 1000, DT, imp, law_period=DT)
+    assert np.max(np.abs(wrong[:, 5] - expected[:, 5])) > 1e-6

@@ -15,6 +15,11 @@ Equations (paper eq. (1), in the form fixed by ``corrections.md``, "Conventions"
     G1  = (m1 lc1 + m2 l1) g cos q1 + m2 lc2 g cos(q1 + q2)
     G2  = m2 lc2 g cos(q1 + q2)
 
+The ``*_trig`` variants take ``sin q_i, cos q_i`` instead of the angles (``cos(q1 + q2)`` by
+the angle sum): the compiled loop evaluates the four once per step and hands them to the plant,
+and every angle-taking kernel is the ``*_trig`` one after its ``sin``/``cos`` calls, so each
+equation is still written once.
+
 Forward dynamics (eq. (2)): ``ddq = D^-1 (B tau + tau_j - C dq - G)`` with ``B = [1, 0]^T``;
 ``tau_j = [tau1_extra, tau2]`` carries joint torques that are not the motor's (friction).
 

@@ -7,14 +7,15 @@ from matplotlib.figure import Figure
 
 from .figures import _STYLE, envelope
 
-__all__ = ["comparison_figure", "internal_dynamics_figure", "CONTROLLER_COLORS"]
+__all__ = ["comparison_figure", "internal_dynamics_figure", "controller_color", "CONTROLLER_COLORS"]
 
 #: One colour per controller name (colour-blind safe, Okabe-Ito).
 CONTROLLER_COLORS = {"ts": "#0072B2", "smc": "#D55E00", "smr": "#009E73", "exact": "#CC79A7"}
 _FALLBACK = ("#E69F00", "#56B4E9", "#F0E442", "#000000")
 
 
-def _color(name: str, k: int) -> str:
+def controller_color(name: str, k: int = 0) -> str:
+    """The colour of controller ``name`` (``k``: its position, for names without one)."""
     return CONTROLLER_COLORS.get(name, _FALLBACK[k % len(_FALLBACK)])
 
 
@@ -29,7 +30,7 @@ def comparison_figure(comparison, scenario: str) -> Figure:
             res = comparison.results.get((scenario, c))
             if res is None:
                 continue
-            col = _color(c, k)
+            col = controller_color(c, k)
             lab = c + ("" if res.ok else f" (diverged at {res.diverged_at:.3g} s)")
             if not ref_drawn and res.t.size:
                 axes[0].plot(res.t, res.y_ref, color="k", lw=0.8, ls="--", label="y_ref")

@@ -7,6 +7,8 @@ from typing import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
+from .compare import controller_color
+
 __all__ = ["robustness_figure", "scores_figure"]
 
 _LEVEL_LABELS = {
@@ -79,7 +81,7 @@ def scores_figure(results: Sequence) -> Figure:
     x = np.arange(len(cats))
     for j, r in enumerate(results):
         ax.bar(x + (j - (len(results) - 1) / 2) * width, [r.scores[c] for c in cats], width,
-               label=r.controller)
+               label=r.controller, color=controller_color(r.controller, j))
     ax.set_xticks(x, cats)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("fraction of successful runs")

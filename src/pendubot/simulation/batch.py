@@ -298,7 +298,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
         with numba.parallel_chunksize(1):
             _run_batch(P, first.LAW_ID, np.ascontiguousarray(theta), np.ascontiguousarray(z0),
                        ref.w0.copy(), ref.transition(dt_f), ref.Q.copy(), X0, dt_f, n,
-                       s0.method, Pulses, s0.config["max_speed"], Imp, Rng, 1 if r is None else r,
+                       s0.method, Pulses, s0.max_speed, Imp, Rng, 1 if r is None else r,
                        Rec, Acc, Out)
     finally:
         numba.set_num_threads(old_threads)

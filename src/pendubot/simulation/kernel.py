@@ -98,19 +98,15 @@ def _friction(imp, fric, v1, v2):
 @kernel
 def _accelerations(p, q1, q2, v1, v2, tau, imp, fric):
     """Eq. (2) with the shoulder torque ``tau`` and, if ``fric``, the joint friction of ``imp``."""
-    if fric:
-        f1, f2 = _friction(imp, fric, v1, v2)
-        return accelerations(p, q1, q2, v1, v2, tau + f1, f2)
-    return accelerations(p, q1, q2, v1, v2, tau, 0.0)
+    f1, f2 = _friction(imp, fric, v1, v2)
+    return accelerations(p, q1, q2, v1, v2, tau + f1, f2)
 
 
 @kernel
 def _accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, imp, fric):
     """As :func:`_accelerations`, from the sines and cosines of ``q1, q2``."""
-    if fric:
-        f1, f2 = _friction(imp, fric, v1, v2)
-        return accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau + f1, f2)
-    return accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, 0.0)
+    f1, f2 = _friction(imp, fric, v1, v2)
+    return accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau + f1, f2)
 
 
 @kernel
@@ -264,8 +260,7 @@ def run_closed_loop(p, law_id, theta, z0, w0, Phi, Q, x0, dt, n_steps, method, p
     to_rec = 0  # steps until the next recorded row
     for k in range(n_steps + 1):
         t = k * dt
-        # sin and cos of the angles, for the plant; a law evaluated at the true state makes
-        # the same calls on the same values, which the compiler then evaluates only once.
+        # sin and cos of the angles, once, for the plant's (first) stage
         trig = (math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2))
         if to_sample == 0:
             to_sample = m
@@ -304,15 +299,12 @@ def run_closed_loop(p, law_id, theta, z0, w0, Phi, Q, x0, dt, n_steps, method, p
                 xm[1] = q2m
                 xm[2] = v1m
                 xm[3] = v2m
-                u = evaluate_law(law_id, theta, t, xm, w, z, h)
             else:
-                # (a call of its own: here the law's sin/cos of xm[0], xm[1] are provably
-                # those of q1, q2 above, and the compiler evaluates them once)
                 xm[0] = q1
                 xm[1] = q2
                 xm[2] = v1
                 xm[3] = v2
-                u = evaluate_law(law_id, theta, t, xm, w, z, h)
+            u = evaluate_law(law_id, theta, t, xm, w, z, h)
         to_sample -= 1
         # actuator: delay, saturation, lag, torque noise; then the disturbance pulses
         ud = u

@@ -66,6 +66,8 @@ class RunSetup:
         Imperfections array.
     rng : ndarray, (2, 4) uint64
         Initial generator state from the imperfections' seed.
+    max_speed : float
+        Divergence threshold [rad/s].
     config : dict
         JSON-friendly description (``Result.config``).
     """
@@ -77,6 +79,7 @@ class RunSetup:
     pulses: np.ndarray
     imp: np.ndarray
     rng: np.ndarray
+    max_speed: float
     config: dict
 
 
@@ -120,7 +123,7 @@ def prepare_run(plant: Pendubot, controller: ControllerDesign, duration: float, 
         "design_params": controller.params.to_dict(),
     }
     return RunSetup(n, dt, _k.METHODS[method], x0, disturbance.as_array(), imp,
-                    imperfections.rng_state(), config)
+                    imperfections.rng_state(), max_speed, config)
 
 
 def simulate(plant: Pendubot, controller: ControllerDesign, duration: float = DEFAULTS["duration"],
@@ -171,7 +174,7 @@ def simulate(plant: Pendubot, controller: ControllerDesign, duration: float = DE
     n_rec, status, k_div = _k.run_closed_loop(
         plant.p, controller.LAW_ID, controller.law_params(), controller.initial_law_state(),
         ref.w0.copy(), ref.transition(setup.dt), ref.Q.copy(), setup.x0, setup.dt, n,
-        setup.method, setup.pulses, setup.config["max_speed"],
+        setup.method, setup.pulses, setup.max_speed,
         setup.imp, setup.rng, r, rec, acc)
     return result_from_arrays(rec[:n_rec], acc, status, k_div, setup.dt, setup.config)
 
