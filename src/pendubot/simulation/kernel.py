@@ -110,6 +110,25 @@ def _accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, imp, fric):
 
 
 @kernel
+def _advance_exosystem(Phi, w, wn, nw):
+    """``w <- Phi w`` in place (``wn`` is scratch); unrolled for the paper's ``nw = 3``, with
+    the same order of summation as the general loop."""
+    if nw == 3:
+        w0, w1, w2 = w[0], w[1], w[2]
+        w[0] = 0.0 + Phi[0, 0] * w0 + Phi[0, 1] * w1 + Phi[0, 2] * w2
+        w[1] = 0.0 + Phi[1, 0] * w0 + Phi[1, 1] * w1 + Phi[1, 2] * w2
+        w[2] = 0.0 + Phi[2, 0] * w0 + Phi[2, 1] * w1 + Phi[2, 2] * w2
+        return
+    for i in range(nw):
+        s = 0.0
+        for j in range(nw):
+            s += Phi[i, j] * w[j]
+        wn[i] = s
+    for i in range(nw):
+        w[i] = wn[i]
+
+
+@kernel
 def _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric):
     """One fixed step of eq. (2) with the shoulder torque ``tau`` held from ``x = (q1, q2, v1,
     v2)``; returns the next state.  ``trig = (sin q1, cos q1, sin q2, cos q2)`` at ``x``.
@@ -368,13 +387,7 @@ def run_closed_loop(p, law_id, theta, z0, w0, Phi, Q, x0, dt, n_steps, method, p
             a_sum_abs_e_2nd += e
             a_steps_2nd += 1.0
         q1, q2, v1, v2 = _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric)
-        for i in range(nw):
-            s = 0.0
-            for j in range(nw):
-                s += Phi[i, j] * w[j]
-            wn[i] = s
-        for i in range(nw):
-            w[i] = wn[i]
+        _advance_exosystem(Phi, w, wn, nw)
         if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(v1)
                 and math.isfinite(v2)) or abs(v1) > max_speed or abs(v2) > max_speed:
             status = STATUS_DIVERGED
