@@ -28,6 +28,8 @@ test: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/bench_steps.py
+	cd benchmarks && ../$(BIN)/python bench_tools.py
+	$(BIN)/python benchmarks/bench_batch.py
 
 clean:
 	rm -rf $(VENV) results build src/*.egg-info .pytest_cache
