@@ -25,7 +25,7 @@ continued from 0 (the upright equilibrium) in adaptive steps.  No converged orbi
 exact steady state: :class:`~pendubot.errors.PendubotError` with the reason.
 
 **Feed-forward.**  Along the orbit the shoulder torque is the first row of eq. (1),
-``u* = D11 ddq1* + D12 ddy + C1 + G1`` (:func:`inverse_dynamics`), evaluated in the law
+``u* = D11 ddq1* + D12 ddy + C1 + G1`` (:func:`pendubot.model.kernels.inverse_dynamics`), evaluated in the law
 from the orbit, not stored.
 
 **Stabilisation: periodic LQR** (design choice, the literature leaves it open).  The error
@@ -93,7 +93,7 @@ import control as ct
 from .._jit import kernel
 from ..errors import PendubotError, require_positive
 from ..model import Pendubot, PendubotParams
-from ..model.kernels import coriolis_terms, gravity_terms, mass_matrix_terms
+from ..model.kernels import inverse_dynamics, mass_matrix_terms
 from ..reference import Exosystem
 from .base import LAW_EXACT, ControllerDesign
 
@@ -101,7 +101,6 @@ __all__ = [
     "ExactRegulator",
     "ZeroDynamicsOrbit",
     "find_periodic_orbit",
-    "inverse_dynamics",
     "orbit_series",
     "exact_law",
     "oscillator_modes",
@@ -119,20 +118,6 @@ _HDR = 14  # start of Q in theta
 
 
 # --- equations --------------------------------------------------------------------------------
-@kernel
-def inverse_dynamics(p, q1, q2, dq1, dq2, ddq1, ddq2):
-    """Eq. (1) solved for the joint torques, ``tau = D(q) ddq + C(q, dq) dq + G(q)``.
-
-    Returns ``(tau1, tau2)`` [N m]: ``tau1`` is the shoulder torque that produces the
-    accelerations ``(ddq1, ddq2)`` [rad/s^2]; ``tau2 = 0`` is the zero-dynamics equation (Z)
-    (the second row of eq. (1): the elbow is not actuated).
-    """
-    d11, d12, d22 = mass_matrix_terms(p, q2)
-    c1, c2 = coriolis_terms(p, q2, dq1, dq2)
-    g1, g2 = gravity_terms(p, q1, q2)
-    return d11 * ddq1 + d12 * ddq2 + c1 + g1, d12 * ddq1 + d22 * ddq2 + c2 + g2
-
-
 @kernel
 def _inverse_dynamics_rows(p, q1, q2, dq1, dq2, ddq1, ddq2, out):
     """:func:`inverse_dynamics` over arrays of shape (n,); writes ``out`` of shape (n, 2)."""
@@ -180,7 +165,7 @@ def exact_law(theta, t, x, w, z, h):
     """``u = u*(psi) - K(psi) (x - x*(psi))`` on the ``theta`` layout of this module.
 
     ``x*`` is the periodic orbit of the zero dynamics (Z) (second row of eq. (1)) and ``u*``
-    the first row of eq. (1) along it (:func:`inverse_dynamics`); ``K`` the periodic LQR gain.
+    the first row of eq. (1) along it (:func:`pendubot.model.kernels.inverse_dynamics`); ``K`` the periodic LQR gain.
 
     Parameters
     ----------

@@ -49,6 +49,7 @@ __all__ = [
     "coriolis_terms",
     "gravity_terms",
     "accelerations",
+    "inverse_dynamics",
     "regular_form_terms",
     "potential_energy",
     "friction_torques",
@@ -180,3 +181,17 @@ def regular_form_terms(p, q1, q2, dq1, dq2):
     p3 = d12 / d22 * (c2 + g2) - c1 - g1
     p4 = d11 / d12 * (c2 + g2) - c1 - g1
     return g3, g4, p3, p4
+
+
+@kernel
+def inverse_dynamics(p, q1, q2, dq1, dq2, ddq1, ddq2):
+    """Eq. (1) solved for the joint torques, ``tau = D(q) ddq + C(q, dq) dq + G(q)``.
+
+    Returns ``(tau1, tau2)`` [N m]: ``tau1`` is the shoulder torque that produces the
+    accelerations ``(ddq1, ddq2)`` [rad/s^2]; ``tau2 = 0`` is the zero-dynamics equation (Z)
+    (the second row of eq. (1): the elbow is not actuated).
+    """
+    d11, d12, d22 = mass_matrix_terms(p, q2)
+    c1, c2 = coriolis_terms(p, q2, dq1, dq2)
+    g1, g2 = gravity_terms(p, q1, q2)
+    return d11 * ddq1 + d12 * ddq2 + c1 + g1, d12 * ddq1 + d22 * ddq2 + c2 + g2

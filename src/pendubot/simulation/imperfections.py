@@ -72,7 +72,7 @@ from typing import Any
 import numpy as np
 
 from .._jit import kernel
-from ..errors import PendubotError
+from ..errors import PendubotError, require_number
 
 __all__ = [
     "Imperfections",
@@ -177,17 +177,7 @@ def rng_state(seed: int) -> np.ndarray:
 
 # -- validation helpers ------------------------------------------------------------------------
 def _number(name: str, value: Any, *, allow_inf: bool = False, positive: bool = False) -> float:
-    if isinstance(value, bool):
-        raise PendubotError(f"{name} must be a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise PendubotError(f"{name} must be a number, got {value!r}") from None
-    if math.isnan(v) or (math.isinf(v) and not (allow_inf and v > 0)):
-        raise PendubotError(f"{name} must be finite, got {value!r}")
-    if v < 0 or (positive and v == 0):
-        raise PendubotError(f"{name} must be {'> 0' if positive else '>= 0'}, got {value!r}")
-    return v
+    return require_number(name, value, minimum=0.0, strict=positive, allow_inf=allow_inf)
 
 
 def _pair(name: str, value: Any) -> tuple[float, float]:
