@@ -120,6 +120,22 @@ def main() -> None:
     ok = int(np.sum(batch.ok))
     rows.append(("runs that stayed bounded", f"{ok} / {args.runs}", "", None))
 
+    # -- how cost grows with duration (single run) and with the number of runs (batch) ------
+    for dur in (1.0, 5.0, 20.0):
+        nd = pb.simulation.step_count(dur, 5e-5)
+        el = best_of(lambda: pb.simulate(plant, ts, duration=dur, record_every=10 ** 6), repeats)
+        rows.append((f"single run, {dur:g} s", f"{el * 1e3:.1f} ms, {el / nd * 1e9:.1f} ns/step",
+                     "linear in duration", None))
+    n2 = pb.simulation.step_count(2.0, args.dt)
+    for runs in (1, 10, 100, 1000):
+        sub = (plants * (runs // len(plants) + 1))[:runs]
+        t0 = time.perf_counter()
+        b = pb.simulate_batch(sub, ts, duration=2.0, dt=args.dt)
+        el = time.perf_counter() - t0
+        steps = steps_taken(b, n2)
+        rows.append((f"batch of {runs} x 2 s, all threads", f"{el:.3f} s, {steps / el:.3g} steps/s",
+                     "", None))
+
     # -- memory ----------------------------------------------------------------------------
     for r in (None, 100, 1):
         nrec = 0 if r is None else n // r + 1

@@ -1,7 +1,7 @@
-"""Nanoseconds per Euler step of the paper closed loops (issue 2's benchmark).
+"""Nanoseconds per Euler step of every controller's closed loop (issues 2 and 3).
 
 Run with ``make bench`` (or ``.venv/bin/python benchmarks/bench_steps.py``).  Prints one table:
-for each paper controller, the first call in this process (compilation, or loading the cached
+for each controller of the package, the first call in this process (compilation, or loading the cached
 machine code when an earlier process compiled it), then the best of several 20 s paper runs
 (dt = 5e-5, Euler, 400,000 steps) with and without recording the trajectory.
 
@@ -31,12 +31,16 @@ def best_of(fn, repeats: int = 5) -> float:
 
 def main() -> None:
     plant = pb.Pendubot()
-    designs = {
-        "ts": pb.TSFuzzyRegulator.paper(plant),
-        # The paper SM law diverges at ~8 s on the paper scenario (q1 runs away); time a
-        # boundary-layer variant on 6 s so every step is a real step.
-        "smc (sat, 6 s)": pb.SlidingModeController.paper(plant, switching="sat"),
-    }
+    from pendubot.control.registry import CONTROLLERS, make_controller
+
+    # Every controller of the package; the paper SM law diverges at ~8 s on the paper scenario
+    # (q1 runs away), so it is timed with a boundary layer on 6 s, where every step is real.
+    designs = {}
+    for name in CONTROLLERS:
+        if name == "smc":
+            designs["smc (sat, 6 s)"] = make_controller("smc", plant, switching="sat")
+        else:
+            designs[name] = make_controller(name, plant)
     print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}, "
           f"numpy {np.__version__}")
     print(f"{'controller':<16} {'first call [s]':>14} {'steps':>9} {'ns/step (rec)':>14} "
