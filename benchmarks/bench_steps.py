@@ -11,7 +11,6 @@ the compiled code cached between processes.
 
 from __future__ import annotations
 
-import math
 import platform
 import time
 

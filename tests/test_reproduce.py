@@ -340,7 +340,7 @@ def test_report_shows_the_diverged_run_as_diverged(reproduced):
     assert rows["smc_nominal"]["status"] == "diverged"
     assert rows["ts_nominal"]["status"] == "ok"
     td = rows["smc_nominal"]["diverged at [s]"]
-    assert re.search(rf"the run \*\*diverged\*\*", report)
+    assert re.search(r"the run \*\*diverged\*\*", report)
     assert f"until t = {td} s" in report  # the text quotes the same divergence time
     assert rows["ts_nominal"]["paper: average error"] == "0.13"
     assert rows["smc_nominal"]["paper: average error"] == "0.02"

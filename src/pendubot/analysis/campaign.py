@@ -30,14 +30,13 @@ import json
 import math
 import os
 import sys
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable
 
 import numpy as np
 
-from ..errors import PendubotError, require_positive
+from ..errors import PendubotError
 from ..io import atomic_write_text, prepare_out_dir, write_csv, write_json
 from ..model import PARAM_FIELDS, PendubotParams
 from .scenario import Scenario, SuccessCriteria

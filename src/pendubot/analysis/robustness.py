@@ -30,7 +30,6 @@ Noise seeds and perturbations derive from ``numpy.random.SeedSequence(seed)``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 

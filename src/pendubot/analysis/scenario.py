@@ -11,7 +11,6 @@ import dataclasses
 import math
 import os
 from dataclasses import asdict, dataclass, field, fields
-from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np

@@ -28,13 +28,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import inspect
-import math
 import re
 import shlex
 import sys
 from pathlib import Path
-from types import MappingProxyType
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -42,10 +40,9 @@ from .. import __version__
 from ..control import CONTROLLERS, SWITCHING, ControllerDesign, make_controller
 from ..errors import PendubotError, require_positive
 from ..io import prepare_out_dir, result_dir, write_csv, write_json
-from ..model import Pendubot, PendubotParams, as_state
+from ..model import Pendubot
 from ..reference import Exosystem
-from ..simulation import DEFAULTS, Disturbance, Result, simulate, step_count
-from ..simulation.kernel import METHODS
+from ..simulation import DEFAULTS, Result, simulate, step_count
 from .analysis import add_commands as add_analysis_commands
 from .campaign import add_commands as add_campaign_commands
 from .options import add_scenario_options, params_from_file, scenario_from_args

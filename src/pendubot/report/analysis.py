@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-from typing import Any
 
 from ..analysis.internal import analyze_internal_dynamics
 from ..control.registry import make_controller

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from ..analysis.compare import (COMPARISON_SCENARIOS, MISMATCH_FACTOR, TORQUE_LIMIT, Comparison,
+from ..analysis.compare import (MISMATCH_FACTOR, TORQUE_LIMIT, Comparison,
                                 compare_controllers)
 from ..analysis.scenario import SuccessCriteria
 from ..io import atomic_write_text, result_dir, write_json

@@ -248,7 +248,7 @@ def _scenario_section(runs: Mapping[str, Run], ts: TSFuzzyRegulator,
     return "\n".join([
         "## What was run",
         "",
-        f"- **Plant**: equations (1)-(2) with the parameters of Table 1: "
+        "- **Plant**: equations (1)-(2) with the parameters of Table 1: "
         + ", ".join(f"{name} = {v:g}" for name, v in p.items())
         + " (SI units); the design model is the same plant.",
         f"- **Solver**: {cfg['method']}{' (the paper' + chr(39) + 's)' if cfg['method'] == 'euler' else ''}, "

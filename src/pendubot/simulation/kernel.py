@@ -31,7 +31,6 @@ import math
 import numpy as np
 from .._jit import kernel, loop_kernel
 
-from ..control.base import NZ
 from ..control.dispatch import evaluate_law
 from ..model.kernels import accelerations, accelerations_trig, friction_torques
 from . import imperfections as _imp
