@@ -5,7 +5,8 @@ equation kernels into the loop that calls them (the laws and the plant become on
 ``error_model="numpy"`` lets a float division by zero give inf/nan, as NumPy does, instead of
 raising: no per-division branch in the hot loop; a run that blows up is caught by the
 simulator's divergence check.  ``parallel_kernel`` is the same with ``parallel=True``, for the
-batch loop over runs (:mod:`pendubot.simulation.batch`).
+batch loop over runs (:mod:`pendubot.simulation.batch`).  :func:`borrowed` makes a view of an
+array that costs no reference counting in the hot loop.
 
 Numba's own cache is keyed on the source file of the cached function only, so a change in an
 inlined callee in another file would leave stale code behind.  The cache therefore lives in a
@@ -23,8 +24,10 @@ import tempfile
 from pathlib import Path
 
 from numba import config, njit
+from numba.core import cgutils
+from numba.extending import intrinsic
 
-__all__ = ["kernel", "loop_kernel", "parallel_kernel", "CACHE_DIR"]
+__all__ = ["kernel", "loop_kernel", "parallel_kernel", "borrowed", "CACHE_DIR"]
 
 
 #: Sub-packages whose sources can reach compiled code (kernels, and the constants they read at
@@ -63,3 +66,30 @@ loop_kernel = njit(cache=True, error_model="numpy")
 #: The decorator of the loops over independent runs (``numba.prange``, threads without the
 #: GIL); not inlined, as it is only ever called from Python.
 parallel_kernel = njit(cache=True, error_model="numpy", parallel=True)
+
+
+@intrinsic
+def borrowed(typingctx, arr):
+    """A view of the array ``arr`` (same type, shape, strides and data) without an owner.
+
+    Numba counts references to an array through its ``meminfo`` pointer, with atomic
+    operations (``lock``-prefixed on x86, some 20 cycles each); a view with a null ``meminfo``
+    skips them (the runtime's ``NRT_incref`` and ``NRT_decref`` return at once on null).
+    Every kernel inlined into a loop increments and decrements its array arguments at each
+    call, and numba's reference-count pruning fails to remove these pairs where the callee
+    branches (the law chosen at run time among all the laws, the exosystem update): the
+    closed loop (:func:`pendubot.simulation.kernel.run_closed_loop`) therefore works on
+    borrowed views of its arrays, about 50 ns per step less.
+
+    Only valid while something else keeps ``arr`` alive: use it on a function's array
+    arguments (the caller holds them), within that function, and never return it or store
+    it.  Writes through the view reach ``arr``.
+    """
+    sig = arr(arr)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, value=args[0])
+        ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+        return ary._getvalue()
+
+    return sig, codegen

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from .._jit import kernel, loop_kernel
+from .._jit import borrowed, kernel, loop_kernel
 
 from ..control.dispatch import evaluate_law
 from ..model.kernels import accelerations, accelerations_trig, friction_torques
@@ -206,17 +206,60 @@ def run_closed_loop(p, law_id, theta, z0, w0, Phi, Q, x0, dt, n_steps, method, p
         Index of the first state found diverged (``-1`` if none); it diverged at ``k_div dt``.
     """
     nw = w0.shape[0]
+    nd = int(imp[_imp.IMP_DELAY_STEPS])
+    xm = x0.copy()
+    w = w0.copy()
+    wn = np.empty(nw)
+    z = z0.copy()
+    ring = np.zeros(max(nd, 1))
+    return _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_speed,
+                        imp, rng, record_every, rec, acc, xm, w, wn, z, ring)
+
+
+@loop_kernel
+def _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_speed, imp,
+                 rng, record_every, rec, acc, xm, w, wn, z, ring):
+    """The loop of :func:`run_closed_loop` (same arguments and returns).
+
+    A function of its own, not inlined, so that the caller holds every array while the loop
+    runs on borrowed views of them (:func:`pendubot._jit.borrowed`).
+
+    Parameters
+    ----------
+    xm : (4,) float64
+        Measured state, initialised to ``x0``.
+    w : (nw,) float64
+        Exosystem state, initialised to ``w0``.
+    wn : (nw,) float64
+        Scratch.
+    z : (NZ,) float64
+        Law state, initialised to ``z0``.
+    ring : (max(nd, 1),) float64
+        Delay line of ``nd = imp[IMP_DELAY_STEPS]`` commands, zeros.
+    """
+    nw = w.shape[0]
     # The state and the accumulators live in scalars (registers) during the loop; the law
     # reads the measured state from the array xm.
     q1 = x0[0]
     q2 = x0[1]
     v1 = x0[2]
     v2 = x0[3]
-    xm = x0.copy()
-    w = w0.copy()
-    wn = np.empty(nw)
-    z = z0.copy()
     do_rec = rec.shape[0] > 0
+    # The loop works on borrowed views of the arrays (no reference counting at each inlined
+    # call, see pendubot._jit.borrowed), valid during this call as the caller holds them.
+    p = borrowed(p)
+    theta = borrowed(theta)
+    Phi = borrowed(Phi)
+    Q = borrowed(Q)
+    pulses = borrowed(pulses)
+    imp = borrowed(imp)
+    rng = borrowed(rng)
+    rec = borrowed(rec)
+    xm = borrowed(xm)
+    w = borrowed(w)
+    wn = borrowed(wn)
+    z = borrowed(z)
+    ring = borrowed(ring)
     # -- imperfections (module imperfections) --------------------------------------------
     lim = imp[_imp.IMP_TORQUE_LIMIT]
     lag = imp[_imp.IMP_LAG]
@@ -228,7 +271,6 @@ def run_closed_loop(p, law_id, theta, z0, w0, Phi, Q, x0, dt, n_steps, method, p
         c_lag = -(lag / dt) * math.expm1(-dt / lag)
     s_lag = 0.0
     nd = int(imp[_imp.IMP_DELAY_STEPS])
-    ring = np.zeros(max(nd, 1))
     i_ring = 0
     m = int(imp[_imp.IMP_CTRL_STEPS])
     h = m * dt
