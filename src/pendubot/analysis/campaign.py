@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+from tqdm import tqdm
 
 from ..errors import PendubotError
 from ..io import atomic_write_text, prepare_out_dir, write_csv, write_json
@@ -200,7 +201,7 @@ def run_chunk(spec_dict: dict[str, Any], start: int, stop: int) -> np.ndarray:
     metrics = sc.run_many(design, [p for p, _ in draws], [s for _, s in draws])
     rows = np.empty((stop - start, len(RUN_COLUMNS)))
     for r, (i, (params, seed), m) in enumerate(zip(range(start, stop), draws, metrics)):
-        ok = spec.criteria.success(m, sc)
+        ok = spec.criteria.success(m)
         rows[r] = ([i, seed] + [getattr(params, f) for f in PARAM_FIELDS]
                    + [m[c] for c in METRIC_COLUMNS]
                    + [m["status"] != "ok", np.nan if m["diverged_at"] is None else m["diverged_at"],
@@ -238,29 +239,6 @@ def summarize(rows: np.ndarray, spec: MonteCarloSpec) -> dict[str, Any]:
         out["percentiles"][c] = (
             {f"p{q}": float(np.percentile(v, q)) for q in (5, 25, 50, 75, 95)} if v.size else None)
     return out
-
-
-class _Progress:
-    """A one-line progress bar with rate and ETA on stderr (tqdm when available)."""
-
-    def __init__(self, total: int, done: int, enabled: bool) -> None:
-        self.enabled = enabled
-        self.bar = None
-        if enabled:
-            try:
-                from tqdm import tqdm
-                self.bar = tqdm(total=total, initial=done, unit="run", desc="montecarlo",
-                                file=sys.stderr, dynamic_ncols=True)
-            except ImportError:  # pragma: no cover - tqdm is a dependency
-                self.bar = None
-
-    def update(self, n: int) -> None:
-        if self.bar is not None:
-            self.bar.update(n)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 def _connect(scheduler: str, timeout: float):
@@ -342,7 +320,8 @@ def _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk) -> dict
             if data is not None:
                 chunks[k] = data
     pending = [k for k in range(spec.n_chunks) if k not in chunks]
-    bar = _Progress(spec.runs, sum(len(v) for v in chunks.values()), progress)
+    bar = tqdm(total=spec.runs, initial=sum(len(v) for v in chunks.values()), unit="run",
+               desc="montecarlo", file=sys.stderr, dynamic_ncols=True, disable=not progress)
 
     def store(k: int, rows: np.ndarray) -> None:
         write_csv(_chunk_path(out, k), RUN_COLUMNS, rows)

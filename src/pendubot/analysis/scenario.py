@@ -214,12 +214,20 @@ class SuccessCriteria:
         if self.q1_min >= self.q1_max:
             raise PendubotError("q1 band must have q1_min < q1_max")
 
+    def q1_in_band(self, metrics: dict[str, Any]) -> bool:
+        """``q1`` stayed within ``[q1_min, q1_max]`` over the run."""
+        return bool(self.q1_min <= metrics["q1_min"] and metrics["q1_max"] <= self.q1_max)
+
+    def bounded(self, metrics: dict[str, Any]) -> bool:
+        """The run completed (status ``"ok"``) with ``q1`` in its band."""
+        return metrics["status"] == "ok" and self.q1_in_band(metrics)
+
     def failure(self, metrics: dict[str, Any]) -> str | None:
         """Why a run fails the criteria (the first rule it breaks), or None if it succeeds:
         ``"diverged"``, ``"q1 out of band"``, ``"torque over limit"``, ``"error over threshold"``."""
         if metrics["status"] != "ok":
             return "diverged"
-        if not (self.q1_min <= metrics["q1_min"] and metrics["q1_max"] <= self.q1_max):
+        if not self.q1_in_band(metrics):
             return "q1 out of band"
         if not metrics["max_abs_tau"] <= self.max_torque:
             return "torque over limit"
@@ -228,6 +236,6 @@ class SuccessCriteria:
             return "error over threshold"
         return None
 
-    def success(self, metrics: dict[str, Any], scenario: Scenario | None = None) -> bool:
+    def success(self, metrics: dict[str, Any]) -> bool:
         """Apply the criteria to a run's ``Result.metrics()``."""
         return self.failure(metrics) is None

@@ -8,14 +8,13 @@
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 from typing import Sequence
 
 from ..analysis.campaign import DISTRIBUTIONS, VARIED_DEFAULT, MonteCarloSpec
 from ..analysis.scenario import SuccessCriteria
 from ..control import CONTROLLERS
-from ..errors import PendubotError
+from ..errors import PendubotError, require_positive
 from ..io import prepare_out_dir
 from .options import add_scenario_options, params_from_file, scenario_from_args
 
@@ -105,9 +104,7 @@ def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str]) -> int:
     if args.plant_params is not None:
         raise PendubotError("montecarlo draws the plant parameters itself; use --params for the "
                             "nominal parameters")
-    require = args.connect_timeout
-    if not (math.isfinite(require) and require > 0):
-        raise PendubotError(f"--connect-timeout must be > 0 s, got {require!r}")
+    require_positive("--connect-timeout", args.connect_timeout)
     spec = MonteCarloSpec(
         controller=args.controller, runs=args.runs, spread=parse_spread(args.spread),
         distribution=args.distribution, seed=args.seed,

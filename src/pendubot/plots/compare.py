@@ -5,12 +5,13 @@ from __future__ import annotations
 import matplotlib
 from matplotlib.figure import Figure
 
-from .figures import _STYLE, envelope
+from .figures import _STYLE, COLORS, envelope
 
 __all__ = ["comparison_figure", "internal_dynamics_figure", "controller_color", "CONTROLLER_COLORS"]
 
 #: One colour per controller name (colour-blind safe, Okabe-Ito).
-CONTROLLER_COLORS = {"ts": "#0072B2", "smc": "#D55E00", "smr": "#009E73", "exact": "#CC79A7"}
+CONTROLLER_COLORS = {"ts": COLORS["ts"], "smc": COLORS["smc"], "smr": "#009E73",
+                     "exact": "#CC79A7"}
 _FALLBACK = ("#E69F00", "#56B4E9", "#F0E442", "#000000")
 
 

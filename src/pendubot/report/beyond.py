@@ -55,8 +55,7 @@ def _pick(cmp, results) -> ReportSection:
     lines = []
     for c in cmp.controllers:
         rows = [r for r in cmp.table() if r["controller"] == c]
-        held = [r for r in rows if r["status"] == "ok" and band.q1_min <= r["q1_min"]
-                and r["q1_max"] <= band.q1_max]
+        held = [r for r in rows if band.bounded(r)]
         worst = max((r["mean_abs_error_second_half"] for r in held), default=float("nan"))
         lines.append(f"- `{c}`: {CONTROLLERS[c].summary}. Completed {len(held)} of "
                      f"{len(rows)} comparison scenarios with q1 bounded (worst second-half mean "

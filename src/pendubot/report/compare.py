@@ -11,7 +11,7 @@ from ..analysis.scenario import SuccessCriteria
 from ..io import atomic_write_text, result_dir, write_json
 from ..plots.compare import comparison_figure
 from ..plots.figures import save_figure
-from .reproduce import ReportSection
+from .reproduce import ReportSection, format_metric
 
 __all__ = ["comparison_markdown", "comparison_section", "write_comparison", "compare"]
 
@@ -22,21 +22,13 @@ _COLUMNS = (("status", "status"), ("mean_abs_error", "mean abs e [rad]"),
             ("diverged_at", "diverged at [s]"))
 
 
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, str):
-        return v
-    return f"{v:.3g}" if abs(v) < 1e4 else f"{v:.2e}"
-
-
 def comparison_markdown(cmp: Comparison) -> str:
     """One Markdown table: a row per (scenario, controller)."""
     lines = ["| scenario | controller | " + " | ".join(h for _, h in _COLUMNS) + " |",
              "|---|---|" + "---:|" * len(_COLUMNS)]
     for row in cmp.table():
         lines.append(f"| {row['scenario']} | {row['controller']} | "
-                     + " | ".join(_fmt(row[k]) for k, _ in _COLUMNS) + " |")
+                     + " | ".join(format_metric(row[k], 3) for k, _ in _COLUMNS) + " |")
     for c, msg in cmp.errors.items():
         lines.append(f"\nController {c} could not be designed: {msg}")
     return "\n".join(lines)
@@ -47,12 +39,9 @@ def _advice(cmp: Comparison) -> str:
     band of :class:`~pendubot.analysis.scenario.SuccessCriteria`, then the worst mean error."""
     band = SuccessCriteria()
 
-    def held(r) -> bool:
-        return r["status"] == "ok" and band.q1_min <= r["q1_min"] and r["q1_max"] <= band.q1_max
-
     def key(c: str):
         rows = [r for r in cmp.table() if r["controller"] == c]
-        good = [r for r in rows if held(r)]
+        good = [r for r in rows if band.bounded(r)]
         err = max((r["mean_abs_error"] for r in good), default=float("inf"))
         return (-len(good), err)
 

@@ -187,8 +187,8 @@ def build_figures(runs: Mapping[str, Run], ts: TSFuzzyRegulator) -> dict[str, Fi
 
 
 # -- the report ------------------------------------------------------------------------------
-def _fmt(v) -> str:
-    """A metric for the table: 4 significant digits, ``-`` for None, ``n/a`` for NaN."""
+def format_metric(v, digits: int = 4) -> str:
+    """A metric for a table: ``digits`` significant digits, ``-`` for None, ``n/a`` for NaN."""
     if v is None:
         return "-"
     if isinstance(v, str):
@@ -196,7 +196,10 @@ def _fmt(v) -> str:
     v = float(v)
     if math.isnan(v):
         return "n/a"
-    return f"{v:.4g}"
+    return f"{v:.{digits}g}"
+
+
+_fmt = format_metric
 
 
 #: Table columns: (header, metric name).
