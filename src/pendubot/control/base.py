@@ -13,9 +13,12 @@ four things from it, the same for every controller:
 ``reference``
     the :class:`~pendubot.reference.Exosystem` whose state ``w`` the law reads.
 
-Every compiled law has the signature ``law(theta, t, x, w, z, h) -> u``: time ``t`` [s],
-measured state ``x`` (4,), exosystem state ``w`` (nw,), law state ``z`` (NZ,) updated in
-place, controller sample period ``h`` [s]; it returns the shoulder torque command ``u`` [N m].
+Every compiled law has the signature ``law(theta, t, x, trig, w, z, h) -> u``: time ``t`` [s],
+measured state ``x`` (4,), ``trig = (sin x[0], cos x[0], sin x[1], cos x[1])`` (a tuple of
+floats, :func:`pendubot.model.kernels.angle_trig`: the simulator computes the sines and
+cosines once per step and shares them with the plant when the measurement is exact),
+exosystem state ``w`` (nw,), law state ``z`` (NZ,) updated in place, controller sample
+period ``h`` [s]; it returns the shoulder torque command ``u`` [N m].
 """
 
 from __future__ import annotations
@@ -55,12 +58,14 @@ class ControllerDesign:
 
     def control(self, t: float, x, w=None, z=None, h: float = 0.0) -> float:
         """Evaluate the compiled law once from Python (``w`` defaults to the reference's at ``t``)."""
+        from ..model.kernels import angle_trig
         from .dispatch import evaluate_law
 
         x = np.ascontiguousarray(x, dtype=np.float64)
         w = self.reference.w(t) if w is None else np.ascontiguousarray(w, dtype=np.float64)
         z = self.initial_law_state() if z is None else z
-        return float(evaluate_law(self.LAW_ID, self.law_params(), float(t), x, w, z, float(h)))
+        return float(evaluate_law(self.LAW_ID, self.law_params(), float(t), x,
+                                  angle_trig(x[0], x[1]), w, z, float(h)))
 
     def describe(self) -> str:  # pragma: no cover - abstract
         raise NotImplementedError

@@ -1,7 +1,7 @@
 """The one place where a law id selects a compiled law (see :mod:`pendubot.control.base`).
 
 To add a controller: give it a module with a design class and an ``@njit`` law of signature
-``law(theta, t, x, w, z, h) -> u``, a new ``LAW_*`` id in :mod:`pendubot.control.base`, and a
+``law(theta, t, x, trig, w, z, h) -> u``, a new ``LAW_*`` id in :mod:`pendubot.control.base`, and a
 branch here.
 """
 
@@ -19,14 +19,14 @@ __all__ = ["evaluate_law"]
 
 
 @kernel
-def evaluate_law(law_id, theta, t, x, w, z, h):
+def evaluate_law(law_id, theta, t, x, trig, w, z, h):
     """Run the law ``law_id`` once; returns the shoulder torque command ``u`` [N m]."""
     if law_id == LAW_TS:
-        return ts_law(theta, t, x, w, z, h)
+        return ts_law(theta, t, x, trig, w, z, h)
     if law_id == LAW_SMC:
-        return smc_law(theta, t, x, w, z, h)
+        return smc_law(theta, t, x, trig, w, z, h)
     if law_id == LAW_SMR:
-        return smr_law(theta, t, x, w, z, h)
+        return smr_law(theta, t, x, trig, w, z, h)
     if law_id == LAW_EXACT:
-        return exact_law(theta, t, x, w, z, h)
+        return exact_law(theta, t, x, trig, w, z, h)
     return float("nan")

@@ -161,7 +161,7 @@ def orbit_series(theta, base, n, s1, c1, a):
 
 
 @kernel
-def exact_law(theta, t, x, w, z, h):
+def exact_law(theta, t, x, trig, w, z, h):
     """``u = u*(psi) - K(psi) (x - x*(psi))`` on the ``theta`` layout of this module.
 
     ``x*`` is the periodic orbit of the zero dynamics (Z) (second row of eq. (1)) and ``u*``

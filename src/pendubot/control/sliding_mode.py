@@ -60,7 +60,7 @@ from .._jit import kernel
 
 from ..errors import PendubotError, require_positive
 from ..model import Pendubot, PendubotParams
-from ..model.kernels import mass_matrix_terms, regular_form_terms
+from ..model.kernels import mass_matrix_terms, regular_form_terms, regular_form_terms_trig
 from ..reference import Exosystem
 from .base import LAW_SMC, ControllerDesign
 
@@ -138,12 +138,12 @@ def sliding_variable(theta, x, w):
 
 
 @kernel
-def smc_law(theta, t, x, w, z, h):
+def smc_law(theta, t, x, trig, w, z, h):
     """Law (6) as corrected (correction 4), on the ``theta`` layout of this module."""
     nw = int(theta[8])
     c = theta[9]
     rho = theta[10]
-    g3, g4, p3, p4 = regular_form_terms(theta, x[0], x[1], x[2], x[3])
+    g3, g4, p3, p4 = regular_form_terms_trig(theta, trig[0], trig[1], trig[2], trig[3], x[2], x[3])
     qsw = 0.0
     qs2w = 0.0
     for j in range(nw):

@@ -107,7 +107,7 @@ import control as ct
 from .._jit import kernel
 from ..errors import PendubotError, require_positive
 from ..model import Pendubot, PendubotParams
-from ..model.kernels import accelerations, mass_matrix_terms, regular_form_terms
+from ..model.kernels import accelerations, accelerations_trig, mass_matrix_terms, regular_form_terms
 from ..reference import Exosystem
 from .base import LAW_SMR, ControllerDesign
 from .exact import ZeroDynamicsOrbit, find_periodic_orbit, orbit_series, oscillator_modes
@@ -166,7 +166,7 @@ def input_direction(p, q2):
 
 
 @kernel
-def smr_law(theta, t, x, w, z, h):
+def smr_law(theta, t, x, trig, w, z, h):
     """The sliding-mode regulator's law (module docstring) on the ``theta`` layout above.
 
     Parameters
@@ -252,7 +252,7 @@ def smr_law(theta, t, x, w, z, h):
             v3 += theta[ob + 2 * nw + m] * w[m]
         o0, o2, v2 = orbit_series(theta, ob + 3 * nw, int(theta[20]), w[i_s] / rr, w[i_c] / rr,
                               theta[19])
-    a1, a2 = accelerations(theta, x[0], x[1], x[2], x[3], 0.0, 0.0)
+    a1, a2 = accelerations_trig(theta, trig[0], trig[1], trig[2], trig[3], x[2], x[3], 0.0, 0.0)
     s = 0.0
     f_lam = 0.0  # lambda^T (f0 - dx_ss/dt at fixed q1)
     dlq1_e = 0.0  # dlambda/dq1^T e

@@ -39,7 +39,7 @@ from .._jit import kernel
 
 from ..errors import PendubotError
 from ..model import Pendubot, PendubotParams
-from ..model.kernels import gravity_terms
+from ..model.kernels import gravity_terms_trig
 from ..reference import Exosystem
 from .base import LAW_TS, ControllerDesign
 from .linear import is_stabilizable, solve_francis, state_feedback_gain, transmission_zeros
@@ -79,7 +79,7 @@ def _rule_output(theta, b, nw, x, w):
 
 
 @kernel
-def ts_law(theta, t, x, w, z, h):
+def ts_law(theta, t, x, trig, w, z, h):
     """Blended TS law, eqs. (3) and (5), on the ``theta`` layout of this module.
 
     With ``a_j <= q1 < a_{j+1}`` only rules ``j - 1`` (falling side) and ``j`` (rising side)
@@ -104,7 +104,7 @@ def ts_law(theta, t, x, w, z, h):
         m_fall = 1.0
     u_fall = _rule_output(theta, r0 + stride * i_fall, nw, x, w)
     u_rise = _rule_output(theta, r0 + stride * i_rise, nw, x, w)
-    g1, _ = gravity_terms(theta, x[0], x[1])
+    g1, _ = gravity_terms_trig(theta, trig[0], trig[1], trig[2], trig[3])
     return (m_fall * u_fall + m_rise * u_rise) / (m_fall + m_rise) + g1
 
 

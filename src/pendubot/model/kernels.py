@@ -15,10 +15,11 @@ Equations (paper eq. (1), in the form fixed by ``corrections.md``, "Conventions"
     G1  = (m1 lc1 + m2 l1) g cos q1 + m2 lc2 g cos(q1 + q2)
     G2  = m2 lc2 g cos(q1 + q2)
 
-The ``*_trig`` variants take ``sin q_i, cos q_i`` instead of the angles (``cos(q1 + q2)`` by
-the angle sum): the compiled loop evaluates the four once per step and hands them to the plant,
-and every angle-taking kernel is the ``*_trig`` one after its ``sin``/``cos`` calls, so each
-equation is still written once.
+The ``*_trig`` variants take ``sin q_i, cos q_i`` (:func:`angle_trig`) instead of the angles
+(``cos(q1 + q2)`` by the angle sum): the compiled loop evaluates the four once per step and
+hands them to the plant and, when the controller measures the true state, to the law; every
+angle-taking kernel is the ``*_trig`` one after :func:`angle_trig`, so each equation is still
+written once.
 
 Forward dynamics (eq. (2)): ``ddq = D^-1 (B tau + tau_j - C dq - G)`` with ``B = [1, 0]^T``;
 ``tau_j = [tau1_extra, tau2]`` carries joint torques that are not the motor's (friction).
@@ -39,6 +40,7 @@ import math
 from .._jit import kernel
 
 __all__ = [
+    "angle_trig",
     "mass_matrix_terms",
     "mass_matrix_terms_trig",
     "coriolis_matrix_terms_trig",
@@ -51,9 +53,17 @@ __all__ = [
     "accelerations",
     "inverse_dynamics",
     "regular_form_terms",
+    "regular_form_terms_trig",
     "potential_energy",
     "friction_torques",
 ]
+
+
+@kernel
+def angle_trig(q1, q2):
+    """``(sin q1, cos q1, sin q2, cos q2)``: the trigonometric values every ``*_trig`` kernel
+    takes, computed in this one place."""
+    return math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
 
 
 @kernel
@@ -114,13 +124,9 @@ def gravity_terms_trig(p, s1, c1, s2, c2):
 
 @kernel
 def gravity_terms(p, q1, q2):
-    """Gravity vector ``(G1, G2)`` of eq. (1) [N m]; ``G1`` is also the feed-forward of eq. (5).
-
-    Computed by :func:`gravity_terms_trig`: inside the compiled loop the law's ``sin``/``cos``
-    of the measured ``q1, q2`` are then the very calls the plant makes, which the compiler
-    evaluates once.
-    """
-    return gravity_terms_trig(p, math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2))
+    """Gravity vector ``(G1, G2)`` of eq. (1) [N m]; ``G1`` is also the feed-forward of eq. (5)."""
+    s1, c1, s2, c2 = angle_trig(q1, q2)
+    return gravity_terms_trig(p, s1, c1, s2, c2)
 
 
 @kernel
@@ -150,8 +156,8 @@ def accelerations(p, q1, q2, dq1, dq2, tau1, tau2):
     ``tau1`` is the total shoulder torque (motor plus any other), ``tau2`` the elbow torque
     (zero on the paper's plant, friction on a realistic one) [N m].
     """
-    return accelerations_trig(p, math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2),
-                              dq1, dq2, tau1, tau2)
+    s1, c1, s2, c2 = angle_trig(q1, q2)
+    return accelerations_trig(p, s1, c1, s2, c2, dq1, dq2, tau1, tau2)
 
 
 @kernel
@@ -166,21 +172,29 @@ def friction_torques(b1, b2, fc1, fc2, eps, dq1, dq2):
 
 
 @kernel
+def regular_form_terms_trig(p, s1, c1, s2, c2, dq1, dq2):
+    """Regular-form quantities ``(g3, g4, p3, p4)`` of section III-B from the sines and
+    cosines of ``q1, q2`` (see :func:`regular_form_terms`)."""
+    d11, d12, d22 = mass_matrix_terms_trig(p, c2)
+    c1v, c2v = coriolis_terms_trig(p, s2, dq1, dq2)
+    g1, g2 = gravity_terms_trig(p, s1, c1, s2, c2)
+    delta = d11 * d22 - d12 * d12
+    g3 = d22 / delta
+    g4 = -d12 / delta
+    p3 = d12 / d22 * (c2v + g2) - c1v - g1
+    p4 = d11 / d12 * (c2v + g2) - c1v - g1
+    return g3, g4, p3, p4
+
+
+@kernel
 def regular_form_terms(p, q1, q2, dq1, dq2):
     """Regular-form quantities ``(g3, g4, p3, p4)`` of section III-B.
 
     ``ddq1 = g3 (tau + p3)`` and ``ddq2 = g4 (tau + p4)`` hold exactly for the shoulder torque
     ``tau``.  ``p4`` divides by ``D12``; the caller checks that ``D12`` stays away from zero.
     """
-    d11, d12, d22 = mass_matrix_terms(p, q2)
-    c1, c2 = coriolis_terms(p, q2, dq1, dq2)
-    g1, g2 = gravity_terms(p, q1, q2)
-    delta = d11 * d22 - d12 * d12
-    g3 = d22 / delta
-    g4 = -d12 / delta
-    p3 = d12 / d22 * (c2 + g2) - c1 - g1
-    p4 = d11 / d12 * (c2 + g2) - c1 - g1
-    return g3, g4, p3, p4
+    s1, c1, s2, c2 = angle_trig(q1, q2)
+    return regular_form_terms_trig(p, s1, c1, s2, c2, dq1, dq2)
 
 
 @kernel

@@ -6,7 +6,9 @@ Each step ``k`` (``t_k = k dt``):
 1. at a controller sample (every step by default, every ``m`` steps for a digital
    controller of period ``h = m dt``), the sensors give the measured state ``x_m`` (noise,
    encoder quantization, velocity estimation) and the law gives
-   ``u = law(theta, t_k, x_m, w_k, z, h)``, held until the next sample (zero-order hold);
+   ``u = law(theta, t_k, x_m, trig_m, w_k, z, h)`` (``trig_m`` the sines and cosines of the
+   measured angles: those of the plant's step when the measurement is exact), held until
+   the next sample (zero-order hold);
    without imperfections ``x_m = x_k`` and ``h = dt``;
 2. the applied torque ``tau_k`` (after delay, saturation, actuator lag, torque noise, plus
    the disturbance pulses ``d(t_k)``; simply ``u + d(t_k)`` on the paper's ideal loop) is
@@ -32,7 +34,7 @@ import numpy as np
 from .._jit import borrowed, kernel, loop_kernel
 
 from ..control.dispatch import evaluate_law
-from ..model.kernels import accelerations, accelerations_trig, friction_torques
+from ..model.kernels import accelerations, accelerations_trig, angle_trig, friction_torques
 from . import imperfections as _imp
 from .imperfections import standard_normal
 
@@ -320,8 +322,8 @@ def _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_
     to_rec = 0  # steps until the next recorded row
     for k in range(n_steps + 1):
         t = k * dt
-        # sin and cos of the angles, once, for the plant's (first) stage
-        trig = (math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2))
+        # sin and cos of the angles, once, for the plant's (first) stage and an exact measurement
+        trig = angle_trig(q1, q2)
         if to_sample == 0:
             to_sample = m
             if sensing:
@@ -359,12 +361,14 @@ def _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_
                 xm[1] = q2m
                 xm[2] = v1m
                 xm[3] = v2m
+                trig_m = angle_trig(q1m, q2m)
             else:
                 xm[0] = q1
                 xm[1] = q2
                 xm[2] = v1
                 xm[3] = v2
-            u = evaluate_law(law_id, theta, t, xm, w, z, h)
+                trig_m = trig
+            u = evaluate_law(law_id, theta, t, xm, trig_m, w, z, h)
         to_sample -= 1
         # actuator: delay, saturation, lag, torque noise; then the disturbance pulses
         ud = u
