@@ -73,6 +73,11 @@ def _rule_output(theta, b, nw, x, w):
     ui = 0.0
     for j in range(4):
         ui -= theta[b + 4 + j] * (x[j] - theta[b + j])
+    if nw == 3:  # the paper's sine exosystem, unrolled (the same order of summation)
+        ui += theta[b + 8] * w[0]
+        ui += theta[b + 9] * w[1]
+        ui += theta[b + 10] * w[2]
+        return ui
     for j in range(nw):
         ui += theta[b + 8 + j] * w[j]
     return ui

@@ -38,9 +38,11 @@ from __future__ import annotations
 import math
 
 from .._jit import kernel
+from .trig import sincos, sincos_reduced
 
 __all__ = [
     "angle_trig",
+    "angle_trig_bounded",
     "mass_matrix_terms",
     "mass_matrix_terms_trig",
     "coriolis_matrix_terms_trig",
@@ -62,8 +64,19 @@ __all__ = [
 @kernel
 def angle_trig(q1, q2):
     """``(sin q1, cos q1, sin q2, cos q2)``: the trigonometric values every ``*_trig`` kernel
-    takes, computed in this one place."""
-    return math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
+    takes, computed in this one place (:func:`pendubot.model.trig.sincos`)."""
+    s1, c1 = sincos(q1)
+    s2, c2 = sincos(q2)
+    return s1, c1, s2, c2
+
+
+@kernel
+def angle_trig_bounded(q1, q2):
+    """:func:`angle_trig` for ``|q1|, |q2| <= SINCOS_EXACT_BELOW`` (the same values, without
+    the branch to the C library: :func:`pendubot.model.trig.sincos_reduced`)."""
+    s1, c1 = sincos_reduced(q1)
+    s2, c2 = sincos_reduced(q2)
+    return s1, c1, s2, c2
 
 
 @kernel
@@ -80,7 +93,7 @@ def mass_matrix_terms_trig(p, c2):
 @kernel
 def mass_matrix_terms(p, q2):
     """Inertia matrix entries ``(D11, D12, D22)`` of eq. (1) at elbow angle ``q2`` [rad]."""
-    return mass_matrix_terms_trig(p, math.cos(q2))
+    return mass_matrix_terms_trig(p, sincos(q2)[1])
 
 
 @kernel
@@ -94,7 +107,7 @@ def coriolis_matrix_terms_trig(p, s2, dq1, dq2):
 @kernel
 def coriolis_matrix_terms(p, q2, dq1, dq2):
     """Coriolis matrix entries ``(C11, C12, C21, C22)`` of eq. (1), ``h = -m2 l1 lc2 sin q2``."""
-    return coriolis_matrix_terms_trig(p, math.sin(q2), dq1, dq2)
+    return coriolis_matrix_terms_trig(p, sincos(q2)[0], dq1, dq2)
 
 
 @kernel
@@ -107,7 +120,7 @@ def coriolis_terms_trig(p, s2, dq1, dq2):
 @kernel
 def coriolis_terms(p, q2, dq1, dq2):
     """The vector ``C(q, dq) dq = (C1, C2)`` of eq. (1) [N m]."""
-    return coriolis_terms_trig(p, math.sin(q2), dq1, dq2)
+    return coriolis_terms_trig(p, sincos(q2)[0], dq1, dq2)
 
 
 @kernel
@@ -133,7 +146,7 @@ def gravity_terms(p, q1, q2):
 def potential_energy(p, q1, q2):
     """Potential energy ``V`` with ``dV/dq = G`` (zero at horizontal links) [J]."""
     m1, m2, l1, lc1, lc2, g = p[0], p[1], p[2], p[3], p[4], p[7]
-    return (m1 * lc1 + m2 * l1) * g * math.sin(q1) + m2 * lc2 * g * math.sin(q1 + q2)
+    return (m1 * lc1 + m2 * l1) * g * sincos(q1)[0] + m2 * lc2 * g * sincos(q1 + q2)[0]
 
 
 @kernel

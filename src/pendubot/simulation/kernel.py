@@ -17,7 +17,8 @@ Each step ``k`` (``t_k = k dt``):
    Euler (the paper's solver) ``x_{k+1} = x_k + dt f(x_k, tau_k)`` or classical RK4 with
    ``tau_k`` held;
 4. the exosystem advances exactly, ``w_{k+1} = Phi w_k`` with ``Phi = expm(S dt)``;
-5. a non-finite state or a joint speed above ``max_speed`` stops the run ("diverged").
+5. a non-finite state, a joint speed above ``max_speed`` or a joint angle beyond
+   ``MAX_ANGLE`` stops the run ("diverged").
 
 Metrics are accumulated on the fly (so a batch needs no trajectory memory) in the array
 ``acc`` whose slots are the ``ACC_*`` constants below; :mod:`pendubot.simulation.result` turns
@@ -34,7 +35,9 @@ import numpy as np
 from .._jit import borrowed, kernel, loop_kernel
 
 from ..control.dispatch import evaluate_law
-from ..model.kernels import accelerations, accelerations_trig, angle_trig, friction_torques
+from ..model.kernels import (accelerations, accelerations_trig, angle_trig, angle_trig_bounded,
+                             friction_torques)
+from ..model.trig import SINCOS_EXACT_BELOW
 from . import imperfections as _imp
 from .imperfections import standard_normal
 
@@ -48,6 +51,7 @@ __all__ = [
     "METHODS",
     "STATUS_OK",
     "STATUS_DIVERGED",
+    "MAX_ANGLE",
 ]
 
 REC_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "u", "tau", "y_ref", "q1_m", "q2_m", "dq1_m",
@@ -58,6 +62,9 @@ METHOD_RK4 = 1
 METHODS = {"euler": METHOD_EULER, "rk4": METHOD_RK4}
 STATUS_OK = 0
 STATUS_DIVERGED = 1
+#: A joint angle beyond this [rad] (some 160,000 turns) counts as diverged: up to it the loop's
+#: sines and cosines are the branch-free ones of :func:`pendubot.model.trig.sincos_reduced`.
+MAX_ANGLE = SINCOS_EXACT_BELOW
 
 # Accumulator slots (sums run over the steps k = 0 .. n-1 that were taken; extrema over the
 # states k = 0 .. n that were reached).
@@ -74,6 +81,13 @@ ACC_SUM_ABS_E_2ND = 9  # sum |e| over the second half, k >= n // 2
 ACC_STEPS_2ND = 10
 ACC_MAX_ABS_DQ1 = 11
 N_ACC = 12
+
+
+@kernel
+def _state_ok(q1, q2, v1, v2, max_speed):
+    """False if the state has diverged (step 5 of the module docstring)."""
+    return (math.isfinite(v1) and math.isfinite(v2) and abs(v1) <= max_speed
+            and abs(v2) <= max_speed and abs(q1) <= MAX_ANGLE and abs(q2) <= MAX_ANGLE)
 
 
 @kernel
@@ -323,7 +337,7 @@ def _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_
     for k in range(n_steps + 1):
         t = k * dt
         # sin and cos of the angles, once, for the plant's (first) stage and an exact measurement
-        trig = angle_trig(q1, q2)
+        trig = angle_trig_bounded(q1, q2)  # |q| <= MAX_ANGLE: checked at x0 and every step
         if to_sample == 0:
             to_sample = m
             if sensing:
@@ -433,8 +447,7 @@ def _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_
             a_steps_2nd += 1.0
         q1, q2, v1, v2 = _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric)
         _advance_exosystem(Phi, w, wn, nw)
-        if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(v1)
-                and math.isfinite(v2)) or abs(v1) > max_speed or abs(v2) > max_speed:
+        if not _state_ok(q1, q2, v1, v2, max_speed):
             status = STATUS_DIVERGED
             k_div = k + 1
             break

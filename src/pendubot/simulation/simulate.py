@@ -97,6 +97,9 @@ def prepare_run(plant: Pendubot, controller: ControllerDesign, duration: float, 
     if method not in _k.METHODS:
         raise PendubotError(f"unknown method {method!r}; use one of {', '.join(_k.METHODS)}")
     x0 = as_state(x0, "initial state x0")
+    if max(abs(x0[0]), abs(x0[1])) > _k.MAX_ANGLE:
+        raise PendubotError(f"initial angles must lie within +-{_k.MAX_ANGLE:g} rad, got "
+                            f"{x0[0]:g}, {x0[1]:g}")
     max_speed = require_positive("max_speed", max_speed)
     disturbance = Disturbance.none() if disturbance is None else disturbance
     if not isinstance(disturbance, Disturbance):
