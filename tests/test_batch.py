@@ -165,3 +165,107 @@ def test_mixed_controllers_are_refused(plant, ts):
     smc = pb.SlidingModeController.paper(plant)
     with pytest.raises(pb.PendubotError, match="one kind"):
         pb.simulate_batch(plant, [ts, smc], duration=0.01, dt=DT)
+
+
+# --- lockstep packs (pendubot.simulation.pack) ------------------------------------------------
+def _nan_gain(design):
+    """A design of the same kind whose law sees a nan design model (``theta[:8]``, the layout of
+    every law): its torque is nan from the first step, so its run diverges at t = 0 through
+    the torque check."""
+
+    class NanGain(type(design)):
+        def law_params(self):
+            th = super().law_params().copy()
+            th[:8] = np.nan
+            return th
+
+    return NanGain(**{f.name: getattr(design, f.name) for f in dataclasses.fields(design)})
+
+
+def _same_metrics(a: dict, b: dict) -> bool:
+    """Equal metric dicts, a nan equal to a nan (a run that diverged in its first half)."""
+    same = lambda u, v: u == v or (isinstance(u, float) and isinstance(v, float)  # noqa: E731
+                                   and math.isnan(u) and math.isnan(v))
+    return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+
+
+def _pack_scenario(plant, n):
+    """``n`` runs: plants, initial states, pulses and torque limits of their own."""
+    rng = np.random.default_rng(8)
+    plants = [pb.Pendubot(plant.params.scaled({"m2": float(s), "l1": float(t)}))
+              for s, t in rng.uniform(0.8, 1.2, (n, 2))]
+    x0 = [(math.pi / 2 + 0.05 * rng.standard_normal(), 0.05 * rng.standard_normal(),
+           rng.uniform(-0.5, 0.5), 0.0) for _ in range(n)]
+    dist = [pb.Disturbance.none() if i % 3 else
+            pb.Disturbance((pb.TorquePulse(0.02 * (i % 5), 0.03, 1.0 - 0.1 * i),))
+            for i in range(n)]
+    imps = [pb.Imperfections(torque_limit=[np.inf, 1.0, 4.0][i % 3]) for i in range(n)]
+    return plants, x0, dist, imps
+
+
+@pytest.mark.parametrize("name, kw", [("ts", {}), ("smc", {}),
+                                      ("smc", {"switching": "super-twisting"}),
+                                      ("smr", {}), ("exact", {})])
+def test_lockstep_packs_equal_single_runs_bit_for_bit(plant, name, kw):
+    from pendubot.control.registry import make_controller
+
+    design = make_controller(name, plant, **kw)
+    n = 37  # a full pack of 32 and one of 5 with spare lanes
+    plants, x0, dist, imps = _pack_scenario(plant, n)
+    designs = [design] * (n - 1) + [_nan_gain(design)]
+    x0[5] = (pb.simulation.kernel.MAX_ANGLE - 1e-3, 0.0, 1.0, 0.0)  # leaves the angle bound
+    kwargs = dict(duration=0.2, dt=DT, max_speed=8.0)  # some runs leave the speed bound
+    batch = pb.simulate_batch(plants, designs, x0=x0, disturbance=dist, imperfections=imps,
+                              **kwargs)
+    assert batch.lockstep
+    statuses = set()
+    for i in range(n):
+        res = pb.simulate(plants[i], designs[i], x0=x0[i], disturbance=dist[i],
+                          imperfections=imps[i], **kwargs)
+        assert _same_metrics(batch.run_metrics(i), res.metrics()), i
+        statuses.add((res.status, res.diverged_at == 0.0))
+    # the pack saw runs end, diverge in the state and diverge in the torque (at t = 0)
+    assert ("diverged", True) in statuses  # the torque check, at t = 0
+    assert ("diverged", False) in statuses  # the state check
+    if name != "smc":  # (the paper's law leaves the speed bound on every run)
+        assert ("ok", False) in statuses
+
+
+def test_lockstep_diverging_lanes_leave_the_others_alone(plant, ts):
+    # smc leaves max_speed = 5 within 0.2 s from rest, ts does not: one pack, one law; the
+    # smc-like runs are ts runs with a large initial speed instead
+    x0 = [(math.pi / 2, 0.0, 0.0, 0.0)] * 20 + [(math.pi / 2, 0.0, 4.9, 0.0)] * 12
+    batch = pb.simulate_batch(plant, ts, duration=0.2, dt=DT, x0=x0, max_speed=5.0)
+    assert batch.lockstep
+    alone = pb.simulate(plant, ts, duration=0.2, dt=DT, max_speed=5.0)
+    for i in range(20):
+        assert _same_metrics(batch.run_metrics(i), alone.metrics())
+    assert np.all(batch.status[20:] == "diverged")
+
+
+def test_lockstep_is_chosen_only_where_it_applies(plant, ts):
+    assert pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=32).lockstep
+    assert not pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=31).lockstep
+    assert pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=3, lockstep=True).lockstep
+    assert not pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=40,
+                                 lockstep=False).lockstep
+    for kw in (dict(method="rk4"), dict(record_every=10),
+               dict(imperfections=pb.Imperfections(torque_noise=0.1)),
+               dict(imperfections=pb.Imperfections(controller_rate=1000.0))):
+        assert not pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=40, **kw).lockstep
+        with pytest.raises(pb.PendubotError, match="lockstep packs need"):
+            pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=40, lockstep=True, **kw)
+    with pytest.raises(pb.PendubotError, match="lockstep must be"):
+        pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=2, lockstep="yes")
+
+
+def test_lockstep_result_does_not_depend_on_pack_or_threads(plant, ts):
+    plants, x0, dist, imps = _pack_scenario(plant, 40)
+    kwargs = dict(duration=0.1, dt=DT, lockstep=True)
+    full = pb.simulate_batch(plants, ts, x0=x0, disturbance=dist, imperfections=imps, **kwargs)
+    order = [39, 3, 17]
+    sub = pb.simulate_batch([plants[i] for i in order], ts, x0=[x0[i] for i in order],
+                            disturbance=[dist[i] for i in order],
+                            imperfections=[imps[i] for i in order], threads=1, **kwargs)
+    for j, i in enumerate(order):
+        assert _same_metrics(sub.run_metrics(j), full.run_metrics(i))

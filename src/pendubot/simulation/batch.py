@@ -30,6 +30,7 @@ from ..model import Pendubot
 from . import kernel as _k
 from .disturbance import Disturbance
 from .imperfections import Imperfections
+from .pack import LANES, pack_eligible, run_pack
 from .result import METRIC_NAMES, Result, metrics_from_accumulators
 from .simulate import DEFAULTS, _record_every, prepare_run, result_from_arrays
 
@@ -92,6 +93,23 @@ def _run_batch(P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, method, Pulses
         Out[i, 2] = k_div
 
 
+@parallel_kernel
+def _run_packs(P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses, max_speed, Imp, Acc,
+               Out):
+    """The runs of :func:`_run_batch` (same arguments, no trajectories) in packs of
+    ``LANES`` lockstep lanes (:func:`pendubot.simulation.pack.run_pack`), the packs in parallel;
+    the last pack's spare lanes repeat its first run."""
+    n = P.shape[0]
+    for j in prange((n + LANES - 1) // LANES):
+        first = j * LANES
+        count = min(LANES, n - first)
+        runs = np.empty(LANES, dtype=np.int64)
+        for lane in range(LANES):
+            runs[lane] = first + lane if lane < count else first
+        run_pack(runs, count, P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses,
+                 max_speed, Imp, Acc, Out)
+
+
 @dataclass(frozen=True, eq=False)
 class BatchResult:
     """Outcome of :func:`simulate_batch`: per-run metrics, and trajectories if asked for.
@@ -113,6 +131,8 @@ class BatchResult:
         Valid rows per run.
     configs : tuple of dict
         Each run's configuration (as ``Result.config``).
+    lockstep : bool
+        True if the runs went in lockstep packs (:mod:`pendubot.simulation.pack`).
     """
 
     metrics: dict
@@ -121,6 +141,7 @@ class BatchResult:
     trajectories: np.ndarray | None
     n_rec: np.ndarray
     configs: tuple
+    lockstep: bool = False
     _metric_dicts: tuple = field(default=(), repr=False)
 
     def __len__(self) -> int:
@@ -175,7 +196,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                    imperfections: Imperfections | Sequence[Imperfections] | None = None,
                    seeds: Sequence[int] | None = None, runs: int | None = None,
                    record_every: int | None = None, max_speed: float = DEFAULTS["max_speed"],
-                   threads: int | None = None) -> BatchResult:
+                   threads: int | None = None, lockstep: bool | None = None) -> BatchResult:
     """Run ``N`` independent closed loops in one compiled parallel loop.
 
     Every per-run argument takes one value (shared by all runs) or a sequence of ``N``; ``N``
@@ -206,6 +227,12 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
         independent of ``duration``).
     threads : int, optional
         Threads to use (``numba.set_num_threads``; default all).
+    lockstep : bool, optional
+        Run the batch in packs of ``LANES`` = 32 runs stepped together, the plant vectorized
+        across them (:mod:`pendubot.simulation.pack`): about twice the throughput, the same
+        bits.  Possible for Euler runs without trajectories whose only imperfection is the
+        torque limit.  None (default) packs such batches of at least ``LANES`` runs; True
+        packs a smaller one too (and refuses a batch that cannot be packed); False never packs.
 
     Returns
     -------
@@ -290,16 +317,42 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     Rec = np.empty((n_runs, nrec, _k.N_REC))
     Acc = np.zeros((n_runs, _k.N_ACC))
     Out = np.zeros((n_runs, 3), dtype=np.int64)
+    packable = pack_eligible(Imp, s0.method, r is not None)
+    if lockstep is None:
+        packed = packable and n_runs >= LANES
+    elif lockstep is True or lockstep is False:
+        if lockstep and not packable:
+            raise PendubotError("lockstep packs need the Euler method, no record_every and no "
+                                "imperfection but torque_limit")
+        packed = lockstep
+    else:
+        raise PendubotError(f"lockstep must be True, False or None, got {lockstep!r}")
 
     old_threads = numba.get_num_threads()
     try:
         if threads is not None:
             numba.set_num_threads(int(threads))
+        # Compile the per-run function by a call from Python that does nothing first: compiled
+        # on its first call from inside the parallel kernel it takes 3-4 times longer
+        # (measured: 132 s against 38 s).
+        theta_c, z0_c = np.ascontiguousarray(theta), np.ascontiguousarray(z0)
+        Phi, w0 = ref.transition(dt_f), ref.w0.copy()
+        if packed:
+            run_pack(np.zeros(LANES, dtype=np.int64), 0, P, first.LAW_ID, theta_c, z0_c, w0, Phi,
+                     ref.Q.copy(), X0, dt_f, 0, Pulses, s0.max_speed, Imp, Acc, Out)
+        else:
+            _k.run_closed_loop(P[0], first.LAW_ID, theta_c[0], z0_c[0], w0, Phi, ref.Q.copy(),
+                               X0[0], dt_f, 0, s0.method, Pulses[0], s0.max_speed, Imp[0],
+                               Rng[0].copy(), 1 if r is None else r, Rec[0].copy(),
+                               Acc[0].copy())
         with numba.parallel_chunksize(1):
-            _run_batch(P, first.LAW_ID, np.ascontiguousarray(theta), np.ascontiguousarray(z0),
-                       ref.w0.copy(), ref.transition(dt_f), ref.Q.copy(), X0, dt_f, n,
-                       s0.method, Pulses, s0.max_speed, Imp, Rng, 1 if r is None else r,
-                       Rec, Acc, Out)
+            if packed:
+                _run_packs(P, first.LAW_ID, theta_c, z0_c, w0, Phi, ref.Q.copy(), X0, dt_f, n,
+                           Pulses, s0.max_speed, Imp, Acc, Out)
+            else:
+                _run_batch(P, first.LAW_ID, theta_c, z0_c, w0, Phi, ref.Q.copy(), X0, dt_f, n,
+                           s0.method, Pulses, s0.max_speed, Imp, Rng, 1 if r is None else r,
+                           Rec, Acc, Out)
     finally:
         numba.set_num_threads(old_threads)
 
@@ -314,4 +367,5 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
             metrics[name] = np.array([np.nan if v is None else v for v in vals], dtype=float)
     return BatchResult(metrics=metrics, dt=dt_f, record_every=r,
                        trajectories=None if r is None else Rec, n_rec=Out[:, 0].copy(),
-                       configs=tuple(s.config for s in setups), _metric_dicts=dicts)
+                       configs=tuple(s.config for s in setups), lockstep=packed,
+                       _metric_dicts=dicts)

@@ -81,6 +81,60 @@ ACC_SUM_ABS_E_2ND = 9  # sum |e| over the second half, k >= n // 2
 ACC_STEPS_2ND = 10
 ACC_MAX_ABS_DQ1 = 11
 N_ACC = 12
+#: The step sums of :func:`accumulate_step` before the first step.
+ACC_STEP_ZERO = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@kernel
+def accumulate_step(a, k, half, e, tau, u, u_prev, dt):
+    """Add step ``k`` (error ``e = q2 - y_ref``, applied torque ``tau``, command ``u`` after
+    ``u_prev``) to the step sums ``a``; returns the new tuple.
+
+    ``a = (steps, sum |e|, sum e^2, max |e|, max |tau|, sum tau^2 dt, sum |u_k - u_{k-1}|,
+    sum |e| and steps over k >= half)``, the ``ACC_*`` slots without the state extrema.
+    """
+    e = abs(e)
+    max_e = e if e > a[3] else a[3]
+    max_tau = abs(tau) if abs(tau) > a[4] else a[4]
+    tv = a[6] + abs(u - u_prev) if k > 0 else a[6]
+    e2 = a[7] + e if k >= half else a[7]
+    n2 = a[8] + 1.0 if k >= half else a[8]
+    return (a[0] + 1.0, a[1] + e, a[2] + e * e, max_e, max_tau, a[5] + tau * tau * dt, tv, e2,
+            n2)
+
+
+@kernel
+def accumulate_state(b, q1, v1):
+    """Add a reached state to the extrema ``b = (min q1, max q1, max |dq1|)``."""
+    return (q1 if q1 < b[0] else b[0], q1 if q1 > b[1] else b[1],
+            abs(v1) if abs(v1) > b[2] else b[2])
+
+
+@kernel
+def store_accumulators(acc, a, b):
+    """Write the step sums ``a`` and state extrema ``b`` into ``acc`` (slots ``ACC_*``)."""
+    acc[ACC_STEPS] = a[0]
+    acc[ACC_SUM_ABS_E] = a[1]
+    acc[ACC_SUM_E2] = a[2]
+    acc[ACC_MAX_ABS_E] = a[3]
+    acc[ACC_MAX_ABS_TAU] = a[4]
+    acc[ACC_SUM_TAU2] = a[5]
+    acc[ACC_TV_U] = a[6]
+    acc[ACC_SUM_ABS_E_2ND] = a[7]
+    acc[ACC_STEPS_2ND] = a[8]
+    acc[ACC_Q1_MIN] = b[0]
+    acc[ACC_Q1_MAX] = b[1]
+    acc[ACC_MAX_ABS_DQ1] = b[2]
+
+
+@kernel
+def saturate(u, lim):
+    """``u`` clipped to ``[-lim, lim]`` (a nan stays nan)."""
+    if u > lim:
+        return lim
+    if u < -lim:
+        return -lim
+    return u
 
 
 @kernel
@@ -312,19 +366,9 @@ def _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_
     qp2 = 0.0
     vh1 = 0.0
     vh2 = 0.0
-    # -- accumulators (slots ACC_*) ------------------------------------------------------
-    a_steps = 0.0
-    a_sum_abs_e = 0.0
-    a_sum_e2 = 0.0
-    a_max_abs_e = 0.0
-    a_max_abs_tau = 0.0
-    a_sum_tau2 = 0.0
-    a_tv_u = 0.0
-    a_q1_min = q1
-    a_q1_max = q1
-    a_sum_abs_e_2nd = 0.0
-    a_steps_2nd = 0.0
-    a_max_abs_dq1 = abs(v1)
+    # -- accumulators (slots ACC_*): the sums of a step, the extrema of a state -------------
+    a = ACC_STEP_ZERO
+    b = (q1, q1, abs(v1))
     # -------------------------------------------------------------------------------------
     half = n_steps // 2
     n_rec = 0
@@ -392,10 +436,7 @@ def _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_
             i_ring += 1
             if i_ring == nd:
                 i_ring = 0
-        if ud > lim:
-            ud = lim
-        elif ud < -lim:
-            ud = -lim
+        ud = saturate(ud, lim)
         if lag_on:
             tm = ud + (s_lag - ud) * c_lag
             s_lag = ud + (s_lag - ud) * a_lag
@@ -430,43 +471,14 @@ def _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_
             status = STATUS_DIVERGED
             k_div = k
             break
-        e = abs(q2 - yref)
-        a_steps += 1.0
-        a_sum_abs_e += e
-        a_sum_e2 += e * e
-        if e > a_max_abs_e:
-            a_max_abs_e = e
-        if abs(tau) > a_max_abs_tau:
-            a_max_abs_tau = abs(tau)
-        a_sum_tau2 += tau * tau * dt
-        if k > 0:
-            a_tv_u += abs(u - u_prev)
+        a = accumulate_step(a, k, half, q2 - yref, tau, u, u_prev, dt)
         u_prev = u
-        if k >= half:
-            a_sum_abs_e_2nd += e
-            a_steps_2nd += 1.0
         q1, q2, v1, v2 = _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric)
         _advance_exosystem(Phi, w, wn, nw)
         if not _state_ok(q1, q2, v1, v2, max_speed):
             status = STATUS_DIVERGED
             k_div = k + 1
             break
-        if q1 < a_q1_min:
-            a_q1_min = q1
-        if q1 > a_q1_max:
-            a_q1_max = q1
-        if abs(v1) > a_max_abs_dq1:
-            a_max_abs_dq1 = abs(v1)
-    acc[ACC_STEPS] = a_steps
-    acc[ACC_SUM_ABS_E] = a_sum_abs_e
-    acc[ACC_SUM_E2] = a_sum_e2
-    acc[ACC_MAX_ABS_E] = a_max_abs_e
-    acc[ACC_MAX_ABS_TAU] = a_max_abs_tau
-    acc[ACC_SUM_TAU2] = a_sum_tau2
-    acc[ACC_TV_U] = a_tv_u
-    acc[ACC_Q1_MIN] = a_q1_min
-    acc[ACC_Q1_MAX] = a_q1_max
-    acc[ACC_SUM_ABS_E_2ND] = a_sum_abs_e_2nd
-    acc[ACC_STEPS_2ND] = a_steps_2nd
-    acc[ACC_MAX_ABS_DQ1] = a_max_abs_dq1
+        b = accumulate_state(b, q1, v1)
+    store_accumulators(acc, a, b)
     return n_rec, status, k_div

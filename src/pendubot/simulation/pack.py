@@ -1,0 +1,221 @@
+r"""Packs: ``LANES`` runs of a batch stepped in lockstep, so that the compiler vectorizes the
+plant across them (issue 3, "independent runs interleaved in the inner loop").
+
+One run's steps depend on each other: a single run is bound by the latency of one step's
+chain of operations.  Independent runs are not.  :func:`run_pack` advances ``LANES`` runs of
+a batch together, one step of all of them at a time, in three loops over the lanes:
+
+1. sines and cosines of the angles (:func:`pendubot.model.kernels.angle_trig_bounded`,
+   plain arithmetic: the compiler turns the loop into SIMD instructions);
+2. per lane, the law (:func:`pendubot.control.dispatch.evaluate_law`, whatever controller),
+   the torque limit and the disturbance pulses: scalar code, but the lanes' chains are
+   independent, so the processor overlaps them;
+3. the accumulators, the Euler step of eq. (2) and the divergence check (vectorized).
+
+Every lane runs exactly the operations of :func:`pendubot.simulation.kernel.run_closed_loop`
+for its run, in the same order (the same kernels: ``accumulate_step``, ``_step``,
+``_state_ok``, ...; the SIMD instructions round as the scalar ones do, and no operation
+is contracted or reordered), so a run of a pack equals its single run bit for bit: tested in
+``tests/test_batch.py``.  A lane that diverges keeps its status and accumulators from then
+on; it goes on stepping from its initial state, its results ignored, until every lane of the
+pack has stopped or the run ends.
+
+A pack covers runs that need none of the loop's per-step branches: the explicit Euler
+method, no recorded trajectory, and no imperfection but the torque limit (and model
+mismatch, the plant parameters being per lane).  :func:`pack_eligible` says which;
+:func:`pendubot.simulate_batch` sends every other batch run by run through
+``run_closed_loop``.
+
+Lane data live in one flat scratch array ``W`` of ``N_ROWS`` rows of ``LANES`` values (row
+``r`` of lane ``l`` at ``W[r * LANES + l]``): constant offsets from one base, which is what
+lets the compiler prove the lanes independent and vectorize; the plant parameters in ``PT``
+of shape (8, LANES), so that each lane's column ``PT[:, l]`` is the ``p`` of the kernels.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import borrowed, loop_kernel
+from ..control.dispatch import evaluate_law
+from ..model.kernels import angle_trig_bounded
+from . import imperfections as _imp
+from .kernel import (ACC_STEP_ZERO, METHOD_EULER, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
+                     _disturbance, _state_ok, _step, accumulate_state, accumulate_step,
+                     saturate, store_accumulators)
+
+__all__ = ["LANES", "run_pack", "pack_eligible"]
+
+#: Runs per pack.  32 lanes: eight 256-bit vectors of four doubles per row, enough
+#: independent work per step to hide the latency of the scalar law loop.
+LANES = 32
+
+# rows of W
+_Q1, _Q2, _V1, _V2, _S1, _C1, _S2, _C2, _U, _UPREV, _TAU, _ALIVE, _KDIV, _LIM = range(14)
+_X0 = 14  # 4 rows: the initial state (a stopped lane restarts from it)
+_A = 18  # 9 rows: step sums (accumulate_step)
+_B = 27  # 3 rows: state extrema (accumulate_state)
+N_ROWS = 30
+
+#: Imperfection slots that a pack can take (anything else needs the general loop).
+_PACK_IMP_SLOTS = (_imp.IMP_TORQUE_LIMIT, _imp.IMP_FRICTION_EPS)
+#: ... and the values every other slot must have ("off").
+_IMP_OFF = {_imp.IMP_CTRL_STEPS: 1.0}
+
+
+def pack_eligible(imp: np.ndarray, method: int, recording: bool) -> bool:
+    """True if runs with imperfection rows ``imp`` (N, N_IMP), integrator ``method`` and no
+    trajectory (``recording`` False) can run in packs (module docstring)."""
+    if recording or method != METHOD_EULER:
+        return False
+    for slot in range(imp.shape[1]):
+        if slot in _PACK_IMP_SLOTS:
+            continue
+        if not np.all(imp[:, slot] == _IMP_OFF.get(slot, 0.0)):
+            return False
+    return True
+
+
+@loop_kernel
+def run_pack(runs, count, P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses, max_speed,
+             Imp, Acc, Out):
+    """Run the runs ``runs[:count]`` of a batch as one pack of ``LANES`` lanes.
+
+    Parameters
+    ----------
+    runs : (LANES,) int64
+        Run index of each lane; lanes ``count ..`` repeat a real run (their results are
+        discarded).
+    count : int
+        Lanes that carry a run of their own.
+    P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses, max_speed, Imp, Acc, Out
+        As in :func:`pendubot.simulation.batch._run_batch` (the arrays of the whole batch);
+        ``Imp`` rows must satisfy :func:`pack_eligible`.  Writes ``Acc`` and ``Out`` rows of
+        the real lanes.
+    """
+    nw = w0.shape[0]
+    W = np.zeros(N_ROWS * LANES)
+    PT = np.empty((8, LANES))  # plant parameters, one column per lane
+    Z = np.empty((LANES, Z0.shape[1]))
+    xm = np.empty(4)
+    w = w0.copy()
+    wn = np.empty(nw)
+    shared_theta = Theta.shape[0] == 1
+    shared_z = Z0.shape[0] == 1
+    for l in range(LANES):
+        i = runs[l]
+        Z[l] = Z0[0] if shared_z else Z0[i]
+        for j in range(4):
+            W[(_X0 + j) * LANES + l] = X0[i, j]
+            W[(_Q1 + j) * LANES + l] = X0[i, j]
+        for j in range(8):
+            PT[j, l] = P[i, j]
+        for j in range(9):
+            W[(_A + j) * LANES + l] = ACC_STEP_ZERO[j]
+        W[_B * LANES + l] = X0[i, 0]
+        W[(_B + 1) * LANES + l] = X0[i, 0]
+        W[(_B + 2) * LANES + l] = abs(X0[i, 2])
+        W[_ALIVE * LANES + l] = 1.0
+        W[_KDIV * LANES + l] = -1.0
+        W[_LIM * LANES + l] = Imp[i, _imp.IMP_TORQUE_LIMIT]
+    _pack_loop(runs, W, PT, Z, xm, w, wn, law_id, Theta, shared_theta, Phi, Q, dt, n_steps, Pulses,
+               max_speed, Imp[runs[0]])
+    for l in range(count):
+        i = runs[l]
+        a = (W[_A * LANES + l], W[(_A + 1) * LANES + l], W[(_A + 2) * LANES + l],
+             W[(_A + 3) * LANES + l], W[(_A + 4) * LANES + l], W[(_A + 5) * LANES + l],
+             W[(_A + 6) * LANES + l], W[(_A + 7) * LANES + l], W[(_A + 8) * LANES + l])
+        b = (W[_B * LANES + l], W[(_B + 1) * LANES + l], W[(_B + 2) * LANES + l])
+        store_accumulators(Acc[i], a, b)
+        k_div = int(W[_KDIV * LANES + l])
+        Out[i, 0] = 0
+        Out[i, 1] = STATUS_OK if k_div < 0 else STATUS_DIVERGED
+        Out[i, 2] = k_div
+
+
+@loop_kernel
+def _pack_loop(runs, W, PT, Z, xm, w, wn, law_id, Theta, shared_theta, Phi, Q, dt, n_steps, Pulses,
+               max_speed, imp):
+    """The lockstep loop of :func:`run_pack` on borrowed views (see
+    :func:`pendubot.simulation.kernel._closed_loop`); ``imp`` is any lane's imperfection row
+    (only its friction switch, off, is read)."""
+    nw = w.shape[0]
+    W = borrowed(W)
+    PT = borrowed(PT)
+    Z = borrowed(Z)
+    xm = borrowed(xm)
+    w = borrowed(w)
+    wn = borrowed(wn)
+    Theta = borrowed(Theta)
+    Phi = borrowed(Phi)
+    Q = borrowed(Q)
+    Pulses = borrowed(Pulses)
+    imp = borrowed(imp)
+    runs = borrowed(runs)
+    half = n_steps // 2
+    L = LANES
+    for k in range(n_steps):
+        t = k * dt
+        # 1. sines and cosines (vectorized)
+        for l in range(L):
+            s1, c1, s2, c2 = angle_trig_bounded(W[_Q1 * L + l], W[_Q2 * L + l])
+            W[_S1 * L + l] = s1
+            W[_C1 * L + l] = c1
+            W[_S2 * L + l] = s2
+            W[_C2 * L + l] = c2
+        # 2. the law, the torque limit and the pulses, lane by lane
+        for l in range(L):
+            xm[0] = W[_Q1 * L + l]
+            xm[1] = W[_Q2 * L + l]
+            xm[2] = W[_V1 * L + l]
+            xm[3] = W[_V2 * L + l]
+            trig = (W[_S1 * L + l], W[_C1 * L + l], W[_S2 * L + l], W[_C2 * L + l])
+            i = runs[l]
+            theta = Theta[0] if shared_theta else Theta[i]
+            u = evaluate_law(law_id, theta, t, xm, trig, w, Z[l], dt)
+            W[_U * L + l] = u
+            W[_TAU * L + l] = saturate(u, W[_LIM * L + l]) + _disturbance(Pulses[i], t)
+        yref = 0.0
+        for j in range(nw):
+            yref += Q[j] * w[j]
+        # 3. accumulators, Euler step, divergence (vectorized)
+        alive = 0
+        for l in range(L):
+            tau = W[_TAU * L + l]
+            u = W[_U * L + l]
+            live = W[_ALIVE * L + l] > 0.0
+            ok = live and math.isfinite(tau)
+            q1 = W[_Q1 * L + l]
+            q2 = W[_Q2 * L + l]
+            v1 = W[_V1 * L + l]
+            v2 = W[_V2 * L + l]
+            a = (W[_A * L + l], W[(_A + 1) * L + l], W[(_A + 2) * L + l], W[(_A + 3) * L + l],
+                 W[(_A + 4) * L + l], W[(_A + 5) * L + l], W[(_A + 6) * L + l],
+                 W[(_A + 7) * L + l], W[(_A + 8) * L + l])
+            an = accumulate_step(a, k, half, q2 - yref, tau, u, W[_UPREV * L + l], dt)
+            for j in range(9):
+                W[(_A + j) * L + l] = an[j] if ok else a[j]
+            W[_UPREV * L + l] = u
+            p = PT[:, l]  # (a strided slice of W here would not vectorize)
+            n1, n2, n3, n4 = _step(p, METHOD_EULER, dt, q1, q2, v1, v2,
+                                   (W[_S1 * L + l], W[_C1 * L + l], W[_S2 * L + l],
+                                    W[_C2 * L + l]), tau, imp, False)
+            good = ok and _state_ok(n1, n2, n3, n4, max_speed)
+            b = (W[_B * L + l], W[(_B + 1) * L + l], W[(_B + 2) * L + l])
+            bn = accumulate_state(b, n1, n3)
+            for j in range(3):
+                W[(_B + j) * L + l] = bn[j] if good else b[j]
+            # a lane that stops here: diverged at k (torque) or k + 1 (state)
+            kd = W[_KDIV * L + l]
+            W[_KDIV * L + l] = kd if (good or not live) else (k + 1.0 if ok else k * 1.0)
+            W[_ALIVE * L + l] = 1.0 if good else 0.0
+            W[_Q1 * L + l] = n1 if good else W[_X0 * L + l]
+            W[_Q2 * L + l] = n2 if good else W[(_X0 + 1) * L + l]
+            W[_V1 * L + l] = n3 if good else W[(_X0 + 2) * L + l]
+            W[_V2 * L + l] = n4 if good else W[(_X0 + 3) * L + l]
+            alive += 1 if good else 0  # an integer sum: a float one would not vectorize
+        _advance_exosystem(Phi, w, wn, nw)
+        if alive == 0:
+            break
