@@ -40,10 +40,15 @@ from tqdm import tqdm
 from ..errors import PendubotError
 from ..io import atomic_write_text, prepare_out_dir, write_csv, write_json
 from ..model import PARAM_FIELDS, PendubotParams
+from ..simulation.pack import LANES
 from .scenario import Scenario, SuccessCriteria
+
+#: Default runs per chunk: two lockstep packs.
+DEFAULT_CHUNK_SIZE = 2 * LANES
 
 __all__ = [
     "MonteCarloSpec",
+    "DEFAULT_CHUNK_SIZE",
     "DISTRIBUTIONS",
     "VARIED_DEFAULT",
     "draw_run",
@@ -88,7 +93,10 @@ class MonteCarloSpec:
     criteria : SuccessCriteria
         When a run counts as a success.
     chunk_size : int
-        Runs per chunk file (the unit of atomic writing and of distribution).
+        Runs per chunk file (the unit of atomic writing and of distribution); by default
+        ``DEFAULT_CHUNK_SIZE``, two lockstep packs (:mod:`pendubot.simulation.pack`), one per
+        core of a 2-core machine: a chunk that is not a multiple of the pack size leaves lanes
+        of its last pack idle.
     nominal : PendubotParams
         Nominal parameters (the controller's design model).
     """
@@ -101,7 +109,7 @@ class MonteCarloSpec:
     varied: tuple[str, ...] = VARIED_DEFAULT
     scenario: Scenario = field(default_factory=Scenario)
     criteria: SuccessCriteria = field(default_factory=SuccessCriteria)
-    chunk_size: int = 50
+    chunk_size: int = DEFAULT_CHUNK_SIZE
     nominal: PendubotParams = field(default_factory=PendubotParams)
 
     def __post_init__(self) -> None:

@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 from typing import Sequence
 
-from ..analysis.campaign import DISTRIBUTIONS, VARIED_DEFAULT, MonteCarloSpec
+from ..analysis.campaign import DEFAULT_CHUNK_SIZE, DISTRIBUTIONS, VARIED_DEFAULT, MonteCarloSpec
 from ..analysis.scenario import SuccessCriteria
 from ..control import CONTROLLERS
 from ..errors import PendubotError, require_positive
@@ -70,7 +70,7 @@ def add_commands(sub, positive_int) -> None:
                     help="comma-separated parameters to draw (default %(default)s)")
     mc.add_argument("--seed", type=int, default=0, metavar="S",
                     help="campaign seed: parameters and noise of run i follow from (S, i)")
-    mc.add_argument("--chunk-size", type=positive_int, default=50, metavar="N",
+    mc.add_argument("--chunk-size", type=positive_int, default=DEFAULT_CHUNK_SIZE, metavar="N",
                     help="runs per chunk file (default %(default)s)")
     mc.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
                     help="nominal parameters (the design model; Table 1 by default)")

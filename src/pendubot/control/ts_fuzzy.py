@@ -62,7 +62,8 @@ def membership(a, i, x1):
     ``a[i:i+3]`` are the rule's breakpoints [rad] (``a`` may be a longer array holding them at
     an offset): rule ``i`` rises on ``[a_i, a_{i+1}]`` and falls on ``[a_{i+1}, a_{i+2}]``.
     """
-    lo, mid, hi = a[i], a[i + 1], a[i + 2]
+    s = a[i:]  # (constant indices into a view: no per-element negative-index check)
+    lo, mid, hi = s[0], s[1], s[2]
     m = min((x1 - lo) / (mid - lo), (hi - x1) / (hi - mid))
     return m if m > 0.0 else 0.0
 
@@ -70,16 +71,17 @@ def membership(a, i, x1):
 @kernel
 def _rule_output(theta, b, nw, x, w):
     """``u_i = -K_i (x - x0_i) + L_i w`` of eq. (5) (without ``G1``), rule block at ``b``."""
+    r = theta[b:]  # the rule's block (constant indices: no negative-index checks)
     ui = 0.0
     for j in range(4):
-        ui -= theta[b + 4 + j] * (x[j] - theta[b + j])
+        ui -= r[4 + j] * (x[j] - r[j])
     if nw == 3:  # the paper's sine exosystem, unrolled (the same order of summation)
-        ui += theta[b + 8] * w[0]
-        ui += theta[b + 9] * w[1]
-        ui += theta[b + 10] * w[2]
+        ui += r[8] * w[0]
+        ui += r[9] * w[1]
+        ui += r[10] * w[2]
         return ui
     for j in range(nw):
-        ui += theta[b + 8 + j] * w[j]
+        ui += r[8 + j] * w[j]
     return ui
 
 
@@ -97,14 +99,15 @@ def ts_law(theta, t, x, trig, w, z, h):
     r0 = _OFF + nr + 2
     stride = 8 + nw
     q1 = x[0]
+    a = theta[_OFF:]  # breakpoints
     j = 0
-    while j < nr + 2 and theta[_OFF + j] <= q1:
+    while j < nr + 2 and a[j] <= q1:
         j += 1
     j -= 1  # a[j] <= q1 < a[j+1]; j = -1 below a[0], nr + 1 at or above a[-1]
     i_fall = max(min(j - 1, nr - 1), 0)
     i_rise = min(max(j, 0), nr - 1)
-    m_fall = membership(theta, _OFF + i_fall, q1)
-    m_rise = membership(theta, _OFF + i_rise, q1) if i_rise != i_fall else 0.0
+    m_fall = membership(a, i_fall, q1)
+    m_rise = membership(a, i_rise, q1) if i_rise != i_fall else 0.0
     if m_fall + m_rise <= 0.0:  # outside every support: i_fall is the nearest rule
         m_fall = 1.0
     u_fall = _rule_output(theta, r0 + stride * i_fall, nw, x, w)
