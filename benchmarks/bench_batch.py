@@ -8,8 +8,9 @@ Run with ``.venv/bin/python benchmarks/bench_batch.py`` (``--quick`` for a short
 - the same with every imperfection on (torque limit, lag, delay, 1 kHz controller, encoders,
   velocity estimation, noise, friction);
 - a Monte Carlo batch (``--runs`` runs of the paper scenario, plant parameters drawn +-10 %
-  uniformly, Fig. 8 disturbance) on 1 thread and on every thread: wall time, steps per
-  second in total, ns per step per thread, and the speed-up;
+  uniformly, Fig. 8 disturbance) on 1 thread and on every thread, in lockstep packs
+  (:mod:`pendubot.simulation.pack`, the default for such a batch), and once run by run:
+  wall time, steps per second in total, ns per step per thread, and the speed-up;
 - memory of a batch per run, without trajectories and with ``record_every`` = 1, 100.
 
 Targets (issue 3): <= 50 ns per step single run; 1,000 runs of the 20 s scenario (4e8 steps)
@@ -108,6 +109,12 @@ def main() -> None:
         rows.append((f"batch {args.runs} x {args.duration:g} s, {threads} thread(s)",
                      f"{wall:.2f} s, {steps / wall:.3g} steps/s, "
                      f"{wall * threads / steps * 1e9:.1f} ns/step/thread", "", None))
+    t0 = time.perf_counter()
+    per_run = pb.simulate_batch(plants, ts, lockstep=False, **kw)
+    wall_pr = time.perf_counter() - t0
+    steps = steps_taken(per_run, n)
+    rows.append((f"the same, run by run (lockstep=False), {cores} thread(s)",
+                 f"{wall_pr:.2f} s, {steps / wall_pr:.3g} steps/s", "", None))
     if cores > 1:
         speedup = timing[1][0] / timing[cores][0]
         rows.append((f"speed-up {cores} threads vs 1", f"{speedup:.2f}x", ">= 1.7x",
@@ -115,6 +122,8 @@ def main() -> None:
     wall, steps = timing[cores]
     rate = steps / wall
     rows.append(("throughput, all threads", f"{rate:.3g} steps/s", ">= 7e7 steps/s", rate >= 7e7))
+    rows.append((f"batch {args.runs} x {args.duration:g} s in lockstep packs",
+                 "yes" if batch.lockstep else "no", "", None))
     rows.append(("1000 x 20 s paper runs (4e8 steps), projected", f"{4e8 / rate:.1f} s",
                  "<= 6 s", 4e8 / rate <= 6))
     ok = int(np.sum(batch.ok))

@@ -110,21 +110,19 @@ def accumulate_state(b, q1, v1):
             abs(v1) if abs(v1) > b[2] else b[2])
 
 
+#: The ``ACC_*`` slots of the step sums and of the state extrema, in tuple order.
+STEP_SLOTS = (ACC_STEPS, ACC_SUM_ABS_E, ACC_SUM_E2, ACC_MAX_ABS_E, ACC_MAX_ABS_TAU, ACC_SUM_TAU2,
+              ACC_TV_U, ACC_SUM_ABS_E_2ND, ACC_STEPS_2ND)
+STATE_SLOTS = (ACC_Q1_MIN, ACC_Q1_MAX, ACC_MAX_ABS_DQ1)
+
+
 @kernel
 def store_accumulators(acc, a, b):
     """Write the step sums ``a`` and state extrema ``b`` into ``acc`` (slots ``ACC_*``)."""
-    acc[ACC_STEPS] = a[0]
-    acc[ACC_SUM_ABS_E] = a[1]
-    acc[ACC_SUM_E2] = a[2]
-    acc[ACC_MAX_ABS_E] = a[3]
-    acc[ACC_MAX_ABS_TAU] = a[4]
-    acc[ACC_SUM_TAU2] = a[5]
-    acc[ACC_TV_U] = a[6]
-    acc[ACC_SUM_ABS_E_2ND] = a[7]
-    acc[ACC_STEPS_2ND] = a[8]
-    acc[ACC_Q1_MIN] = b[0]
-    acc[ACC_Q1_MAX] = b[1]
-    acc[ACC_MAX_ABS_DQ1] = b[2]
+    for j in range(len(STEP_SLOTS)):
+        acc[STEP_SLOTS[j]] = a[j]
+    for j in range(len(STATE_SLOTS)):
+        acc[STATE_SLOTS[j]] = b[j]
 
 
 @kernel
