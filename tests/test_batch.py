@@ -269,3 +269,21 @@ def test_lockstep_result_does_not_depend_on_pack_or_threads(plant, ts):
                             imperfections=[imps[i] for i in order], threads=1, **kwargs)
     for j, i in enumerate(order):
         assert _same_metrics(sub.run_metrics(j), full.run_metrics(i))
+
+
+def test_lockstep_shared_ts_design_equals_single_runs(plant, ts):
+    # one TS design for every lane: the pack evaluates the TS law across the lanes
+    # (ts_law_lanes), which must still give every run's own bits
+    n = 37
+    plants, x0, dist, imps = _pack_scenario(plant, n)
+    x0[5] = (pb.simulation.kernel.MAX_ANGLE - 1e-3, 0.0, 1.0, 0.0)
+    x0[6] = (-0.5, 0.0, 0.0, 0.0)  # below every membership's support
+    x0[7] = (math.radians(55.0), 0.0, 0.0, 0.0)  # on a breakpoint
+    kwargs = dict(duration=0.2, dt=DT, max_speed=8.0)
+    batch = pb.simulate_batch(plants, ts, x0=x0, disturbance=dist, imperfections=imps, **kwargs)
+    assert batch.lockstep
+    for i in range(n):
+        res = pb.simulate(plants[i], ts, x0=x0[i], disturbance=dist[i], imperfections=imps[i],
+                          **kwargs)
+        assert _same_metrics(batch.run_metrics(i), res.metrics()), i
+    assert batch.status[5] == "diverged" and batch.status[0] == "ok"

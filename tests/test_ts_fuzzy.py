@@ -245,3 +245,26 @@ def test_bad_design_options_refused(plant, kwargs, match):
 def test_bad_breakpoints_refused(plant):
     with pytest.raises(pb.PendubotError, match="breakpoints"):
         pb.TSFuzzyRegulator.design(plant, breakpoints=[0.0, 1.0, 0.5])
+
+
+def test_law_across_lanes_equals_the_scalar_law_bit_for_bit(ts_paper):
+    """ts_law_lanes (the lockstep packs' TS law, every rule blended) gives ts_law's bits,
+    inside the supports, exactly at the breakpoints, and outside every support."""
+    from pendubot.control.ts_fuzzy import ts_law_lanes
+    from pendubot.model.kernels import angle_trig
+
+    rng = np.random.default_rng(12)
+    q1 = np.concatenate([rng.uniform(math.radians(-60), math.radians(240), 100),
+                         np.radians(A_DEG), np.radians(A_DEG) + 1e-12,
+                         np.radians([-40.0, 230.0, -15.0001, 195.0001])])
+    L = q1.size
+    X = np.stack([q1, rng.uniform(-1.5, 1.5, L), rng.uniform(-3, 3, L), rng.uniform(-3, 3, L)])
+    trig = np.array([angle_trig(X[0, l], X[1, l]) for l in range(L)]).T
+    W = np.concatenate([X.ravel(), trig.ravel(), np.zeros(5 * L)])
+    w = np.array([0.3, -0.8, 0.5])
+    theta = ts_paper.law_params()
+    ts_law_lanes(theta, w, W, L, 0, 4, 8, 9)
+    u_lanes = W[8 * L: 9 * L]
+    u_scalar = np.array([ts_paper.control(0.0, X[:, l], w) for l in range(L)])
+    assert np.array_equal(u_lanes, u_scalar)
+    assert np.sum(ts_paper.memberships(q1).sum(axis=1) == 0.0) >= 4  # outside cases covered

@@ -44,7 +44,8 @@ from ..reference import Exosystem
 from .base import LAW_TS, ControllerDesign
 from .linear import is_stabilizable, solve_francis, state_feedback_gain, transmission_zeros
 
-__all__ = ["TSRule", "TSFuzzyRegulator", "PAPER_BREAKPOINTS_DEG", "membership", "ts_law"]
+__all__ = ["TSRule", "TSFuzzyRegulator", "PAPER_BREAKPOINTS_DEG", "membership", "triangle", "ts_law",
+           "ts_law_lanes"]
 
 #: Membership breakpoints ``a`` of section III-A [deg].
 PAPER_BREAKPOINTS_DEG = (-15.0, 20.0, 55.0, 90.0, 125.0, 160.0, 195.0)
@@ -56,6 +57,22 @@ _OFF = 10  # start of the breakpoints in theta
 
 
 @kernel
+def triangle(lo, hi, x1, r_rise, r_fall):
+    """The triangle of section III-A (step 2) rising from ``lo`` and falling to ``hi`` [rad],
+    at ``x1``; ``r_rise = 1 / (mid - lo)`` and ``r_fall = 1 / (hi - mid)`` [1/rad] are the
+    slopes (:func:`slopes`), so that the lanes' loop of :func:`ts_law_lanes` divides once per
+    rule, not once per lane."""
+    m = min((x1 - lo) * r_rise, (hi - x1) * r_fall)
+    return m if m > 0.0 else 0.0
+
+
+@kernel
+def slopes(lo, mid, hi):
+    """``(1 / (mid - lo), 1 / (hi - mid))``: the slopes of :func:`triangle`."""
+    return 1.0 / (mid - lo), 1.0 / (hi - mid)
+
+
+@kernel
 def membership(a, i, x1):
     """Triangular membership ``M_i(x1)`` of section III-A (step 2), ``i`` counted from 0.
 
@@ -63,26 +80,27 @@ def membership(a, i, x1):
     an offset): rule ``i`` rises on ``[a_i, a_{i+1}]`` and falls on ``[a_{i+1}, a_{i+2}]``.
     """
     s = a[i:]  # (constant indices into a view: no per-element negative-index check)
-    lo, mid, hi = s[0], s[1], s[2]
-    m = min((x1 - lo) / (mid - lo), (hi - x1) / (hi - mid))
-    return m if m > 0.0 else 0.0
+    r_rise, r_fall = slopes(s[0], s[1], s[2])
+    return triangle(s[0], s[2], x1, r_rise, r_fall)
 
 
 @kernel
-def _rule_output(theta, b, nw, x, w):
-    """``u_i = -K_i (x - x0_i) + L_i w`` of eq. (5) (without ``G1``), rule block at ``b``."""
-    r = theta[b:]  # the rule's block (constant indices: no negative-index checks)
-    ui = 0.0
-    for j in range(4):
-        ui -= r[4 + j] * (x[j] - r[j])
+def _rule_feedforward(r, nw, w):
+    """``L_i w`` of eq. (5) for the rule block ``r`` (a view of ``theta`` at the block)."""
     if nw == 3:  # the paper's sine exosystem, unrolled (the same order of summation)
-        ui += r[8] * w[0]
-        ui += r[9] * w[1]
-        ui += r[10] * w[2]
-        return ui
+        return r[8] * w[0] + r[9] * w[1] + r[10] * w[2]
+    lw = 0.0
     for j in range(nw):
-        ui += r[8 + j] * w[j]
-    return ui
+        lw += r[8 + j] * w[j]
+    return lw
+
+
+@kernel
+def _rule_output(r, lw, q1, q2, dq1, dq2):
+    """``u_i = -K_i (x - x0_i) + L_i w`` of eq. (5) (without ``G1``) for the rule block ``r``
+    and its ``lw = L_i w``."""
+    return lw - (r[4] * (q1 - r[0]) + r[5] * (q2 - r[1]) + r[6] * (dq1 - r[2])
+                 + r[7] * (dq2 - r[3]))
 
 
 @kernel
@@ -110,10 +128,65 @@ def ts_law(theta, t, x, trig, w, z, h):
     m_rise = membership(a, i_rise, q1) if i_rise != i_fall else 0.0
     if m_fall + m_rise <= 0.0:  # outside every support: i_fall is the nearest rule
         m_fall = 1.0
-    u_fall = _rule_output(theta, r0 + stride * i_fall, nw, x, w)
-    u_rise = _rule_output(theta, r0 + stride * i_rise, nw, x, w)
+    r_fall = theta[r0 + stride * i_fall:]
+    r_rise = theta[r0 + stride * i_rise:]
+    u_fall = _rule_output(r_fall, _rule_feedforward(r_fall, nw, w), x[0], x[1], x[2], x[3])
+    u_rise = _rule_output(r_rise, _rule_feedforward(r_rise, nw, w), x[0], x[1], x[2], x[3])
     g1, _ = gravity_terms_trig(theta, trig[0], trig[1], trig[2], trig[3])
     return (m_fall * u_fall + m_rise * u_rise) / (m_fall + m_rise) + g1
+
+
+@kernel
+def ts_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
+    """:func:`ts_law` for ``L`` states at once, the loops over them vectorizable (for the
+    lockstep packs of :mod:`pendubot.simulation.pack`).
+
+    ``W`` is a flat array of rows of ``L`` values (row ``r`` of lane ``l`` at ``W[r * L + l]``):
+    the states in rows ``o_x .. o_x + 3``, their ``(sin q1, cos q1, sin q2, cos q2)`` in rows
+    ``o_trig .. o_trig + 3``; the torques go to row ``o_u``; rows ``o_tmp .. o_tmp + 3`` are
+    scratch.  Every rule is evaluated and blended with its membership, zero outside its
+    support: the same value as :func:`ts_law`'s two active rules, the same bits (each nonzero
+    term is the same product, summed in the same order; the zeros add nothing), tested in
+    ``tests/test_ts_fuzzy.py``.  The gains are the same for every lane (one ``theta``).
+    """
+    nr = int(theta[8])
+    nw = int(theta[9])
+    r0 = _OFF + nr + 2
+    stride = 8 + nw
+    a = theta[_OFF:]
+    num, den, u_near, jj = o_tmp * L, (o_tmp + 1) * L, (o_tmp + 2) * L, (o_tmp + 3) * L
+    q1r, q2r, v1r, v2r = o_x * L, (o_x + 1) * L, (o_x + 2) * L, (o_x + 3) * L
+    for l in range(L):
+        W[num + l] = 0.0
+        W[den + l] = 0.0
+        W[jj + l] = -1.0
+    for b in range(nr + 2):  # j = (number of breakpoints <= q1) - 1, as ts_law's search
+        ab = a[b]
+        for l in range(L):
+            W[jj + l] += 1.0 if ab <= W[q1r + l] else 0.0
+    for i in range(nr):
+        r = theta[r0 + stride * i:]
+        lw = _rule_feedforward(r, nw, w)
+        lo, hi = a[i], a[i + 2]
+        r_rise, r_fall = slopes(lo, a[i + 1], hi)
+        fi = float(i)
+        for l in range(L):
+            q1 = W[q1r + l]
+            m = triangle(lo, hi, q1, r_rise, r_fall)
+            ui = _rule_output(r, lw, q1, W[q2r + l], W[v1r + l], W[v2r + l])
+            W[num + l] += m * ui
+            W[den + l] += m
+            # ts_law's i_fall = max(min(j - 1, nr - 1), 0): the rule that acts alone outside
+            j = W[jj + l]
+            i_fall = max(min(j - 1.0, nr - 1.0), 0.0)
+            W[u_near + l] = ui if i_fall == fi else W[u_near + l]
+    for l in range(L):
+        g1, _ = gravity_terms_trig(theta, W[o_trig * L + l], W[(o_trig + 1) * L + l],
+                                   W[(o_trig + 2) * L + l], W[(o_trig + 3) * L + l])
+        d = W[den + l]
+        outside = d <= 0.0
+        n = W[u_near + l] if outside else W[num + l]
+        W[o_u * L + l] = n / (1.0 if outside else d) + g1
 
 
 @dataclass(frozen=True, eq=False)

@@ -7,9 +7,11 @@ a batch together, one step of all of them at a time, in three loops over the lan
 
 1. sines and cosines of the angles (:func:`pendubot.model.kernels.angle_trig_bounded`,
    plain arithmetic: the compiler turns the loop into SIMD instructions);
-2. per lane, the law (:func:`pendubot.control.dispatch.evaluate_law`, whatever controller),
-   the torque limit and the disturbance pulses: scalar code, but the lanes' chains are
-   independent, so the processor overlaps them;
+2. the law: the TS regulator across the lanes too (:func:`pendubot.control.ts_fuzzy.
+   ts_law_lanes`, vectorized, when every lane has the same design); any other law lane by
+   lane (:func:`pendubot.control.dispatch.evaluate_law`: scalar code, but the lanes' chains
+   are independent, so the processor overlaps them); then the torque limit and the
+   disturbance pulses;
 3. the accumulators, the Euler step of eq. (2) and the divergence check (vectorized).
 
 Every lane runs exactly the operations of :func:`pendubot.simulation.kernel.run_closed_loop`
@@ -39,7 +41,9 @@ import math
 import numpy as np
 
 from .._jit import borrowed, loop_kernel
+from ..control.base import LAW_TS
 from ..control.dispatch import evaluate_law
+from ..control.ts_fuzzy import ts_law_lanes
 from ..model.kernels import angle_trig_bounded
 from . import imperfections as _imp
 from .kernel import (ACC_STEP_ZERO, METHOD_EULER, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
@@ -57,7 +61,8 @@ _Q1, _Q2, _V1, _V2, _S1, _C1, _S2, _C2, _U, _UPREV, _TAU, _ALIVE, _KDIV, _LIM = 
 _X0 = 14  # 4 rows: the initial state (a stopped lane restarts from it)
 _A = 18  # 9 rows: step sums (accumulate_step)
 _B = 27  # 3 rows: state extrema (accumulate_state)
-N_ROWS = 30
+_T = 30  # 4 rows: scratch of ts_law_lanes
+N_ROWS = 34
 
 #: Imperfection slots that a pack can take (anything else needs the general loop).
 _PACK_IMP_SLOTS = (_imp.IMP_TORQUE_LIMIT, _imp.IMP_FRICTION_EPS)
@@ -156,6 +161,10 @@ def _pack_loop(runs, W, PT, Z, xm, w, wn, law_id, Theta, shared_theta, Phi, Q, d
     runs = borrowed(runs)
     half = n_steps // 2
     L = LANES
+    theta0 = Theta[0]
+    # the TS law across the lanes needs one design for all of them and finite inactive-rule
+    # outputs (its zero memberships times them must be zeros: bounded speeds)
+    lanes_ts = law_id == LAW_TS and shared_theta and max_speed <= 1e100
     for k in range(n_steps):
         t = k * dt
         # 1. sines and cosines (vectorized)
@@ -165,8 +174,14 @@ def _pack_loop(runs, W, PT, Z, xm, w, wn, law_id, Theta, shared_theta, Phi, Q, d
             W[_C1 * L + l] = c1
             W[_S2 * L + l] = s2
             W[_C2 * L + l] = c2
-        # 2. the law, the torque limit and the pulses, lane by lane
-        for l in range(L):
+        # 2. the law (the TS law across the lanes, vectorized; any other lane by lane), the
+        # torque limit and the pulses
+        if lanes_ts:
+            ts_law_lanes(theta0, w, W, L, _Q1, _S1, _U, _T)
+            for l in range(L):
+                W[_TAU * L + l] = (saturate(W[_U * L + l], W[_LIM * L + l])
+                                   + _disturbance(Pulses[runs[l]], t))
+        for l in range(L if not lanes_ts else 0):
             xm[0] = W[_Q1 * L + l]
             xm[1] = W[_Q2 * L + l]
             xm[2] = W[_V1 * L + l]
