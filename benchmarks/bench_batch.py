@@ -14,8 +14,9 @@ Run with ``.venv/bin/python benchmarks/bench_batch.py`` (``--quick`` for a short
 - memory of a batch per run, without trajectories and with ``record_every`` = 1, 100.
 
 Targets (issue 3): <= 50 ns per step single run; 1,000 runs of the 20 s scenario (4e8 steps)
-in <= 6 s on 2 cores (7e7 steps/s); 2 cores >= 1.7x one core.  Timings depend on what else
-the machine is running: run it on an otherwise idle machine.
+in <= 6 s on 2 cores (4e8 / 6 = 6.7e7 steps/s; the issue rounds it to 7e7); 2 cores
+>= 1.7x one core.  Timings depend on what else the machine is running: run it on an
+otherwise idle machine.
 """
 
 from __future__ import annotations
@@ -121,7 +122,8 @@ def main() -> None:
                      speedup >= 1.7))
     wall, steps = timing[cores]
     rate = steps / wall
-    rows.append(("throughput, all threads", f"{rate:.3g} steps/s", ">= 7e7 steps/s", rate >= 7e7))
+    rows.append(("throughput, all threads", f"{rate:.3g} steps/s", ">= 6.7e7 (4e8 in 6 s)",
+                 rate >= 4e8 / 6))
     rows.append((f"batch {args.runs} x {args.duration:g} s in lockstep packs",
                  "yes" if batch.lockstep else "no", "", None))
     rows.append(("1000 x 20 s paper runs (4e8 steps), projected", f"{4e8 / rate:.1f} s",

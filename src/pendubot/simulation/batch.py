@@ -3,9 +3,12 @@ r"""Batches: many independent closed-loop runs in one compiled, parallel loop (i
 :func:`simulate_batch` validates every run as :func:`pendubot.simulate` does (the same
 :func:`~pendubot.simulation.simulate.prepare_run`), packs the runs into arrays and calls
 :func:`_run_batch`, a ``numba.prange`` loop over runs (threads without the GIL) whose body is
-:func:`pendubot.simulation.kernel.run_closed_loop`, the very function a single run calls.
-A run of a batch therefore equals the single run of the same scenario bit for bit, whatever
-the batch size, order or number of threads: a run depends only on its own inputs, its noise
+:func:`pendubot.simulation.kernel.run_closed_loop`, the very function a single run calls, or,
+for batches that need none of the loop's imperfections (Euler, no trajectories, at most a
+torque limit), :func:`_run_packs`, the same over lockstep packs of ``LANES`` runs whose plant
+and TS law are vectorized across the runs (:mod:`pendubot.simulation.pack`).  Either way a
+run of a batch equals the single run of the same scenario bit for bit, whatever the batch
+size, order, packing or number of threads: a run depends only on its own inputs, its noise
 only on its own seed (:mod:`pendubot.simulation.imperfections`).
 
 Memory: the per-run metrics live in an accumulator array of shape ``(N, N_ACC)``; trajectories
