@@ -178,20 +178,18 @@ def _pack_loop(runs, W, PT, Z, xm, w, wn, law_id, Theta, shared_theta, Phi, Q, d
         # torque limit and the pulses
         if lanes_ts:
             ts_law_lanes(theta0, w, W, L, _Q1, _S1, _U, _T)
+        else:
             for l in range(L):
-                W[_TAU * L + l] = (saturate(W[_U * L + l], W[_LIM * L + l])
-                                   + _disturbance(Pulses[runs[l]], t))
-        for l in range(L if not lanes_ts else 0):
-            xm[0] = W[_Q1 * L + l]
-            xm[1] = W[_Q2 * L + l]
-            xm[2] = W[_V1 * L + l]
-            xm[3] = W[_V2 * L + l]
-            trig = (W[_S1 * L + l], W[_C1 * L + l], W[_S2 * L + l], W[_C2 * L + l])
-            i = runs[l]
-            theta = Theta[0] if shared_theta else Theta[i]
-            u = evaluate_law(law_id, theta, t, xm, trig, w, Z[l], dt)
-            W[_U * L + l] = u
-            W[_TAU * L + l] = saturate(u, W[_LIM * L + l]) + _disturbance(Pulses[i], t)
+                xm[0] = W[_Q1 * L + l]
+                xm[1] = W[_Q2 * L + l]
+                xm[2] = W[_V1 * L + l]
+                xm[3] = W[_V2 * L + l]
+                trig = (W[_S1 * L + l], W[_C1 * L + l], W[_S2 * L + l], W[_C2 * L + l])
+                theta = theta0 if shared_theta else Theta[runs[l]]
+                W[_U * L + l] = evaluate_law(law_id, theta, t, xm, trig, w, Z[l], dt)
+        for l in range(L):
+            W[_TAU * L + l] = (saturate(W[_U * L + l], W[_LIM * L + l])
+                               + _disturbance(Pulses[runs[l]], t))
         yref = 0.0
         for j in range(nw):
             yref += Q[j] * w[j]
