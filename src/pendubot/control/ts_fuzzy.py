@@ -164,6 +164,8 @@ def ts_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
         ab = a[b]
         for l in range(L):
             W[jj + l] += 1.0 if ab <= W[q1r + l] else 0.0
+    for l in range(L):  # then ts_law's i_fall: the rule that acts alone outside every support
+        W[jj + l] = max(min(W[jj + l] - 1.0, nr - 1.0), 0.0)
     for i in range(nr):
         r = theta[r0 + stride * i:]
         lw = _rule_feedforward(r, nw, w)
@@ -176,10 +178,7 @@ def ts_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
             ui = _rule_output(r, lw, q1, W[q2r + l], W[v1r + l], W[v2r + l])
             W[num + l] += m * ui
             W[den + l] += m
-            # ts_law's i_fall = max(min(j - 1, nr - 1), 0): the rule that acts alone outside
-            j = W[jj + l]
-            i_fall = max(min(j - 1.0, nr - 1.0), 0.0)
-            W[u_near + l] = ui if i_fall == fi else W[u_near + l]
+            W[u_near + l] = ui if W[jj + l] == fi else W[u_near + l]
     for l in range(L):
         g1, _ = gravity_terms_trig(theta, W[o_trig * L + l], W[(o_trig + 1) * L + l],
                                    W[(o_trig + 2) * L + l], W[(o_trig + 3) * L + l])

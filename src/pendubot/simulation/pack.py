@@ -40,7 +40,7 @@ import math
 
 import numpy as np
 
-from .._jit import borrowed, loop_kernel
+from .._jit import borrowed, kernel, loop_kernel
 from ..control.base import LAW_TS
 from ..control.dispatch import evaluate_law
 from ..control.ts_fuzzy import ts_law_lanes
@@ -68,6 +68,22 @@ N_ROWS = 34
 _PACK_IMP_SLOTS = (_imp.IMP_TORQUE_LIMIT, _imp.IMP_FRICTION_EPS)
 #: ... and the values every other slot must have ("off").
 _IMP_OFF = {_imp.IMP_CTRL_STEPS: 1.0}
+
+
+@kernel
+def _step_sums(W, l):
+    """Lane ``l``'s step sums (rows ``_A ..``), the tuple of ``accumulate_step``."""
+    L = LANES
+    return (W[_A * L + l], W[(_A + 1) * L + l], W[(_A + 2) * L + l], W[(_A + 3) * L + l],
+            W[(_A + 4) * L + l], W[(_A + 5) * L + l], W[(_A + 6) * L + l],
+            W[(_A + 7) * L + l], W[(_A + 8) * L + l])
+
+
+@kernel
+def _state_extrema(W, l):
+    """Lane ``l``'s state extrema (rows ``_B ..``), the tuple of ``accumulate_state``."""
+    L = LANES
+    return W[_B * L + l], W[(_B + 1) * L + l], W[(_B + 2) * L + l]
 
 
 def pack_eligible(imp: np.ndarray, method: int, recording: bool) -> bool:
@@ -129,11 +145,7 @@ def run_pack(runs, count, P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pul
                max_speed, Imp[runs[0]])
     for l in range(count):
         i = runs[l]
-        a = (W[_A * LANES + l], W[(_A + 1) * LANES + l], W[(_A + 2) * LANES + l],
-             W[(_A + 3) * LANES + l], W[(_A + 4) * LANES + l], W[(_A + 5) * LANES + l],
-             W[(_A + 6) * LANES + l], W[(_A + 7) * LANES + l], W[(_A + 8) * LANES + l])
-        b = (W[_B * LANES + l], W[(_B + 1) * LANES + l], W[(_B + 2) * LANES + l])
-        store_accumulators(Acc[i], a, b)
+        store_accumulators(Acc[i], _step_sums(W, l), _state_extrema(W, l))
         k_div = int(W[_KDIV * LANES + l])
         Out[i, 0] = 0
         Out[i, 1] = STATUS_OK if k_div < 0 else STATUS_DIVERGED
@@ -204,9 +216,7 @@ def _pack_loop(runs, W, PT, Z, xm, w, wn, law_id, Theta, shared_theta, Phi, Q, d
             q2 = W[_Q2 * L + l]
             v1 = W[_V1 * L + l]
             v2 = W[_V2 * L + l]
-            a = (W[_A * L + l], W[(_A + 1) * L + l], W[(_A + 2) * L + l], W[(_A + 3) * L + l],
-                 W[(_A + 4) * L + l], W[(_A + 5) * L + l], W[(_A + 6) * L + l],
-                 W[(_A + 7) * L + l], W[(_A + 8) * L + l])
+            a = _step_sums(W, l)
             an = accumulate_step(a, k, half, q2 - yref, tau, u, W[_UPREV * L + l], dt)
             for j in range(9):
                 W[(_A + j) * L + l] = an[j] if ok else a[j]
@@ -216,7 +226,7 @@ def _pack_loop(runs, W, PT, Z, xm, w, wn, law_id, Theta, shared_theta, Phi, Q, d
                                    (W[_S1 * L + l], W[_C1 * L + l], W[_S2 * L + l],
                                     W[_C2 * L + l]), tau, imp, False)
             good = ok and _state_ok(n1, n2, n3, n4, max_speed)
-            b = (W[_B * L + l], W[(_B + 1) * L + l], W[(_B + 2) * L + l])
+            b = _state_extrema(W, l)
             bn = accumulate_state(b, n1, n3)
             for j in range(3):
                 W[(_B + j) * L + l] = bn[j] if good else b[j]
