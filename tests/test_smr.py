@@ -306,4 +306,4 @@ def test_describe_lists_the_design(smr):
     text = smr.describe()
     for part in ("periodic orbit", "sliding poles", "input gain", "rule 5", "kappa = 20"):
         assert part in text
-    assert smr.NAME == "smr" and smr.LAW_ID == pb.control.base.LAW_SMR
+    assert smr.NAME == "smr" and type(smr).LAW is pb.control.sliding_mode_regulator.smr_law

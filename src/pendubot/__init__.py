@@ -8,11 +8,13 @@ metrics, figures and a command-line tool.
 from .control import SlidingModeController, TSFuzzyRegulator
 from .control import SlidingModeRegulator
 from .control import ExactRegulator
+from .control import (Controller, NumbaLaw, OpenLoop, RefSample, StateFeedback,
+                      register_controller)
 from .errors import PendubotError
 from .model import Pendubot, PendubotParams
 from .reference import Exosystem
 from .simulation import (BatchResult, Disturbance, Imperfections, Result, TorquePulse, simulate,
-                         simulate_batch)
+                         Simulator, simulate_batch)
 
 __version__ = "0.1.0"
 
@@ -24,6 +26,13 @@ __all__ = [
     "SlidingModeController",
     "SlidingModeRegulator",
     "ExactRegulator",
+    "Controller",
+    "RefSample",
+    "NumbaLaw",
+    "OpenLoop",
+    "StateFeedback",
+    "Simulator",
+    "register_controller",
     "simulate",
     "simulate_batch",
     "BatchResult",

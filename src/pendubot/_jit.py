@@ -10,16 +10,17 @@ array that costs no reference counting in the hot loop.
 
 Numba's own cache is keyed on the source file of the cached function only, so a change in an
 inlined callee in another file would leave stale code behind.  The cache therefore lives in a
-directory named after a hash of every source file of the sub-packages that hold compiled code
-or the constants it reads (``model``, ``control``, ``simulation``)
-(``$NUMBA_CACHE_DIR`` or ``~/.cache/pendubot/numba``, then ``<hash>/``): any edit to the
-package compiles afresh, an unchanged package loads in milliseconds.
+directory named after a hash of every module of ``model``, ``control`` and ``simulation`` that
+holds compiled code (:func:`_compiles`) (``$NUMBA_CACHE_DIR`` or ``~/.cache/pendubot/numba``,
+then ``<hash>/``): an edit to any of them compiles afresh, an edit elsewhere keeps the cache,
+an unchanged package loads in milliseconds.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -35,10 +36,23 @@ __all__ = ["kernel", "loop_kernel", "parallel_kernel", "borrowed", "CACHE_DIR"]
 _COMPILED_PACKAGES = ("model", "control", "simulation")
 
 
+_COMPILED = re.compile(r"^\s*@(kernel|loop_kernel|parallel_kernel|njit|numba\.njit)\b|njit\(",
+                       re.M)
+
+
+def _compiles(path: Path) -> bool:
+    """Whether the module at ``path`` holds compiled code (it uses this module's decorators or
+    numba): only those can change machine code.  A module whose constants a kernel reads holds
+    kernels itself (the ``IMP_*`` slots of ``simulation/imperfections.py``, say)."""
+    text = path.read_text(encoding="utf-8")
+    return bool(_COMPILED.search(text))
+
+
 def _cache_dir() -> str:
     pkg = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    sources = [pkg / "_jit.py"] + [p for d in _COMPILED_PACKAGES for p in (pkg / d).rglob("*.py")]
+    sources = [pkg / "_jit.py"] + [p for d in _COMPILED_PACKAGES for p in (pkg / d).rglob("*.py")
+                                   if _compiles(p)]
     for path in sorted(sources):
         h.update(path.relative_to(pkg).as_posix().encode())
         h.update(path.read_bytes())
@@ -78,7 +92,7 @@ def borrowed(typingctx, arr):
     Every kernel inlined into a loop increments and decrements its array arguments at each
     call, and numba's reference-count pruning fails to remove these pairs where the callee
     branches (the law chosen at run time among all the laws, the exosystem update): the
-    closed loop (:func:`pendubot.simulation.kernel.run_closed_loop`) therefore works on
+    closed loop (:func:`pendubot.simulation.kernel.loop_body`) therefore works on
     borrowed views of its arrays, about 50 ns per step less.
 
     Only valid while something else keeps ``arr`` alive: use it on a function's array

@@ -58,7 +58,7 @@ def _cmd_compare(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from ..report.compare import compare, comparison_markdown
 
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
-    bad = [c for c in names if c not in CONTROLLERS]
+    bad = [c for c in names if c not in CONTROLLERS and ":" not in c]
     if bad or not names:
         raise PendubotError(f"unknown controller(s) {', '.join(bad) or '(none given)'}; known: "
                             f"{', '.join(CONTROLLERS)}")

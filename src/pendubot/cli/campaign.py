@@ -58,7 +58,9 @@ def add_commands(sub, positive_int) -> None:
     """Add ``montecarlo`` and ``robustness`` to the sub-parsers ``sub``."""
     mc = sub.add_parser("montecarlo", help="Monte Carlo campaign over drawn plant parameters "
                         "(chunked, resumable, local cores or a Dask cluster)")
-    mc.add_argument("--controller", required=True, choices=list(CONTROLLERS))
+    mc.add_argument("--controller", required=True, metavar="NAME",
+                    help=f"{', '.join(CONTROLLERS)}, path/to/file.py:NAME or "
+                         "package.module:NAME")
     mc.add_argument("--runs", type=positive_int, required=True, metavar="N")
     mc.add_argument("--spread", default="10%", metavar="P",
                     help="relative spread of each varied parameter, 0 <= P < 100 %% "
@@ -89,8 +91,9 @@ def add_commands(sub, positive_int) -> None:
 
     rb = sub.add_parser("robustness", help="robustness benchmark: parameters +-25 %%, noise, "
                         "lag, delay, perturbations; score per category")
-    rb.add_argument("--controller", required=True, choices=list(CONTROLLERS) + ["all"],
-                    help="controller to score, or 'all'")
+    rb.add_argument("--controller", required=True, metavar="NAME",
+                    help=f"controller to score ({', '.join(CONTROLLERS)}, "
+                         "path/to/file.py:NAME, package.module:NAME), or 'all'")
     rb.add_argument("--seed", type=int, default=0, metavar="S")
     add_scenario_options(rb, seed=False)
     _add_criteria(rb)

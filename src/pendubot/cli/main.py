@@ -99,13 +99,14 @@ def _positive_int(text: str) -> int:
 # -- parser -----------------------------------------------------------------------------------
 
 def _controller_help() -> str:
-    return "; ".join(f"{name}: {spec.summary}" for name, spec in CONTROLLERS.items())
+    return ("; ".join(f"{name}: {spec.summary}" for name, spec in CONTROLLERS.items())
+            + "; or your own: path/to/file.py:NAME or package.module:NAME (NAME a controller "
+              "or a function (plant, reference) -> controller)")
 
 
 def _add_model_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("controller, plant and reference")
-    g.add_argument("--controller", required=True, choices=list(CONTROLLERS),
-                   help=_controller_help())
+    g.add_argument("--controller", required=True, metavar="NAME", help=_controller_help())
     g.add_argument("--switching", choices=list(SWITCHING), default=None,
                    help="switching function of the sliding-mode law (controller default when "
                         "omitted)")
@@ -227,7 +228,7 @@ def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str]) -> int:
         "diverged_at": metrics["diverged_at"],
         "metrics": metrics,
         "config": res.config,
-        "controller": {"name": design.NAME, "options": _controller_options(args),
+        "controller": {"name": res.config["controller"], "options": _controller_options(args),
                        "settings": _design_settings(design)},
         "scenario": scenario.to_dict(),
         "params": design_plant.params.to_dict(),

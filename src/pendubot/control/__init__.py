@@ -6,11 +6,22 @@ from .linear import is_stabilizable, solve_francis, state_feedback_gain, transmi
 from .sliding_mode import SWITCHING, SlidingModeController
 from .sliding_mode_regulator import SlidingModeRegulator
 from .ts_fuzzy import PAPER_BREAKPOINTS_DEG, TSFuzzyRegulator, TSRule
-from .registry import CONTROLLERS, ControllerSpec, controller_names, make_controller
+from .open_loop import OpenLoop
+from .state_feedback import StateFeedback
+from .user import Controller, NumbaLaw, RefSample
+from .protocol import bind
+from .registry import (CONTROLLERS, ControllerSpec, load_controller, make_controller,
+                       register_controller)
 
 __all__ = [
     "ControllerDesign",
     "NZ",
+    "Controller",
+    "RefSample",
+    "NumbaLaw",
+    "OpenLoop",
+    "StateFeedback",
+    "bind",
     "TSFuzzyRegulator",
     "TSRule",
     "PAPER_BREAKPOINTS_DEG",
@@ -26,6 +37,7 @@ __all__ = [
     "state_feedback_gain",
     "CONTROLLERS",
     "ControllerSpec",
-    "controller_names",
+    "register_controller",
+    "load_controller",
     "make_controller",
 ]

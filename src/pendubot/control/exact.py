@@ -83,7 +83,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 import scipy.integrate
@@ -95,7 +95,7 @@ from ..errors import PendubotError, require_positive
 from ..model import Pendubot, PendubotParams
 from ..model.kernels import inverse_dynamics, mass_matrix_terms
 from ..reference import Exosystem
-from .base import LAW_EXACT, ControllerDesign
+from .base import ControllerDesign
 
 __all__ = [
     "ExactRegulator",
@@ -670,7 +670,7 @@ class ExactRegulator(ControllerDesign):
         Closed-loop Floquet multipliers (all of modulus < 1).
     """
 
-    LAW_ID: ClassVar[int] = LAW_EXACT
+    LAW: ClassVar[Any] = exact_law
     NAME: ClassVar[str] = "exact"
 
     params: PendubotParams

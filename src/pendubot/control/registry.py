@@ -1,21 +1,24 @@
-"""The one mapping from controller names to designs (used by the CLI and the report).
+"""The one mapping from controller names to designs (used by the CLI, the report, campaigns).
 
-:data:`CONTROLLERS` maps a short name (the design class's ``NAME``) to a
-:class:`ControllerSpec`: how to build the design from a plant and a reference, which keyword
-options that builder accepts, and a one-line summary.  :func:`make_controller` is the only
-place a name selects a design; a caller never hard-codes the list of names.
-
-To add a controller: give its design class a ``NAME`` and a builder
-``build(plant, reference, **options) -> design`` (a ``paper`` classmethod, say), and add one
-entry to :data:`CONTROLLERS` below.
+:data:`CONTROLLERS` maps a short name to a :class:`ControllerSpec`: how to build the
+controller from a plant and a reference, which keyword options that builder accepts, and a
+one-line summary.  :func:`make_controller` is the only place a name selects a controller; a
+caller never hard-codes the list of names.  Users add theirs with :func:`register_controller`,
+and a name ``path/to/file.py:NAME`` or ``package.module:NAME`` loads one from its source
+(:func:`load_controller`), so that the same name works on a Dask worker that has the file.
 """
 
 from __future__ import annotations
 
+import hashlib
+import importlib
+import importlib.util
 import inspect
+import sys
+from collections.abc import Mapping
 from dataclasses import dataclass
-from types import MappingProxyType
-from typing import Any, Callable, Mapping
+from pathlib import Path
+from typing import Any, Callable, Iterator
 
 from ..errors import PendubotError
 from ..model import Pendubot
@@ -26,7 +29,8 @@ from .sliding_mode import SlidingModeController
 from .sliding_mode_regulator import SlidingModeRegulator
 from .ts_fuzzy import TSFuzzyRegulator
 
-__all__ = ["ControllerSpec", "CONTROLLERS", "make_controller", "controller_names"]
+__all__ = ["ControllerSpec", "ControllerRegistry", "CONTROLLERS", "make_controller",
+           "register_controller", "load_controller"]
 
 
 @dataclass(frozen=True)
@@ -48,7 +52,7 @@ class ControllerSpec:
     """
 
     name: str
-    build: Callable[..., ControllerDesign]
+    build: Callable[..., Any]
     summary: str
     options: tuple[str, ...] | None = None
 
@@ -61,9 +65,36 @@ class ControllerSpec:
             object.__setattr__(self, "options", names)
 
 
-#: Controller name -> :class:`ControllerSpec` (read-only).
-CONTROLLERS: Mapping[str, ControllerSpec] = MappingProxyType({
-    spec.name: spec for spec in (
+class ControllerRegistry(Mapping):
+    """Controller name -> :class:`ControllerSpec`, in registration order; read-only but for
+    :meth:`register`."""
+
+    def __init__(self, specs: tuple[ControllerSpec, ...]) -> None:
+        self._specs = {spec.name: spec for spec in specs}
+
+    def __getitem__(self, name: str) -> ControllerSpec:
+        return self._specs[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._specs)
+
+    def __len__(self) -> int:
+        return len(self._specs)
+
+    def register(self, spec: ControllerSpec, replace: bool = False) -> None:
+        """Add ``spec`` (a name already taken needs ``replace``)."""
+        if not isinstance(spec.name, str) or not spec.name or ":" in spec.name:
+            raise PendubotError(f"a controller name must be a non-empty string without ':', "
+                                f"got {spec.name!r}")
+        if spec.name in self._specs and not replace:
+            raise PendubotError(f"controller {spec.name!r} is already registered (pass "
+                                f"replace=True to replace it)")
+        self._specs[spec.name] = spec
+
+
+#: Controller name -> :class:`ControllerSpec`.
+CONTROLLERS = ControllerRegistry(
+    (
         ControllerSpec(
             name=TSFuzzyRegulator.NAME,
             build=TSFuzzyRegulator.paper,
@@ -89,12 +120,89 @@ CONTROLLERS: Mapping[str, ControllerSpec] = MappingProxyType({
                     "periodic LQR (beyond the paper)",
         ),
     )
-})
+)
 
 
-def controller_names() -> tuple[str, ...]:
-    """The known controller names, in registry order."""
-    return tuple(CONTROLLERS)
+def _is_factory(obj: Any) -> bool:
+    """A function ``(plant, reference) -> controller`` (its first parameter is named ``plant``)."""
+    if not callable(obj) or isinstance(obj, type) or hasattr(obj, "py_func"):
+        return False
+    try:
+        params = list(inspect.signature(obj).parameters)
+    except (TypeError, ValueError):
+        return False
+    return bool(params) and params[0] == "plant"
+
+
+def _fixed(controller: Any) -> Callable[..., Any]:
+    def build(plant=None, reference=None):
+        return controller
+    return build
+
+
+def register_controller(name: str, factory: Any, summary: str | None = None, *,
+                        replace: bool = False) -> None:
+    """Name a controller for the tools (CLI, campaigns, comparisons, the playground).
+
+    Parameters
+    ----------
+    name : str
+        The name (no ``:``).
+    factory : callable or controller
+        ``factory(plant, reference, **options) -> controller`` (its first parameter named
+        ``plant``), or a controller itself (anything :func:`pendubot.simulate` takes),
+        used as it is whatever the plant.
+    summary : str, optional
+        One line for ``--help``.
+    replace : bool
+        Replace a controller registered under ``name``.
+    """
+    build = factory if _is_factory(factory) else _fixed(factory)
+    CONTROLLERS.register(ControllerSpec(name=name, build=build,
+                                        summary=summary or f"user controller {name}"),
+                         replace=replace)
+
+
+def load_controller(ref: str) -> ControllerSpec:
+    """The controller ``NAME`` of ``path/to/file.py:NAME`` or ``package.module:NAME``.
+
+    ``NAME`` is a controller or a function ``(plant, reference) -> controller``.  A file is
+    imported as a module named after its path (so that a numba law in it is cached with a
+    key of its source); a module is imported as usual.
+    """
+    source, sep, attr = ref.rpartition(":")
+    if not sep or not source or not attr:
+        raise PendubotError(f"controller {ref!r}: use a registered name, path/to/file.py:NAME "
+                            f"or package.module:NAME")
+    if source.endswith(".py") or "/" in source or "\\" in source:
+        path = Path(source).expanduser().resolve()
+        if not path.is_file():
+            raise PendubotError(f"controller {ref!r}: file {source} not found")
+        modname = "pendubot_user_" + hashlib.sha256(str(path).encode()).hexdigest()[:12]
+        module = sys.modules.get(modname)
+        if module is None:
+            spec = importlib.util.spec_from_file_location(modname, path)
+            if spec is None or spec.loader is None:
+                raise PendubotError(f"controller {ref!r}: cannot import {source}")
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[modname] = module
+            try:
+                spec.loader.exec_module(module)
+            except Exception as exc:
+                del sys.modules[modname]
+                raise PendubotError(f"controller {ref!r}: importing {source} raised "
+                                    f"{type(exc).__name__}: {exc}") from None
+    else:
+        try:
+            module = importlib.import_module(source)
+        except Exception as exc:
+            raise PendubotError(f"controller {ref!r}: cannot import module {source}: "
+                                f"{type(exc).__name__}: {exc}") from None
+    if not hasattr(module, attr):
+        raise PendubotError(f"controller {ref!r}: {source} has no {attr!r}")
+    obj = getattr(module, attr)
+    build = obj if _is_factory(obj) else _fixed(obj)
+    return ControllerSpec(name=ref, build=build, summary=f"user controller {ref}", options=())
 
 
 def make_controller(name: str, plant: Pendubot | None = None,
@@ -114,7 +222,8 @@ def make_controller(name: str, plant: Pendubot | None = None,
 
     Returns
     -------
-    ControllerDesign
+    controller
+        A design (the built-ins) or whatever a user's factory returns.
 
     Raises
     ------
@@ -123,9 +232,12 @@ def make_controller(name: str, plant: Pendubot | None = None,
         not take, or a design that cannot be built.
     """
     spec = CONTROLLERS.get(name) if isinstance(name, str) else None
+    if spec is None and isinstance(name, str) and ":" in name:
+        spec = load_controller(name)
     if spec is None:
         raise PendubotError(f"unknown controller {name!r}; known controllers: "
-                            f"{', '.join(CONTROLLERS)}")
+                            f"{', '.join(CONTROLLERS)}, or path/to/file.py:NAME, "
+                            f"package.module:NAME")
     unknown = sorted(set(options) - set(spec.options))
     if unknown:
         raise PendubotError(f"controller {name!r} has no option(s) {', '.join(unknown)}; "
@@ -134,4 +246,16 @@ def make_controller(name: str, plant: Pendubot | None = None,
         raise PendubotError(f"plant must be a Pendubot, got {type(plant).__name__}")
     if reference is not None and not isinstance(reference, Exosystem):
         raise PendubotError(f"reference must be an Exosystem, got {type(reference).__name__}")
-    return spec.build(plant, reference, **options)
+    try:
+        controller = spec.build(plant, reference, **options)
+    except PendubotError:
+        raise
+    except Exception as exc:
+        if not spec.summary.startswith("user controller"):
+            raise
+        raise PendubotError(f"controller {name!r}: its factory raised {type(exc).__name__}: "
+                            f"{exc}") from None
+    from .protocol import bind
+
+    bind(controller)  # refuses what the simulator cannot run, here, with the name
+    return controller

@@ -53,7 +53,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from .._jit import kernel
@@ -62,7 +62,7 @@ from ..errors import PendubotError, require_positive
 from ..model import Pendubot, PendubotParams
 from ..model.kernels import mass_matrix_terms, regular_form_terms, regular_form_terms_trig
 from ..reference import Exosystem
-from .base import LAW_SMC, ControllerDesign
+from .base import ControllerDesign
 
 __all__ = ["SlidingModeController", "SWITCHING", "SUPER_TWISTING", "ST_RISE_TIME", "smc_law",
            "switching_function", "super_twisting", "super_twisting_gains"]
@@ -181,7 +181,7 @@ class SlidingModeController(ControllerDesign):
         construction it holds the value used.
     """
 
-    LAW_ID: ClassVar[int] = LAW_SMC
+    LAW: ClassVar[Any] = smc_law
     NAME: ClassVar[str] = "smc"
 
     params: PendubotParams

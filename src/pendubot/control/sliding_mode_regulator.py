@@ -99,7 +99,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 import control as ct
@@ -109,7 +109,7 @@ from ..errors import PendubotError, require_positive
 from ..model import Pendubot, PendubotParams
 from ..model.kernels import accelerations, accelerations_trig, mass_matrix_terms, regular_form_terms
 from ..reference import Exosystem
-from .base import LAW_SMR, ControllerDesign
+from .base import ControllerDesign
 from .exact import ZeroDynamicsOrbit, find_periodic_orbit, orbit_series, oscillator_modes
 from .sliding_mode import SUPER_TWISTING, SWITCHING, ST_RISE_TIME, super_twisting, \
     super_twisting_gains, switching_function
@@ -429,7 +429,7 @@ class SlidingModeRegulator(ControllerDesign):
         ``(min, max)`` of ``lambda^T B(x)`` over the checked operating region.
     """
 
-    LAW_ID: ClassVar[int] = LAW_SMR
+    LAW: ClassVar[Any] = smr_law
     NAME: ClassVar[str] = "smr"
 
     params: PendubotParams

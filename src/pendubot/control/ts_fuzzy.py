@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from .._jit import kernel
@@ -41,7 +41,7 @@ from ..errors import PendubotError
 from ..model import Pendubot, PendubotParams
 from ..model.kernels import gravity_terms_trig
 from ..reference import Exosystem
-from .base import LAW_TS, ControllerDesign
+from .base import ControllerDesign
 from .linear import is_stabilizable, solve_francis, state_feedback_gain, transmission_zeros
 
 __all__ = ["TSRule", "TSFuzzyRegulator", "PAPER_BREAKPOINTS_DEG", "membership", "triangle", "ts_law",
@@ -248,7 +248,8 @@ class TSFuzzyRegulator(ControllerDesign):
     :meth:`design` (your own).  ``rules[i].K``, ``.Pi``, ``.Gamma``, ``.L`` hold the gains.
     """
 
-    LAW_ID: ClassVar[int] = LAW_TS
+    LAW: ClassVar[Any] = ts_law
+    LANE_LAW: ClassVar[Any] = ts_law_lanes
     NAME: ClassVar[str] = "ts"
 
     params: PendubotParams

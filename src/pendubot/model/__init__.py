@@ -1,6 +1,6 @@
 """Layer 1: the Pendubot model of section II (parameters, equations, linearisation)."""
 
 from .params import N_PARAMS, PARAM_FIELDS, PendubotParams
-from .plant import UPRIGHT, Pendubot, as_state
+from .plant import NAMED_STATES, Pendubot, as_state
 
-__all__ = ["PendubotParams", "Pendubot", "PARAM_FIELDS", "N_PARAMS", "UPRIGHT", "as_state"]
+__all__ = ["PendubotParams", "Pendubot", "PARAM_FIELDS", "N_PARAMS", "NAMED_STATES", "as_state"]

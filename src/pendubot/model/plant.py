@@ -15,10 +15,15 @@ from ..errors import PendubotError
 from . import kernels as _k
 from .params import PendubotParams
 
-__all__ = ["Pendubot", "UPRIGHT", "as_state"]
+__all__ = ["Pendubot", "NAMED_STATES", "as_state"]
 
 #: Fully upright point ``[q1, q2, dq1, dq2] = [pi/2, 0, 0, 0]`` (corrections.md, Conventions).
-UPRIGHT = np.array([math.pi / 2, 0.0, 0.0, 0.0])
+#: Named initial states [rad, rad, rad/s, rad/s]: q1 is measured from the horizontal, so the
+#: arm points up at q1 = pi/2 and hangs down at q1 = -pi/2 (q2 = 0: link 2 in line).
+NAMED_STATES = {
+    "upright": (math.pi / 2, 0.0, 0.0, 0.0),
+    "hanging": (-math.pi / 2, 0.0, 0.0, 0.0),
+}
 
 
 def as_state(x, name: str = "state") -> np.ndarray:
@@ -139,9 +144,29 @@ class Pendubot:
         return np.array([-(m1 * lc1 + m2 * l1) * g * math.sin(x[0]) - m2 * lc2 * g * s12,
                          -m2 * lc2 * g * s12, 0.0, 0.0])
 
-    def linearize(self, x0, tau0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Linearisation ``(A, B)`` of eq. (2) at ``(x0, tau0)``, shapes (4, 4) and (4, 1)."""
-        return self.jacobians(x0, tau0)
+    def linearize(self, x0, tau0: float = 0.0, as_statespace: bool = False):
+        """Linearisation of eq. (2) at ``(x0, tau0)`` (:meth:`jacobians`).
+
+        Parameters
+        ----------
+        x0 : array_like, shape (4,)
+            Operating point ``[q1, q2, dq1, dq2]``.
+        tau0 : float
+            Shoulder torque there [N m].
+        as_statespace : bool
+            Return a python-control ``StateSpace(A, B, C, D)`` with the whole state as the
+            output (``C = I``, ``D = 0``) instead of ``(A, B)``.
+
+        Returns
+        -------
+        (A, B) with shapes (4, 4) and (4, 1), or control.StateSpace
+        """
+        A, B = self.jacobians(x0, tau0)
+        if as_statespace:
+            import control
+
+            return control.ss(A, B, np.eye(4), np.zeros((4, 1)))
+        return A, B
 
     def linearize_with_gravity_feedforward(self, x0) -> tuple[np.ndarray, np.ndarray]:
         """Linearise ``dx = f(x, G1(q) + v)`` in ``(x, v)`` at ``(x0, v = 0)`` (eq. (5), step 3).

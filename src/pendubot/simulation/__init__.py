@@ -5,6 +5,7 @@ from .disturbance import Disturbance, TorquePulse
 from .imperfections import Imperfections
 from .result import METRIC_NAMES, Result
 from .simulate import DEFAULTS, simulate, step_count
+from .simulator import Simulator
 
 __all__ = ["simulate", "simulate_batch", "Result", "BatchResult", "Disturbance", "TorquePulse",
-           "Imperfections", "DEFAULTS", "METRIC_NAMES", "step_count"]
+           "Imperfections", "DEFAULTS", "METRIC_NAMES", "step_count", "Simulator"]

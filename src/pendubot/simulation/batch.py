@@ -1,15 +1,14 @@
-r"""Batches: many independent closed-loop runs in one compiled, parallel loop (issue 3).
+r"""Batches: many independent closed-loop runs in one compiled, parallel loop.
 
 :func:`simulate_batch` validates every run as :func:`pendubot.simulate` does (the same
-:func:`~pendubot.simulation.simulate.prepare_run`), packs the runs into arrays and calls
-:func:`_run_batch`, a ``numba.prange`` loop over runs (threads without the GIL) whose body is
-:func:`pendubot.simulation.kernel.run_closed_loop`, the very function a single run calls, or,
-for batches that need none of the loop's imperfections (Euler, no trajectories, at most a
-torque limit), :func:`_run_packs`, the same over lockstep packs of ``LANES`` runs whose plant
-and TS law are vectorized across the runs (:mod:`pendubot.simulation.pack`).  Either way a
-run of a batch equals the single run of the same scenario bit for bit, whatever the batch
-size, order, packing or number of threads: a run depends only on its own inputs, its noise
-only on its own seed (:mod:`pendubot.simulation.imperfections`).
+:func:`~pendubot.simulation.simulate.prepare_run`) and runs them with the law's loops
+(:mod:`pendubot.simulation.loops`): ``advance_batch``, a ``numba.prange`` loop over runs
+(threads without the GIL) whose body is the loop of a single run, or, for batches that need
+none of the loop's imperfections (Euler, no trajectories, at most a torque limit),
+``run_packs``, the same over lockstep packs of ``LANES`` runs (:mod:`pendubot.simulation.pack`).
+Either way a run of a batch equals the single run of the same scenario bit for bit, whatever
+the batch size, order, packing or number of threads.  Python controllers run one run after
+another.
 
 Memory: the per-run metrics live in an accumulator array of shape ``(N, N_ACC)``; trajectories
 (``(N, n // record_every + 1, N_REC)`` floats) are kept only when ``record_every`` is given.
@@ -24,93 +23,77 @@ from typing import Any
 
 import numba
 import numpy as np
-from numba import prange
 
-from .._jit import parallel_kernel
-from ..control.base import ControllerDesign
+from ..control.protocol import LawBinding, bind
 from ..errors import PendubotError
 from ..model import Pendubot
 from . import kernel as _k
 from .disturbance import Disturbance
 from .imperfections import Imperfections
-from .pack import LANES, pack_eligible, run_pack
+from . import imperfections as _imp
+from .loops import loops_for
+from .pack import LANES, pack_eligible
 from .result import METRIC_NAMES, Result, metrics_from_accumulators
-from .simulate import DEFAULTS, _record_every, prepare_run, result_from_arrays
+from .simulate import DEFAULTS, _record_every, prepare_run, result_from_arrays, step_count
 
 __all__ = ["simulate_batch", "BatchResult"]
 
 
-@parallel_kernel
-def _run_batch(P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, method, Pulses, max_speed,
-               Imp, Rng, record_every, Rec, Acc, Out):
-    """Run ``N = P.shape[0]`` independent closed loops in parallel (``numba.prange``).
-
-    Parameters
-    ----------
-    P : (N, 8) float64
-        Plant parameters per run.
-    law_id : int
-        The law every run uses.
-    Theta : (1 or N, ntheta) float64
-        Law parameters, shared (one row) or per run.
-    Z0 : (1 or N, NZ) float64
-        Initial law states, shared or per run.
-    w0 : (nw,), Phi : (nw, nw), Q : (nw,)
-        The shared exosystem.
-    X0 : (N, 4) float64
-        Initial states.
-    dt : float
-        Step [s].
-    n_steps : int
-        Steps per run.
-    method : int
-        Integrator id.
-    Pulses : (N, npulse, 3) float64
-        Disturbance pulses per run (padded with never-active rows).
-    max_speed : float
-        Divergence threshold [rad/s].
-    Imp : (N, N_IMP) float64
-        Imperfections per run.
-    Rng : (N, 2, 4) uint64
-        Generator states per run (advanced in place).
-    record_every : int
-        Decimation of the trajectories.
-    Rec : (N, nrec, N_REC) float64
-        Trajectories (``nrec = 0`` to record none).
-    Acc : (N, N_ACC) float64
-        Output accumulators per run.
-    Out : (N, 3) int64
-        Output ``n_rec, status, k_div`` per run.
-    """
-    n = P.shape[0]
-    shared_theta = Theta.shape[0] == 1
-    shared_z = Z0.shape[0] == 1
-    for i in prange(n):
-        it = i - i if shared_theta else i  # (i - i keeps the index's integer type)
-        iz = i - i if shared_z else i
-        n_rec, status, k_div = _k.run_closed_loop(
-            P[i], law_id, Theta[it], Z0[iz], w0, Phi, Q, X0[i], dt, n_steps, method, Pulses[i],
-            max_speed, Imp[i], Rng[i], record_every, Rec[i], Acc[i])
-        Out[i, 0] = n_rec
-        Out[i, 1] = status
-        Out[i, 2] = k_div
+def _batch_state(setups, first: LawBinding, theta, z0, w0) -> list[np.ndarray]:
+    """The loop states ``S, I, xm, w, z, ring, rng`` of every run of a batch, stacked."""
+    n = len(setups)
+    S = np.zeros((n, _k.N_S))
+    I = np.zeros((n, _k.N_I), dtype=np.int64)
+    I[:, _k.I_KDIV] = -1
+    X0 = np.stack([s.x0 for s in setups])
+    S[:, :4] = X0
+    W = np.tile(w0, (n, 1))
+    Z = np.ascontiguousarray(np.broadcast_to(z0, (n, z0.shape[1])))
+    nd = max(int(s.imp[_imp.IMP_DELAY_STEPS]) for s in setups)
+    RING = np.zeros((n, max(nd, 1)))
+    RNG = np.stack([s.rng for s in setups])
+    return [S, I, X0.copy(), W, Z, RING, RNG]
 
 
-@parallel_kernel
-def _run_packs(P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses, max_speed, Imp, Acc,
-               Out):
-    """The runs of :func:`_run_batch` (same arguments, no trajectories) in packs of
-    ``LANES`` lockstep lanes (:func:`pendubot.simulation.pack.run_pack`), the packs in parallel;
-    the last pack's spare lanes repeat its first run."""
-    n = P.shape[0]
-    for j in prange((n + LANES - 1) // LANES):
-        first = j * LANES
-        count = min(LANES, n - first)
-        runs = np.empty(LANES, dtype=np.int64)
-        for lane in range(LANES):
-            runs[lane] = first + lane if lane < count else first
-        run_pack(runs, count, P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses,
-                 max_speed, Imp, Acc, Out)
+def _python_batch(plant_list, plants, setups, r) -> "BatchResult":
+    """A batch of Python controllers: its runs one after another (:class:`Simulator`)."""
+    from .simulator import Simulator
+
+    results = []
+    for i, s in enumerate(setups):
+        plant = plants if plant_list is None else plant_list[i]
+        sim = Simulator._from_setup(plant, s)
+        if r is None:
+            sim._rec = np.empty((0, _k.N_REC))
+        sim._advance(s.n_steps)
+        results.append(sim._result(final=r is not None, in_place=True))
+    return _from_results(results, setups, r)
+
+
+def _from_results(results, setups, r) -> "BatchResult":
+    dicts = tuple(res.metrics() for res in results)
+    nrec = max((len(res.t) for res in results), default=0) if r is not None else 0
+    Rec = np.zeros((len(results), nrec, _k.N_REC)) if r is not None else None
+    n_rec = np.zeros(len(results), dtype=np.int64)
+    if r is not None:
+        for i, res in enumerate(results):
+            tab = np.column_stack([res.t, res.x, res.u, res.tau, res.y_ref, res.x_meas])
+            Rec[i, : len(tab)] = tab
+            n_rec[i] = len(tab)
+    return BatchResult(metrics=_stack_metrics(dicts), dt=setups[0].dt, record_every=r,
+                       trajectories=Rec, n_rec=n_rec, configs=tuple(s.config for s in setups),
+                       lockstep=False, _metric_dicts=dicts)
+
+
+def _stack_metrics(dicts) -> dict:
+    metrics = {}
+    for name in METRIC_NAMES:
+        vals = [d[name] for d in dicts]
+        if name == "status":
+            metrics[name] = np.array(vals, dtype=object).astype(str)
+        else:
+            metrics[name] = np.array([np.nan if v is None else v for v in vals], dtype=float)
+    return metrics
 
 
 @dataclass(frozen=True, eq=False)
@@ -242,7 +225,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     BatchResult
     """
     plant_list = _per_run("plants", plants, (Pendubot,))
-    ctrl_list = _per_run("controller", controller, (ControllerDesign,))
+    ctrl_list = list(controller) if isinstance(controller, (list, tuple)) else None
     dist_list = _per_run("disturbance", disturbance, (Disturbance,))
     imp_list = _per_run("imperfections", imperfections, (Imperfections,))
     seed_list = None if seeds is None else list(np.asarray(seeds, dtype=object).ravel())
@@ -271,6 +254,11 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
 
     pick = lambda lst, one, i: one if lst is None else lst[i]  # noqa: E731
     designs = [pick(ctrl_list, controller, i) for i in range(n_runs)]
+    n_steps = step_count(duration, dt)
+    if n_steps > _k.MAX_STEPS:
+        raise PendubotError(f"a run of {n_steps} steps is more than the loop counts "
+                            f"({_k.MAX_STEPS})")
+    bound: dict[int, LawBinding] = {}
     setups = []
     for i in range(n_runs):
         imp = pick(imp_list, imperfections, i)
@@ -280,34 +268,41 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                 raise PendubotError("imperfections must be an Imperfections")
             imp = dataclasses.replace(imp, seed=seed_list[i])
         try:
-            setups.append(prepare_run(pick(plant_list, plants, i), designs[i], duration, dt,
-                                      method, pick(x0_list, x0, i), pick(dist_list, disturbance, i),
+            if id(designs[i]) not in bound:
+                bound[id(designs[i])] = bind(designs[i])
+            setups.append(prepare_run(pick(plant_list, plants, i), bound[id(designs[i])],
+                                      n_steps, dt, method, pick(x0_list, x0, i), pick(dist_list, disturbance, i),
                                       imp, max_speed, r))
         except PendubotError as exc:
             raise PendubotError(f"run {i}: {exc}" if n_runs > 1 else str(exc)) from None
 
-    first = designs[0]
+    bindings = [bound[id(d)] for d in designs]
+    first = bindings[0]
     ref = first.reference
-    if ctrl_list is None:
-        theta = first.law_params()[None, :]
-        z0 = first.initial_law_state()[None, :]
+    for i, bi in enumerate(bindings):
+        if bi is first:
+            continue
+        if bi.law is not first.law or bi.arity != first.arity or (bi.law is None) != (
+                first.law is None):
+            raise PendubotError(f"run {i}: every controller of a batch must be of one kind "
+                                f"({first.name}), got {bi.name}")
+        if bi.theta.shape != first.theta.shape:
+            raise PendubotError(f"run {i}: law parameter arrays of a batch must have one "
+                                "length (same number of rules)")
+        dr = bi.reference
+        if not (np.array_equal(dr.S, ref.S) and np.array_equal(dr.Q, ref.Q)
+                and np.array_equal(dr.w0, ref.w0)):
+            raise PendubotError(f"run {i}: the controllers of a batch must share one reference")
+    if len(bound) == 1:
+        theta, z0 = first.theta[None, :], first.z0[None, :]
     else:
-        for i, d in enumerate(designs):
-            if d.LAW_ID != first.LAW_ID:
-                raise PendubotError(f"run {i}: every controller of a batch must be of one kind "
-                                    f"({first.NAME}), got {d.NAME}")
-            if d.law_params().shape != first.law_params().shape:
-                raise PendubotError(f"run {i}: law parameter arrays of a batch must have one "
-                                    "length (same number of rules)")
-            dr = d.reference
-            if not (np.array_equal(dr.S, ref.S) and np.array_equal(dr.Q, ref.Q)
-                    and np.array_equal(dr.w0, ref.w0)):
-                raise PendubotError(f"run {i}: the controllers of a batch must share one reference")
-        theta = np.stack([d.law_params() for d in designs])
-        z0 = np.stack([d.initial_law_state() for d in designs])
+        theta = np.stack([bi.theta for bi in bindings])
+        z0 = np.stack([bi.z0 for bi in bindings])
 
     s0 = setups[0]
     n, dt_f = s0.n_steps, s0.dt
+    if first.law is None:  # Python controllers: one run after another
+        return _python_batch(plant_list, plants, setups, r)
     P = np.stack([pick(plant_list, plants, i).p for i in range(n_runs)])
     X0 = np.stack([s.x0 for s in setups])
     npulse = max(s.pulses.shape[0] for s in setups)
@@ -315,11 +310,11 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     for i, s in enumerate(setups):
         Pulses[i, : s.pulses.shape[0]] = s.pulses
     Imp = np.stack([s.imp for s in setups])
-    Rng = np.stack([s.rng for s in setups])
     nrec = 0 if r is None else n // r + 1
+    if r is not None:
+        _k.check_trajectory_size(n_runs * nrec)
     Rec = np.empty((n_runs, nrec, _k.N_REC))
     Acc = np.zeros((n_runs, _k.N_ACC))
-    Out = np.zeros((n_runs, 3), dtype=np.int64)
     packable = pack_eligible(Imp, s0.method, r is not None)
     if lockstep is None:
         packed = packable and n_runs >= LANES
@@ -331,44 +326,59 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     else:
         raise PendubotError(f"lockstep must be True, False or None, got {lockstep!r}")
 
+    loops = loops_for(first.law, first.lane_law, first.arity)
     old_threads = numba.get_num_threads()
+    theta_c, z0_c = np.ascontiguousarray(theta), np.ascontiguousarray(z0)
+    Phi, w0, Q = ref.transition(dt_f), ref.w0.copy(), ref.Q.copy()
     try:
         if threads is not None:
             numba.set_num_threads(int(threads))
         # Compile the per-run function by a call from Python that does nothing first: compiled
         # on its first call from inside the parallel kernel it takes 3-4 times longer
         # (measured: 132 s against 38 s).
-        theta_c, z0_c = np.ascontiguousarray(theta), np.ascontiguousarray(z0)
-        Phi, w0 = ref.transition(dt_f), ref.w0.copy()
         if packed:
-            run_pack(np.zeros(LANES, dtype=np.int64), 0, P, first.LAW_ID, theta_c, z0_c, w0, Phi,
-                     ref.Q.copy(), X0, dt_f, 0, Pulses, s0.max_speed, Imp, Acc, Out)
+            Out = np.zeros((n_runs, 3), dtype=np.int64)
+            loops.run_pack(np.zeros(LANES, dtype=np.int64), 0, P, theta_c, z0_c, w0, Phi, Q, X0,
+                           dt_f, 0, Pulses, s0.max_speed, Imp, Acc, Out)
+            # a few packs per thread per call, so that Ctrl-C is seen within about a second
+            step = LANES * 2 * numba.get_num_threads()
+            for a in range(0, n_runs, step):
+                b = min(n_runs, a + step)
+                th = theta_c if theta_c.shape[0] == 1 else theta_c[a:b]
+                zz = z0_c if z0_c.shape[0] == 1 else z0_c[a:b]
+                with numba.parallel_chunksize(1):
+                    loops.run_packs(P[a:b], th, zz, w0, Phi, Q, X0[a:b], dt_f, n, Pulses[a:b],
+                                    s0.max_speed, Imp[a:b], Acc[a:b], Out[a:b])
         else:
-            _k.run_closed_loop(P[0], first.LAW_ID, theta_c[0], z0_c[0], w0, Phi, ref.Q.copy(),
-                               X0[0], dt_f, 0, s0.method, Pulses[0], s0.max_speed, Imp[0],
-                               Rng[0].copy(), 1 if r is None else r, Rec[0].copy(),
-                               Acc[0].copy())
-        with numba.parallel_chunksize(1):
-            if packed:
-                _run_packs(P, first.LAW_ID, theta_c, z0_c, w0, Phi, ref.Q.copy(), X0, dt_f, n,
-                           Pulses, s0.max_speed, Imp, Acc, Out)
-            else:
-                _run_batch(P, first.LAW_ID, theta_c, z0_c, w0, Phi, ref.Q.copy(), X0, dt_f, n,
-                           s0.method, Pulses, s0.max_speed, Imp, Rng, 1 if r is None else r,
-                           Rec, Acc, Out)
+            st = _batch_state(setups, first, theta_c, z0_c, w0)
+            one = [a[0].copy() for a in st]
+            loops.advance(P[0], theta_c[0], Phi, Q, dt_f, s0.method, Pulses[0], s0.max_speed,
+                          Imp[0], 1 if r is None else r, n // 2, 0, False, False,
+                          Rec[0].copy(), *one[:4], np.empty_like(w0), *one[4:], Acc[0].copy())
+            S, I, XM, W, Z, RING, RNG = st
+            WN = np.empty_like(W)
+            Acc[:] = np.stack([_k.initial_accumulators(x) for x in X0])
+            # the steps in chunks of about 2e7 steps of the whole batch (a second or less),
+            # resumed where they stopped (the same bits), so that Ctrl-C is seen in between
+            chunk = max(1000, 20_000_000 // n_runs)
+            k = 0
+            while True:
+                k_end = min(n, k + chunk)
+                with numba.parallel_chunksize(1):
+                    loops.advance_batch(P, theta_c, Phi, Q, dt_f, s0.method, Pulses,
+                                        s0.max_speed, Imp, 1 if r is None else r, n // 2, k_end,
+                                        r is not None and k_end == n, Rec, S, I, XM, W, WN, Z,
+                                        RING, RNG, Acc)
+                if k_end == n or not np.any(I[:, _k.I_STATUS] == _k.STATUS_OK):
+                    break
+                k = k_end
+            Out = np.stack([I[:, _k.I_NREC], I[:, _k.I_STATUS], I[:, _k.I_KDIV]], axis=1)
     finally:
         numba.set_num_threads(old_threads)
 
     dicts = tuple(metrics_from_accumulators(Acc[i], dt_f, int(Out[i, 1]), int(Out[i, 2]))
                   for i in range(n_runs))
-    metrics = {}
-    for name in METRIC_NAMES:
-        vals = [d[name] for d in dicts]
-        if name == "status":
-            metrics[name] = np.array(vals, dtype=object).astype(str)
-        else:
-            metrics[name] = np.array([np.nan if v is None else v for v in vals], dtype=float)
-    return BatchResult(metrics=metrics, dt=dt_f, record_every=r,
+    return BatchResult(metrics=_stack_metrics(dicts), dt=dt_f, record_every=r,
                        trajectories=None if r is None else Rec, n_rec=Out[:, 0].copy(),
                        configs=tuple(s.config for s in setups), lockstep=packed,
                        _metric_dicts=dicts)

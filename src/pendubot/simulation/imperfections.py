@@ -2,7 +2,7 @@ r"""Imperfections of a real Pendubot, simulated inside the one compiled loop (is
 
 Every imperfection is off by default; :class:`Imperfections` with no arguments leaves the
 paper's ideal loop bit for bit as it is.  Per integration step ``k`` (``t_k = k dt``) the loop
-of :func:`pendubot.simulation.kernel.run_closed_loop` does:
+of :func:`pendubot.simulation.kernel.loop_body` does:
 
 **Sensing and the controller** (only at controller samples, every ``m`` steps, ``h = m dt``):
 

@@ -30,11 +30,11 @@ the controller last used, ``q1_m, q2_m, dq1_m, dq2_m`` (``REC_COLUMNS``).
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
-from .._jit import borrowed, kernel, loop_kernel
+from .._jit import borrowed, kernel
 
-from ..control.dispatch import evaluate_law
 from ..model.kernels import (accelerations, accelerations_trig, angle_trig, angle_trig_bounded,
                              friction_torques)
 from ..model.trig import SINCOS_EXACT_BELOW
@@ -42,7 +42,7 @@ from . import imperfections as _imp
 from .imperfections import standard_normal
 
 __all__ = [
-    "run_closed_loop",
+    "loop_body",
     "REC_COLUMNS",
     "N_ACC",
     "N_REC",
@@ -220,32 +220,48 @@ def _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric):
             v2 + s * (k1b + 2.0 * k2b + 2.0 * k3b + k4b))
 
 
-@loop_kernel
-def run_closed_loop(p, law_id, theta, z0, w0, Phi, Q, x0, dt, n_steps, method, pulses,
-                    max_speed, imp, rng, record_every, rec, acc):
-    """Run one closed loop for ``n_steps`` steps of ``dt``.
+# Resumable loop state (one run): the floats in ``S``, the integers in ``I``; with the arrays
+# ``xm`` (measured state), ``w`` (exosystem), ``z`` (law state), ``ring`` (delay line),
+# ``rng`` (generators) and ``acc`` (accumulators) it is everything a run carries from one
+# step to the next, so that a run advanced in pieces gives the bits of one uninterrupted run.
+S_Q1, S_Q2, S_V1, S_V2, S_U, S_UPREV, S_LAG, S_QP1, S_QP2, S_VH1, S_VH2 = range(11)
+N_S = 11
+I_K, I_TO_SAMPLE, I_TO_REC, I_NREC, I_RING, I_STATUS, I_KDIV, I_PENDING = range(8)
+N_I = 8
+#: What :func:`loop_body` returns: the end step was reached, the run stopped diverged, or (a
+#: law evaluated outside the loop) the measured state of a controller sample waits in ``xm``
+#: for the command, to be written into ``S[S_U]`` before the next call.
+CODE_REACHED = 0
+CODE_DIVERGED = 1
+CODE_NEED_U = 2
 
-    The single-run path (:func:`pendubot.simulate`) and every run of a batch
-    (:func:`pendubot.simulate_batch`) are this function.
+
+@kernel
+def _load_step_sums(acc):
+    """The step sums of :func:`accumulate_step` stored in ``acc``."""
+    return (acc[STEP_SLOTS[0]], acc[STEP_SLOTS[1]], acc[STEP_SLOTS[2]], acc[STEP_SLOTS[3]],
+            acc[STEP_SLOTS[4]], acc[STEP_SLOTS[5]], acc[STEP_SLOTS[6]], acc[STEP_SLOTS[7]],
+            acc[STEP_SLOTS[8]])
+
+
+@kernel
+def loop_body(law, p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_every, half,
+              k_end, final, external, rec, S, I, xm, w, wn, z, ring, rng, acc):
+    """Advance one closed loop from its state to step ``k_end`` (the steps of the module
+    docstring); the compiled law ``law`` is a parameter, so that one body serves every law.
 
     Parameters
     ----------
+    law : numba dispatcher
+        ``law(theta, t, x, trig, w, z, h) -> u`` (:mod:`pendubot.control.base`).
     p : (8,) float64
         Plant parameters (may differ from the design's inside ``theta``).
-    law_id : int
-        Law to run (:func:`pendubot.control.dispatch.evaluate_law`).
     theta : (ntheta,) float64
         Law parameters.
-    z0 : (NZ,) float64
-        Initial law state.
-    w0 : (nw,), Phi : (nw, nw), Q : (nw,)
-        Exosystem initial state, exact transition ``expm(S dt)``, output row.
-    x0 : (4,)
-        Initial plant state.
+    Phi : (nw, nw), Q : (nw,)
+        Exact exosystem transition ``expm(S dt)`` and output row.
     dt : float
         Step [s].
-    n_steps : int
-        Number of steps; states ``x_0 .. x_n`` are visited.
     method : int
         ``METHOD_EULER`` or ``METHOD_RK4``.
     pulses : (npulse, 3)
@@ -254,65 +270,36 @@ def run_closed_loop(p, law_id, theta, z0, w0, Phi, Q, x0, dt, n_steps, method, p
         Divergence threshold on ``|dq1|`` and ``|dq2|`` [rad/s].
     imp : (N_IMP,) float64
         Imperfections (layout in :mod:`pendubot.simulation.imperfections`).
-    rng : (2, 4) uint64
-        Generator state (measurement and torque streams), advanced in place.
     record_every : int
-        Record rows at ``k = 0, r, 2r, ...``; ``rec`` must have ``n_steps // r + 1`` rows
-        (or 0 rows to record nothing).
+        Record rows at ``k = 0, r, 2r, ...`` into ``rec`` (which must have room for them, or
+        0 rows to record nothing).
+    half : int
+        First step of the "second half" accumulators.
+    k_end : int
+        Step to stop at: the steps ``k < k_end`` are taken.  With ``final`` the row of state
+        ``k_end`` is then recorded (its controller sample and actuator included) and the
+        state is left unsaved (call it on copies).
+    final : bool
+        See ``k_end``.
+    external : bool
+        The law is evaluated outside: at a controller sample, return ``CODE_NEED_U`` with the
+        measured state in ``xm``; the next call takes the command from ``S[S_U]``.
     rec : (nrec, N_REC) float64
-        Output trajectory (columns ``REC_COLUMNS``).
-    acc : (N_ACC,) float64
-        Output accumulators (slots ``ACC_*``).
+        Trajectory rows (columns ``REC_COLUMNS``).
+    S : (N_S,) float64, I : (N_I,) int64
+        The run's scalars (slots ``S_*``, ``I_*``), read and written back.
+    xm : (4,), w : (nw,), wn : (nw,) scratch, z : (NZ,), ring : (max(nd, 1),),
+    rng : (2, 4) uint64, acc : (N_ACC,)
+        Measured state, exosystem, law state, delay line, generators, accumulators.
 
     Returns
     -------
-    n_rec : int
-        Rows of ``rec`` written.
-    status : int
-        ``STATUS_OK`` or ``STATUS_DIVERGED``.
-    k_div : int
-        Index of the first state found diverged (``-1`` if none); it diverged at ``k_div dt``.
-    """
-    nw = w0.shape[0]
-    nd = int(imp[_imp.IMP_DELAY_STEPS])
-    xm = x0.copy()
-    w = w0.copy()
-    wn = np.empty(nw)
-    z = z0.copy()
-    ring = np.zeros(max(nd, 1))
-    return _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_speed,
-                        imp, rng, record_every, rec, acc, xm, w, wn, z, ring)
-
-
-@loop_kernel
-def _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_speed, imp,
-                 rng, record_every, rec, acc, xm, w, wn, z, ring):
-    """The loop of :func:`run_closed_loop` (same arguments and returns).
-
-    A function of its own, not inlined, so that the caller holds every array while the loop
-    runs on borrowed views of them (:func:`pendubot._jit.borrowed`).
-
-    Parameters
-    ----------
-    xm : (4,) float64
-        Measured state, initialised to ``x0``.
-    w : (nw,) float64
-        Exosystem state, initialised to ``w0``.
-    wn : (nw,) float64
-        Scratch.
-    z : (NZ,) float64
-        Law state, initialised to ``z0``.
-    ring : (max(nd, 1),) float64
-        Delay line of ``nd = imp[IMP_DELAY_STEPS]`` commands, zeros.
+    int
+        ``CODE_REACHED``, ``CODE_DIVERGED`` or ``CODE_NEED_U``.
     """
     nw = w.shape[0]
-    # The state and the accumulators live in scalars (registers) during the loop; the law
-    # reads the measured state from the array xm.
-    q1 = x0[0]
-    q2 = x0[1]
-    v1 = x0[2]
-    v2 = x0[3]
-    do_rec = rec.shape[0] > 0
+    if I[I_STATUS] != STATUS_OK:
+        return CODE_DIVERGED
     # The loop works on borrowed views of the arrays (no reference counting at each inlined
     # call, see pendubot._jit.borrowed), valid during this call as the caller holds them.
     p = borrowed(p)
@@ -337,9 +324,7 @@ def _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_
     if lag_on:
         a_lag = math.exp(-dt / lag)
         c_lag = -(lag / dt) * math.expm1(-dt / lag)
-    s_lag = 0.0
     nd = int(imp[_imp.IMP_DELAY_STEPS])
-    i_ring = 0
     m = int(imp[_imp.IMP_CTRL_STEPS])
     h = m * dt
     counts1 = imp[_imp.IMP_COUNTS1]
@@ -360,71 +345,92 @@ def _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_
     stau = imp[_imp.IMP_SIGMA_TAU]
     fric = (imp[_imp.IMP_VISCOUS1] > 0.0 or imp[_imp.IMP_VISCOUS2] > 0.0
             or imp[_imp.IMP_COULOMB1] > 0.0 or imp[_imp.IMP_COULOMB2] > 0.0)
-    qp1 = 0.0
-    qp2 = 0.0
-    vh1 = 0.0
-    vh2 = 0.0
-    # -- accumulators (slots ACC_*): the sums of a step, the extrema of a state -------------
-    a = ACC_STEP_ZERO
-    b = (q1, q1, abs(v1))
-    # -------------------------------------------------------------------------------------
-    half = n_steps // 2
-    n_rec = 0
-    u = 0.0
-    u_prev = 0.0
+    do_rec = rec.shape[0] > 0
+    # -- the run's state: in scalars (registers) during the loop ---------------------------
+    q1 = S[S_Q1]
+    q2 = S[S_Q2]
+    v1 = S[S_V1]
+    v2 = S[S_V2]
+    u = S[S_U]
+    u_prev = S[S_UPREV]
+    s_lag = S[S_LAG]
+    qp1 = S[S_QP1]
+    qp2 = S[S_QP2]
+    vh1 = S[S_VH1]
+    vh2 = S[S_VH2]
+    k0 = I[I_K]
+    to_sample = I[I_TO_SAMPLE]  # steps until the next controller sample
+    to_rec = I[I_TO_REC]  # steps until the next recorded row
+    n_rec = I[I_NREC]
+    i_ring = I[I_RING]
+    pending = I[I_PENDING] != 0
     status = STATUS_OK
     k_div = -1
-    to_sample = 0  # steps until the next controller sample
-    to_rec = 0  # steps until the next recorded row
-    for k in range(n_steps + 1):
+    a = _load_step_sums(acc)
+    b = (acc[ACC_Q1_MIN], acc[ACC_Q1_MAX], acc[ACC_MAX_ABS_DQ1])
+    code = CODE_REACHED
+    k = k0
+    while True:
+        if k == k_end and not final:
+            break
         t = k * dt
         # sin and cos of the angles, once, for the plant's (first) stage and an exact measurement
         trig = angle_trig_bounded(q1, q2)  # |q| <= MAX_ANGLE: checked at x0 and every step
         if to_sample == 0:
-            to_sample = m
-            if sensing:
-                q1m = q1
-                q2m = q2
-                v1m = v1
-                v2m = v2
-                n3 = 0.0
-                n4 = 0.0
-                if noisy:
-                    q1m += sq1 * standard_normal(rng, _imp.STREAM_MEASUREMENT)
-                    q2m += sq2 * standard_normal(rng, _imp.STREAM_MEASUREMENT)
-                    n3 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
-                    n4 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
-                if dl1 > 0.0:
-                    q1m = dl1 * math.floor(q1m / dl1 + 0.5)
-                if dl2 > 0.0:
-                    q2m = dl2 * math.floor(q2m / dl2 + 0.5)
-                if vel_est:
-                    if k == 0:
+            if pending:
+                # the command of an external law for the sample measured in the last call
+                pending = False
+                u = S[S_U]
+                to_sample = m
+            else:
+                if sensing:
+                    q1m = q1
+                    q2m = q2
+                    v1m = v1
+                    v2m = v2
+                    n3 = 0.0
+                    n4 = 0.0
+                    if noisy:
+                        q1m += sq1 * standard_normal(rng, _imp.STREAM_MEASUREMENT)
+                        q2m += sq2 * standard_normal(rng, _imp.STREAM_MEASUREMENT)
+                        n3 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
+                        n4 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
+                    if dl1 > 0.0:
+                        q1m = dl1 * math.floor(q1m / dl1 + 0.5)
+                    if dl2 > 0.0:
+                        q2m = dl2 * math.floor(q2m / dl2 + 0.5)
+                    if vel_est:
+                        if k == 0:
+                            qp1 = q1m
+                            qp2 = q2m
+                        r1 = (q1m - qp1) / h
+                        r2 = (q2m - qp2) / h
+                        vh1 = r1 + a_v * (vh1 - r1)
+                        vh2 = r2 + a_v * (vh2 - r2)
                         qp1 = q1m
                         qp2 = q2m
-                    r1 = (q1m - qp1) / h
-                    r2 = (q2m - qp2) / h
-                    vh1 = r1 + a_v * (vh1 - r1)
-                    vh2 = r2 + a_v * (vh2 - r2)
-                    qp1 = q1m
-                    qp2 = q2m
-                    v1m = vh1
-                    v2m = vh2
-                if noisy:
-                    v1m += sv1 * n3
-                    v2m += sv2 * n4
-                xm[0] = q1m
-                xm[1] = q2m
-                xm[2] = v1m
-                xm[3] = v2m
-                trig_m = angle_trig(q1m, q2m)
-            else:
-                xm[0] = q1
-                xm[1] = q2
-                xm[2] = v1
-                xm[3] = v2
-                trig_m = trig
-            u = evaluate_law(law_id, theta, t, xm, trig_m, w, z, h)
+                        v1m = vh1
+                        v2m = vh2
+                    if noisy:
+                        v1m += sv1 * n3
+                        v2m += sv2 * n4
+                    xm[0] = q1m
+                    xm[1] = q2m
+                    xm[2] = v1m
+                    xm[3] = v2m
+                    trig_m = angle_trig(q1m, q2m)
+                else:
+                    xm[0] = q1
+                    xm[1] = q2
+                    xm[2] = v1
+                    xm[3] = v2
+                    trig_m = trig
+                if external:
+                    pending = True
+                    code = CODE_NEED_U
+                    break
+                to_sample = m
+                u = law(theta, t, xm, trig_m, w, z, h)
         to_sample -= 1
         # actuator: delay, saturation, lag, torque noise; then the disturbance pulses
         ud = u
@@ -463,20 +469,84 @@ def _closed_loop(p, law_id, theta, Phi, Q, x0, dt, n_steps, method, pulses, max_
                 rec[n_rec, 11] = xm[3]
                 n_rec += 1
             to_rec -= 1
-        if k == n_steps:
+        if k == k_end:
             break
         if not math.isfinite(tau):
             status = STATUS_DIVERGED
             k_div = k
+            code = CODE_DIVERGED
             break
         a = accumulate_step(a, k, half, q2 - yref, tau, u, u_prev, dt)
         u_prev = u
         q1, q2, v1, v2 = _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric)
         _advance_exosystem(Phi, w, wn, nw)
+        k += 1
         if not _state_ok(q1, q2, v1, v2, max_speed):
             status = STATUS_DIVERGED
-            k_div = k + 1
+            k_div = k
+            code = CODE_DIVERGED
             break
         b = accumulate_state(b, q1, v1)
     store_accumulators(acc, a, b)
-    return n_rec, status, k_div
+    S[S_Q1] = q1
+    S[S_Q2] = q2
+    S[S_V1] = v1
+    S[S_V2] = v2
+    S[S_U] = u
+    S[S_UPREV] = u_prev
+    S[S_LAG] = s_lag
+    S[S_QP1] = qp1
+    S[S_QP2] = qp2
+    S[S_VH1] = vh1
+    S[S_VH2] = vh2
+    I[I_K] = k
+    I[I_TO_SAMPLE] = to_sample
+    I[I_TO_REC] = to_rec
+    I[I_NREC] = n_rec
+    I[I_RING] = i_ring
+    I[I_STATUS] = status
+    I[I_KDIV] = k_div
+    I[I_PENDING] = 1 if pending else 0
+    return code
+
+
+@kernel
+def external_law(theta, t, x, trig, w, z, h):
+    """The law of a loop whose commands come from outside (``external``): never called."""
+    return 0.0
+
+
+#: The most steps one run may take (the loop's step counter and ``k dt`` stay exact below).
+MAX_STEPS = 1 << 53
+
+
+def initial_accumulators(x0: np.ndarray) -> np.ndarray:
+    """Accumulators (slots ``ACC_*``) of a run that starts at state ``x0`` (4,)."""
+    acc = np.zeros(N_ACC)
+    acc[list(STEP_SLOTS)] = ACC_STEP_ZERO
+    acc[list(STATE_SLOTS)] = (x0[0], x0[0], abs(x0[2]))
+    return acc
+
+
+def check_trajectory_size(rows: int) -> None:
+    """Refuse a trajectory of ``rows`` rows that would not fit in memory."""
+    from ..errors import PendubotError
+
+    need = rows * N_REC * 8
+    try:
+        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        avail = None
+    if avail is not None and need > avail // 2:
+        raise PendubotError(f"the trajectory would need {need / 2**30:.3g} GiB ({rows} rows), "
+                            f"more than half the free memory ({avail / 2**30:.3g} GiB); "
+                            f"record fewer rows (a larger record_every)")
+
+
+def second_half_from_rows(acc: np.ndarray, rows: np.ndarray, n_steps: int, dt: float) -> None:
+    """Set the "second half" accumulators of an open-ended run from its recorded ``rows``
+    (columns ``REC_COLUMNS``): the rows of the steps ``n_steps // 2 <= k < n_steps``."""
+    k = np.rint(rows[:, 0] / dt)
+    sel = (k >= n_steps // 2) & (k < n_steps)
+    acc[ACC_SUM_ABS_E_2ND] = float(np.sum(np.abs(rows[sel, 2] - rows[sel, 7])))
+    acc[ACC_STEPS_2ND] = float(np.count_nonzero(sel))

@@ -2,19 +2,18 @@ r"""Packs: ``LANES`` runs of a batch stepped in lockstep, so that the compiler v
 plant across them (issue 3, "independent runs interleaved in the inner loop").
 
 One run's steps depend on each other: a single run is bound by the latency of one step's
-chain of operations.  Independent runs are not.  :func:`run_pack` advances ``LANES`` runs of
+chain of operations.  Independent runs are not.  :func:`run_pack_body` advances ``LANES`` runs of
 a batch together, one step of all of them at a time, in three loops over the lanes:
 
 1. sines and cosines of the angles (:func:`pendubot.model.kernels.angle_trig_bounded`,
    plain arithmetic: the compiler turns the loop into SIMD instructions);
-2. the law: the TS regulator across the lanes too (:func:`pendubot.control.ts_fuzzy.
-   ts_law_lanes`, vectorized, when every lane has the same design); any other law lane by
-   lane (:func:`pendubot.control.dispatch.evaluate_law`: scalar code, but the lanes' chains
-   are independent, so the processor overlaps them); then the torque limit and the
-   disturbance pulses;
+2. the law: across the lanes too, vectorized, when the design has a lane law (the TS
+   regulator's :func:`pendubot.control.ts_fuzzy.ts_law_lanes`) and every lane has the same
+   design; otherwise lane by lane (scalar code, but the lanes' chains are independent, so
+   the processor overlaps them); then the torque limit and the disturbance pulses;
 3. the accumulators, the Euler step of eq. (2) and the divergence check (vectorized).
 
-Every lane runs exactly the operations of :func:`pendubot.simulation.kernel.run_closed_loop`
+Every lane runs exactly the operations of :func:`pendubot.simulation.kernel.loop_body`
 for its run, in the same order (the same kernels: ``accumulate_step``, ``_step``,
 ``_state_ok``, ...; the SIMD instructions round as the scalar ones do, and no operation
 is contracted or reordered), so a run of a pack equals its single run bit for bit: tested in
@@ -26,7 +25,7 @@ A pack covers runs that need none of the loop's per-step branches: the explicit 
 method, no recorded trajectory, and no imperfection but the torque limit (and model
 mismatch, the plant parameters being per lane).  :func:`pack_eligible` says which;
 :func:`pendubot.simulate_batch` sends every other batch run by run through
-``run_closed_loop``.
+``loop_body``.
 
 Lane data live in one flat scratch array ``W`` of ``N_ROWS`` rows of ``LANES`` values (row
 ``r`` of lane ``l`` at ``W[r * LANES + l]``): constant offsets from one base, which is what
@@ -40,17 +39,14 @@ import math
 
 import numpy as np
 
-from .._jit import borrowed, kernel, loop_kernel
-from ..control.base import LAW_TS
-from ..control.dispatch import evaluate_law
-from ..control.ts_fuzzy import ts_law_lanes
+from .._jit import borrowed, kernel
 from ..model.kernels import angle_trig_bounded
 from . import imperfections as _imp
 from .kernel import (ACC_STEP_ZERO, METHOD_EULER, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
                      _disturbance, _state_ok, _step, accumulate_state, accumulate_step,
                      saturate, store_accumulators)
 
-__all__ = ["LANES", "run_pack", "pack_eligible"]
+__all__ = ["LANES", "run_pack_body", "pack_loop_body", "pack_eligible", "no_lane_law"]
 
 #: Runs per pack.  32 lanes: eight 256-bit vectors of four doubles per row, enough
 #: independent work per step to hide the latency of the scalar law loop.
@@ -99,20 +95,29 @@ def pack_eligible(imp: np.ndarray, method: int, recording: bool) -> bool:
     return True
 
 
-@loop_kernel
-def run_pack(runs, count, P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses, max_speed,
-             Imp, Acc, Out):
+@kernel
+def no_lane_law(theta, w, W, L, row_q1, row_s1, row_u, row_scratch):
+    """The lane law of a design that has none (never called: the lanes run the law one by one)."""
+    return
+
+
+@kernel
+def run_pack_body(pack_loop, runs, count, P, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses,
+                  max_speed, Imp, Acc, Out):
     """Run the runs ``runs[:count]`` of a batch as one pack of ``LANES`` lanes.
 
     Parameters
     ----------
+    pack_loop : numba dispatcher
+        The lockstep loop of the law (:func:`pack_loop_body` bound to it, in the law's
+        generated loop module, :mod:`pendubot.simulation.loops`).
     runs : (LANES,) int64
         Run index of each lane; lanes ``count ..`` repeat a real run (their results are
         discarded).
     count : int
         Lanes that carry a run of their own.
-    P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses, max_speed, Imp, Acc, Out
-        As in :func:`pendubot.simulation.batch._run_batch` (the arrays of the whole batch);
+    P, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses, max_speed, Imp, Acc, Out
+        The arrays of the whole batch (:mod:`pendubot.simulation.loops`);
         ``Imp`` rows must satisfy :func:`pack_eligible`.  Writes ``Acc`` and ``Out`` rows of
         the real lanes.
     """
@@ -141,8 +146,8 @@ def run_pack(runs, count, P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pul
         W[_ALIVE * LANES + l] = 1.0
         W[_KDIV * LANES + l] = -1.0
         W[_LIM * LANES + l] = Imp[i, _imp.IMP_TORQUE_LIMIT]
-    _pack_loop(runs, W, PT, Z, xm, w, wn, law_id, Theta, shared_theta, Phi, Q, dt, n_steps, Pulses,
-               max_speed, Imp[runs[0]])
+    pack_loop(runs, W, PT, Z, xm, w, wn, Theta, shared_theta, Phi, Q, dt, n_steps, Pulses,
+              max_speed, Imp[runs[0]])
     for l in range(count):
         i = runs[l]
         store_accumulators(Acc[i], _step_sums(W, l), _state_extrema(W, l))
@@ -152,12 +157,14 @@ def run_pack(runs, count, P, law_id, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pul
         Out[i, 2] = k_div
 
 
-@loop_kernel
-def _pack_loop(runs, W, PT, Z, xm, w, wn, law_id, Theta, shared_theta, Phi, Q, dt, n_steps, Pulses,
-               max_speed, imp):
-    """The lockstep loop of :func:`run_pack` on borrowed views (see
-    :func:`pendubot.simulation.kernel._closed_loop`); ``imp`` is any lane's imperfection row
-    (only its friction switch, off, is read)."""
+@kernel
+def pack_loop_body(law, lane_law, has_lanes, runs, W, PT, Z, xm, w, wn, Theta, shared_theta, Phi,
+                   Q, dt, n_steps, Pulses, max_speed, imp):
+    """The lockstep loop of :func:`run_pack_body` on borrowed views (inlined into a function of
+    its own that the caller of the pack calls, so that the views are valid, see
+    :func:`pendubot._jit.borrowed`); ``imp`` is any lane's imperfection row (only its friction
+    switch, off, is read).  ``law`` is the law's scalar kernel; ``lane_law`` its kernel across
+    the lanes if ``has_lanes`` (protocol in :mod:`pendubot.control.base`)."""
     nw = w.shape[0]
     W = borrowed(W)
     PT = borrowed(PT)
@@ -174,9 +181,9 @@ def _pack_loop(runs, W, PT, Z, xm, w, wn, law_id, Theta, shared_theta, Phi, Q, d
     half = n_steps // 2
     L = LANES
     theta0 = Theta[0]
-    # the TS law across the lanes needs one design for all of them and finite inactive-rule
-    # outputs (its zero memberships times them must be zeros: bounded speeds)
-    lanes_ts = law_id == LAW_TS and shared_theta and max_speed <= 1e100
+    # a law across the lanes needs one design for all of them and (the TS law) finite
+    # inactive-rule outputs (its zero memberships times them must be zeros: bounded speeds)
+    lanes = has_lanes and shared_theta and max_speed <= 1e100
     for k in range(n_steps):
         t = k * dt
         # 1. sines and cosines (vectorized)
@@ -186,10 +193,10 @@ def _pack_loop(runs, W, PT, Z, xm, w, wn, law_id, Theta, shared_theta, Phi, Q, d
             W[_C1 * L + l] = c1
             W[_S2 * L + l] = s2
             W[_C2 * L + l] = c2
-        # 2. the law (the TS law across the lanes, vectorized; any other lane by lane), the
+        # 2. the law (across the lanes, vectorized, or lane by lane), the
         # torque limit and the pulses
-        if lanes_ts:
-            ts_law_lanes(theta0, w, W, L, _Q1, _S1, _U, _T)
+        if lanes:
+            lane_law(theta0, w, W, L, _Q1, _S1, _U, _T)
         else:
             for l in range(L):
                 xm[0] = W[_Q1 * L + l]
@@ -198,7 +205,7 @@ def _pack_loop(runs, W, PT, Z, xm, w, wn, law_id, Theta, shared_theta, Phi, Q, d
                 xm[3] = W[_V2 * L + l]
                 trig = (W[_S1 * L + l], W[_C1 * L + l], W[_S2 * L + l], W[_C2 * L + l])
                 theta = theta0 if shared_theta else Theta[runs[l]]
-                W[_U * L + l] = evaluate_law(law_id, theta, t, xm, trig, w, Z[l], dt)
+                W[_U * L + l] = law(theta, t, xm, trig, w, Z[l], dt)
         for l in range(L):
             W[_TAU * L + l] = (saturate(W[_U * L + l], W[_LIM * L + l])
                                + _disturbance(Pulses[runs[l]], t))

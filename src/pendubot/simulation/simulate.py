@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.base import ControllerDesign
+from ..control.protocol import LawBinding, bind
 from ..errors import PendubotError, require_positive
 from ..model import Pendubot, as_state
 from . import kernel as _k
@@ -48,12 +48,14 @@ def _record_every(value) -> int:
 
 @dataclass(frozen=True, eq=False)
 class RunSetup:
-    """A validated scenario, ready for :func:`pendubot.simulation.kernel.run_closed_loop`.
+    """A validated scenario, ready for the compiled loop (:mod:`pendubot.simulation.loops`).
 
     Attributes
     ----------
-    n_steps : int
-        Steps of ``dt``.
+    binding : LawBinding
+        The controller as the loop runs it (:func:`pendubot.control.protocol.bind`).
+    n_steps : int or None
+        Steps of ``dt`` (None: an open-ended :class:`~pendubot.Simulator` run).
     dt : float
         Step [s].
     method : int
@@ -64,72 +66,78 @@ class RunSetup:
         Disturbance pulses.
     imp : ndarray, (N_IMP,)
         Imperfections array.
+    imperfections : Imperfections or None
+        What ``imp`` was made from.
     rng : ndarray, (2, 4) uint64
         Initial generator state from the imperfections' seed.
     max_speed : float
         Divergence threshold [rad/s].
+    record_every : int or None
+        Trajectory decimation (None: no trajectory).
     config : dict
         JSON-friendly description (``Result.config``).
     """
 
-    n_steps: int
+    binding: LawBinding
+    n_steps: int | None
     dt: float
     method: int
     x0: np.ndarray
     pulses: np.ndarray
     imp: np.ndarray
+    imperfections: Imperfections | None
     rng: np.ndarray
     max_speed: float
+    record_every: int | None
     config: dict
 
 
-def prepare_run(plant: Pendubot, controller: ControllerDesign, duration: float, dt: float,
-                method: str, x0, disturbance: Disturbance | None,
-                imperfections: Imperfections | None, max_speed: float,
-                record_every: int | None) -> RunSetup:
-    """Validate one scenario (the arguments of :func:`simulate`); raises PendubotError."""
+def prepare_run(plant: Pendubot, controller, n_steps: int | None, dt: float, method: str, x0,
+                disturbance: Disturbance | None, imperfections: Imperfections | None,
+                max_speed: float, record_every: int | None) -> RunSetup:
+    """Validate one scenario (the arguments of :func:`simulate`, with its step count
+    ``n_steps`` or None for an open-ended run); raises PendubotError."""
+    from .simulator import _check_angles, _named_state
+
     if not isinstance(plant, Pendubot):
         raise PendubotError(f"plant must be a Pendubot, got {type(plant).__name__}")
-    if not isinstance(controller, ControllerDesign):
-        raise PendubotError(f"controller must be a controller design, got {type(controller).__name__}")
-    n = step_count(duration, dt)
-    dt = float(dt)
-    if method not in _k.METHODS:
+    binding = controller if isinstance(controller, LawBinding) else bind(controller)
+    dt = require_positive("dt", dt)
+    if not isinstance(method, str) or method not in _k.METHODS:
         raise PendubotError(f"unknown method {method!r}; use one of {', '.join(_k.METHODS)}")
-    x0 = as_state(x0, "initial state x0")
-    if max(abs(x0[0]), abs(x0[1])) > _k.MAX_ANGLE:
-        raise PendubotError(f"initial angles must lie within +-{_k.MAX_ANGLE:g} rad, got "
-                            f"{x0[0]:g}, {x0[1]:g}")
+    x0 = as_state(_named_state(x0), "initial state x0")
+    _check_angles(x0)
     max_speed = require_positive("max_speed", max_speed)
+    r = None if record_every is None else _record_every(record_every)
     disturbance = Disturbance.none() if disturbance is None else disturbance
     if not isinstance(disturbance, Disturbance):
         raise PendubotError("disturbance must be a Disturbance")
-    imperfections = Imperfections() if imperfections is None else imperfections
-    if not isinstance(imperfections, Imperfections):
+    imp_obj = Imperfections() if imperfections is None else imperfections
+    if not isinstance(imp_obj, Imperfections):
         raise PendubotError(f"imperfections must be an Imperfections, got "
                             f"{type(imperfections).__name__}")
-    imp = imperfections.as_array(dt, n)
-    ref = controller.reference
+    imp = imp_obj.as_array(dt, n_steps)
+    ref = binding.reference
     config = {
-        "controller": controller.NAME,
-        "duration": float(duration),
+        "controller": binding.name,
+        "duration": None if n_steps is None else n_steps * dt,
         "dt": dt,
         "method": method,
         "x0": x0.tolist(),
-        "record_every": record_every,
+        "record_every": r,
         "max_speed": max_speed,
         "disturbance": disturbance.to_dict(),
-        "imperfections": imperfections.to_dict(),
+        "imperfections": imp_obj.to_dict(),
         "controller_period": imp[IMP_CTRL_STEPS] * dt,
         "reference": ref.to_dict(),
         "plant_params": plant.params.to_dict(),
-        "design_params": controller.params.to_dict(),
+        "design_params": binding.design_params,
     }
-    return RunSetup(n, dt, _k.METHODS[method], x0, disturbance.as_array(), imp,
-                    imperfections.rng_state(), max_speed, config)
+    return RunSetup(binding, n_steps, dt, _k.METHODS[method], x0, disturbance.as_array(), imp,
+                    imperfections, imp_obj.rng_state(), max_speed, r, config)
 
 
-def simulate(plant: Pendubot, controller: ControllerDesign, duration: float = DEFAULTS["duration"],
+def simulate(plant: Pendubot, controller, duration: float = DEFAULTS["duration"],
              dt: float = DEFAULTS["dt"], method: str = DEFAULTS["method"], x0=DEFAULTS["x0"],
              disturbance: Disturbance | None = None, record_every: int = DEFAULTS["record_every"],
              max_speed: float = DEFAULTS["max_speed"],
@@ -140,16 +148,18 @@ def simulate(plant: Pendubot, controller: ControllerDesign, duration: float = DE
     ----------
     plant : Pendubot
         The plant integrated (may differ from the controller's design model: model mismatch).
-    controller : ControllerDesign
-        A design such as :class:`~pendubot.TSFuzzyRegulator` or
-        :class:`~pendubot.SlidingModeController`; its reference drives ``y_ref``.
+    controller
+        A design such as :class:`~pendubot.TSFuzzyRegulator`, :class:`~pendubot.OpenLoop`
+        or :class:`~pendubot.StateFeedback`; a :class:`~pendubot.Controller` or a function
+        ``(t, x) -> u`` in Python (called at every controller sample); or a numba law
+        (:class:`~pendubot.NumbaLaw`).  Its reference drives ``y_ref``.
     duration : float
         Length of the run [s]; a whole number of steps.
     dt : float
         Fixed step [s]; the paper uses 5e-5 s with Euler.
     method : {"euler", "rk4"}
         Explicit Euler (the paper's) or classical RK4; the torque is held over each step.
-    x0 : array_like, shape (4,)
+    x0 : array_like, shape (4,), or {"upright", "hanging"}
         Initial state ``[q1, q2, dq1, dq2]`` [rad, rad, rad/s, rad/s].
     disturbance : Disturbance, optional
         Additive shoulder-torque pulses.
@@ -166,20 +176,27 @@ def simulate(plant: Pendubot, controller: ControllerDesign, duration: float = DE
     -------
     Result
         ``u`` is the controller output, ``tau`` the torque applied to the plant.
+
+    Raises
+    ------
+    PendubotError
+        Bad input, or a user's controller that fails (raises, returns a non-number, NaN or
+        inf): the message names the controller and the time; the exception's ``partial``
+        attribute holds the run up to then.
     """
+    from .simulator import Simulator
+
+    n = step_count(duration, dt)
     r = _record_every(record_every)
-    setup = prepare_run(plant, controller, duration, dt, method, x0, disturbance, imperfections,
+    if n > _k.MAX_STEPS:
+        raise PendubotError(f"a run of {n} steps is more than the loop counts ({_k.MAX_STEPS})")
+    _k.check_trajectory_size(n // r + 1)
+    setup = prepare_run(plant, controller, n, dt, method, x0, disturbance, imperfections,
                         max_speed, r)
-    ref = controller.reference
-    n = setup.n_steps
-    rec = np.empty((n // r + 1, _k.N_REC))
-    acc = np.zeros(_k.N_ACC)
-    n_rec, status, k_div = _k.run_closed_loop(
-        plant.p, controller.LAW_ID, controller.law_params(), controller.initial_law_state(),
-        ref.w0.copy(), ref.transition(setup.dt), ref.Q.copy(), setup.x0, setup.dt, n,
-        setup.method, setup.pulses, setup.max_speed,
-        setup.imp, setup.rng, r, rec, acc)
-    return result_from_arrays(rec[:n_rec], acc, status, k_div, setup.dt, setup.config)
+    sim = Simulator._from_setup(plant, setup)
+    sim._rec = np.empty((n // r + 1, _k.N_REC))
+    sim._advance(n)
+    return sim._result(final=True, in_place=True)
 
 
 def result_from_arrays(rec: np.ndarray, acc: np.ndarray, status: int, k_div: int, dt: float,
