@@ -1,9 +1,10 @@
 # The two commands of the README: `make demo` and `make test`.  Both create .venv on first use.
+# `make docs` builds the documentation site into build/docs/ (index.html); `make test` does too.
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test bench install clean
+.PHONY: demo test docs bench install clean
 
 $(BIN)/python:
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "pendubot needs Python >= 3.11")'
@@ -14,16 +15,25 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	@touch $@
 
+$(VENV)/.installed-docs: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[docs]'
+	@touch $@ $(VENV)/.installed
+
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	@touch $@ $(VENV)/.installed
+	@touch $@ $(VENV)/.installed $(VENV)/.installed-docs
 
 install: $(VENV)/.installed
 
 demo: $(VENV)/.installed
 	$(BIN)/pendubot reproduce --out results
 
+# Warnings are errors; -E re-reads every page, so a warning is never hidden by a cached build.
+docs: $(VENV)/.installed-docs
+	$(BIN)/python -m sphinx -W --keep-going -E -q -b html docs build/docs
+
 test: $(VENV)/.installed-test
+	$(MAKE) docs
 	$(BIN)/python -m pytest -q
 
 bench: $(VENV)/.installed

@@ -1,7 +1,7 @@
 """The TS closed loop written the way common Python pendubot simulators write it (NumPy per call).
 
 Used by ``bench_tools.py`` to time the usual tools against the compiled loop.  It is an
-independent transcription of eq. (1)-(2), (3) and (5) from the paper (with corrections.md),
+independent transcription of eq. (1)-(2), (3) and (5) from the paper (with docs/corrections.md),
 checked against the package at start-up so that every tool integrates the same system.
 """
 

@@ -2,10 +2,10 @@
 
 Nothing here imports the package's equations: the model is derived from first principles with
 sympy (Lagrangian of a two-link arm), and the two paper control laws are re-implemented in
-plain NumPy from the paper's formulas with the fixes of ``corrections.md``.  The tests compare
+plain NumPy from the paper's formulas with the fixes of ``docs/corrections.md``.  The tests compare
 the package against these.
 
-Conventions (corrections.md): ``q1`` from the horizontal, ``q2`` relative to link 1, ``I1``,
+Conventions (docs/corrections.md): ``q1`` from the horizontal, ``q2`` relative to link 1, ``I1``,
 ``I2`` about the centres of mass, ``x = [q1, q2, dq1, dq2]``, shoulder torque ``tau``,
 parameter order ``m1 m2 l1 lc1 lc2 I1 I2 g``.
 """

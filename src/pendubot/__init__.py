@@ -1,7 +1,7 @@
 """pendubot: the Pendubot, its paper controllers and beyond.
 
 Model and controllers of "Nonlinear Control Strategies for a Pendubot System" (LACCEI 2021),
-with the corrections of ``shared/paper/corrections.md``, a compiled closed-loop simulator,
+with the corrections of ``docs/corrections.md``, a compiled closed-loop simulator,
 metrics, figures and a command-line tool.
 """
 

@@ -1,19 +1,8 @@
 """The one numba decorator every compiled kernel uses, and where its machine code is cached.
 
-``cache=True`` keeps compiled code between processes.  ``inline="always"`` inlines the small
-equation kernels into the loop that calls them (the laws and the plant become one function).
-``error_model="numpy"`` lets a float division by zero give inf/nan, as NumPy does, instead of
-raising: no per-division branch in the hot loop; a run that blows up is caught by the
-simulator's divergence check.  ``parallel_kernel`` is the same with ``parallel=True``, for the
-batch loop over runs (:mod:`pendubot.simulation.batch`).  :func:`borrowed` makes a view of an
-array that costs no reference counting in the hot loop.
-
-Numba's own cache is keyed on the source file of the cached function only, so a change in an
-inlined callee in another file would leave stale code behind.  The cache therefore lives in a
-directory named after a hash of every source file of the sub-packages that hold compiled code
-or the constants it reads (``model``, ``control``, ``simulation``)
-(``$NUMBA_CACHE_DIR`` or ``~/.cache/pendubot/numba``, then ``<hash>/``): any edit to the
-package compiles afresh, an unchanged package loads in milliseconds.
+The cache directory is named after a hash of the sources of ``model``, ``control`` and
+``simulation`` (under ``$NUMBA_CACHE_DIR`` or ``~/.cache/pendubot/numba``), so an edit there
+compiles afresh.  Why these options and this cache: ``docs/design/infrastructure.md``.
 """
 
 from __future__ import annotations
@@ -79,7 +68,7 @@ def borrowed(typingctx, arr):
     call, and numba's reference-count pruning fails to remove these pairs where the callee
     branches (the law chosen at run time among all the laws, the exosystem update): the
     closed loop (:func:`pendubot.simulation.kernel.run_closed_loop`) therefore works on
-    borrowed views of its arrays, about 50 ns per step less.
+    borrowed views of its arrays (what it saves per step: ``make bench``).
 
     Only valid while something else keeps ``arr`` alive: use it on a function's array
     arguments (the caller holds them), within that function, and never return it or store

@@ -1,27 +1,9 @@
 """Monte Carlo campaigns: many runs with drawn plant parameters, written in resumable chunks.
 
-A campaign is a :class:`MonteCarloSpec` (controller, number of runs, parameter spread, seed,
-scenario, success criteria).  Run ``i`` depends on ``(spec, i)`` only:
-
-* its random stream is ``SeedSequence(spec.seed, spawn_key=(i,))``; the first child draws the
-  plant parameters, the second gives the run's noise ``seed`` (recorded in ``runs.csv``);
-* parameters: each varied field is multiplied by a factor ``1 + spread * z`` with
-  ``z ~ U(-1, 1)`` (``distribution="uniform"``: every value within +-spread) or
-  ``z ~ N(0, 1)`` truncated to ``|z| <= 2`` (``distribution="normal"``: spread is one standard
-  deviation); a draw that gives an invalid parameter set (``lc1 > l1``) is drawn again from
-  the same stream, so the result is still a function of ``(seed, i)``;
-* the controller is designed on the nominal parameters (model mismatch is the point).
-
-So chunks can run in any order, on any machine, and a resumed or distributed campaign gives
-exactly the rows of an uninterrupted local one.  Files in the campaign directory::
-
-    campaign.json        the spec (a resume must match it)
-    chunks/chunk-NNNNNN.csv   one per chunk, each written atomically
-    runs.csv             all rows, in run order (written when every chunk is done)
-    summary.json         success rate and metric percentiles
-
-(``histograms.png``, the distributions of the main metrics, is drawn by
-:func:`pendubot.report.campaigns.montecarlo`.)
+A campaign is a :class:`MonteCarloSpec`; run ``i`` depends on ``(spec.seed, i)`` only
+(:func:`draw_run`), so chunks run in any order, on any machine, and a resumed or distributed
+campaign gives exactly the rows of an uninterrupted one.  Design notes and the files of a
+campaign directory: ``docs/design/analysis.md``; how to run one: ``docs/cluster.md``.
 """
 
 from __future__ import annotations
@@ -83,7 +65,8 @@ class MonteCarloSpec:
     spread : float
         Relative spread of each varied parameter, ``0 <= spread < 1`` (0.1 = 10 %).
     distribution : {"uniform", "normal"}
-        See the module docstring.
+        ``uniform``: factor ``1 + spread U(-1, 1)``; ``normal``: ``1 + spread N(0, 1)``
+        truncated at 2 standard deviations.
     seed : int
         Campaign seed, >= 0.
     varied : tuple of str

@@ -1,18 +1,7 @@
 """One comparison of every controller of the package on the same scenarios (issue 4, item 6).
 
-Scenarios (all on the paper's reference, 20 s at dt = 5e-5 with Euler, upright start, the
-controller designed on Table 1):
-
-``nominal``
-    the paper's ideal plant;
-``disturbed``
-    with :meth:`pendubot.Disturbance.paper` (shoulder-torque pulses at 4 s and 8 s);
-``mismatch``
-    the plant 10 % off the model: every physical parameter but ``g`` multiplied by 1.1 in the
-    plant only (``lc1 <= l1`` still holds);
-``torque_limit``
-    the shoulder torque saturated at ``TORQUE_LIMIT`` = 5 N m (below the TS law's start-up
-    peak of about 8 N m).
+The scenarios (``COMPARISON_SCENARIOS``: ``nominal``, ``disturbed``, ``mismatch``,
+``torque_limit``) are described in ``docs/design/analysis.md``.
 """
 
 from __future__ import annotations
@@ -76,7 +65,7 @@ def compare_controllers(controllers: Sequence[str] | None = None, *,
                         scenarios: Sequence[str] = COMPARISON_SCENARIOS,
                         base: Scenario | None = None, nominal: PendubotParams | None = None,
                         record_every: int = 100) -> Comparison:
-    """Run every controller on every scenario of the module docstring.
+    """Run every controller on every scenario of ``COMPARISON_SCENARIOS``.
 
     Parameters
     ----------

@@ -1,36 +1,9 @@
 r"""Internal (zero) dynamics of the Pendubot for the output ``q2`` (issue 4, item 1).
 
-At each operating point of the paper (section III-A, step 1: ``q1^0`` on ``q1 + q2 = pi/2``)
-this module computes
-
-* the linearisation ``(A, B)`` of eq. (2) with the feed-forward ``G1(q)`` of eq. (5)
-  (:meth:`pendubot.model.Pendubot.linearize_with_gravity_feedforward`, the plant each TS rule
-  sees), and its open-loop eigenvalues;
-* controllability: the rank of the controllability matrix ``[B, AB, A^2 B, A^3 B]``
-  (python-control ``ctrb``);
-* the transmission zeros from the shoulder torque to ``q2`` (``C = [0, 1, 0, 0]``,
-  :func:`pendubot.control.linear.transmission_zeros`); a zero with a positive real part makes
-  ``q2`` a non-minimum-phase output;
-* the linearised zero dynamics: holding ``q2 = q2^0`` (so ``dq2 = ddq2 = 0``) the second row of
-  eq. (1) leaves ``D12(q2) ddq1 + C2 + G2 = 0``, with ``C2 = m2 l1 lc2 sin(q2) dq1^2`` and
-  ``G2 = m2 lc2 g cos(q1 + q2)``.  At the rest point ``(q1^0, dq1 = 0)`` (an equilibrium:
-  ``G2 = 0`` on ``q1 + q2 = pi/2``) its linearisation in ``zeta = (q1 - q1^0, dq1)`` is::
-
-      d zeta / dt = J zeta,
-      J = [[0, 1], [m2 lc2 g sin(q1^0 + q2^0) / D12(q2^0), -2 m2 l1 lc2 sin(q2^0) dq1 / D12]]
-
-  with ``dq1 = 0`` in the last entry; on ``q1 + q2 = pi/2`` the eigenvalues are
-  ``+-sqrt(m2 lc2 g / D12(q2^0))``, a saddle.  They equal the transmission zeros (the zeros of
-  a system are the eigenvalues of its zero dynamics), which :class:`OperatingPoint` records
-  and the tests check independently.
-
-**Implication for the paper's sliding-mode controller** (its surface ``s = c e + de``
-involves ``q2`` only): once on the surface, ``q2`` tracks ``y_ref`` and ``q1`` obeys the zero
-dynamics, which have a right-half-plane eigenvalue ``+z`` at every operating point; nothing in
-the law acts on it, so ``q1`` leaves the operating region exponentially (time constant
-``1 / z``), link 1 swings round and link 2 falls from the upright, although ``q2`` keeps
-tracking.  :func:`simulate_paper_smc` runs that controller so the report can plot ``q1`` and
-the absolute angle ``q1 + q2`` of link 2.
+At each operating point of section III-A: the linearisation with the ``G1`` feed-forward of
+eq. (5), controllability, the transmission zeros from the shoulder torque to ``q2`` and the
+linearised zero dynamics, and what they imply for the paper's sliding mode
+(``docs/design/analysis.md``).
 """
 
 from __future__ import annotations
@@ -83,7 +56,7 @@ class OperatingPoint:
     zeros : ndarray, shape (nz,), complex
         Transmission zeros from the shoulder torque to ``q2`` [1/s], sorted by real part.
     zero_dynamics : ndarray, shape (2, 2)
-        Linearised zero dynamics in ``(q1, dq1)`` (module docstring) [1/s, 1/s^2].
+        Linearised zero dynamics in ``(q1, dq1)`` (:func:`zero_dynamics_jacobian`) [1/s, 1/s^2].
     zero_dynamics_eigenvalues : ndarray, shape (2,), complex
         Its eigenvalues [1/s], sorted by real part.
     """

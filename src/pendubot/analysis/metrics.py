@@ -1,29 +1,9 @@
 r"""Metrics of a recorded trajectory, optionally over a time window.
 
-The compiled loop accumulates the metrics of a whole run on the fly
-(:func:`pendubot.simulation.result.metrics_from_accumulators`, definitions in the docstring of
-:mod:`pendubot.simulation.result`).  This module computes the same quantities from the recorded
-arrays of a :class:`~pendubot.Result`, so that a user can take them over part of a run (e.g.
-the last 10 s, after the transient).  With ``record_every = 1`` and no window they equal
-``Result.metrics()`` to rounding; with ``record_every = N`` they are the same sums over every
-N-th step (rows spaced ``N dt`` apart), an approximation.
-
-Definitions (``simulation/result.py``), with ``e_k = q2(t_k) - y_ref(t_k)`` and the sums over
-the ``n`` steps ``k`` that were taken (a step is a row whose torque was applied over
-``[t_k, t_k + dt)``; the last row of a run that ended normally is the final state, not a
-step)::
-
-    mean_abs_error   (1/n) sum |e_k|                                      [rad]
-    rms_error        sqrt((1/n) sum e_k^2)                                [rad]
-    max_abs_error    max |e_k|                                            [rad]
-    max_abs_tau      max |tau_k|                                          [N m]
-    control_energy   sum tau_k^2 dt                                       [N^2 m^2 s]
-    chattering       sum_{k >= 1} |u_k - u_{k-1}| / (n dt)                [N m / s]
-    q1_min, q1_max   extrema of q1 over the states reached                [rad]
-
-A window ``(t_from, t_to)`` [s] keeps the states with ``t_from <= t_k <= t_to`` (for the
-extrema of ``q1``) and, among them, the steps (for everything else); the total variation of
-``chattering`` runs over consecutive steps inside the window.
+The same quantities as :meth:`pendubot.Result.metrics` (definitions in
+:mod:`pendubot.simulation.result`), computed from the recorded arrays of a
+:class:`~pendubot.Result` so that they can be taken over part of a run; how windows and
+``record_every`` enter: ``docs/design/analysis.md``.
 """
 
 from __future__ import annotations
@@ -138,7 +118,7 @@ def _window_mask(t: np.ndarray, window, spacing: float) -> np.ndarray:
 
 def trajectory_metrics(t, x, u, tau, y_ref, *, dt: float, n_steps: int | None = None,
                        window=None) -> dict[str, float]:
-    """The metrics of the module docstring from recorded arrays.
+    """The metrics of :meth:`pendubot.Result.metrics` from recorded arrays.
 
     Parameters
     ----------

@@ -1,31 +1,11 @@
 """Robustness benchmark for tracking controllers (issue 3, item 5).
 
-Adapted to tracking from the categories of the robustness benchmark of the open-source
-``double_pendulum`` project (DFKI underactuated lab: model parameters, velocity-measurement
-noise, torque noise, torque responsiveness, time delay, perturbations).  Every run is the
-benchmark's scenario (default: the paper's, 20 s at dt = 5e-5 with Euler) with ONE imperfection
-of ONE category, the controller designed on the nominal model:
-
-``model``
-    each physical parameter ``m1 m2 l1 lc1 lc2 I1 I2`` alone scaled by
-    0.75, 0.80, ..., 1.25 (without 1.00) in the plant only (70 runs, less those that are
-    not a physical arm: with Table 1, ``l1 x 0.75 < lc1`` is left out);
-``velocity_noise``
-    Gaussian noise on both measured joint velocities, sigma in ``VELOCITY_NOISE`` [rad/s];
-``torque_noise``
-    Gaussian noise on the applied shoulder torque, sigma in ``TORQUE_NOISE`` [N m];
-``actuator_lag``
-    a first-order actuator lag, time constants in ``LAG`` [s] (the torque response);
-``delay``
-    a pure input delay, ``DELAY`` [s];
-``perturbation``
-    ``N_PERTURBATION`` runs, each with four random shoulder-torque pulses (onset uniform in
-    the run's 10 %-90 %, 0.1 s long, amplitude uniform in +-[0.5, 2] N m, random sign).
-
-A run succeeds by :class:`~pendubot.analysis.scenario.SuccessCriteria` (status ok, q1 in its
-band, torque within the limit, second-half mean |q2 - y_ref| under the threshold).  The score
-of a category is its fraction of successful runs; the overall score is the mean of the six.
-Noise seeds and perturbations derive from ``numpy.random.SeedSequence(seed)``.
+The categories of the robustness benchmark of the ``double_pendulum`` project (DFKI
+underactuated lab), adapted to tracking: every run is the base scenario with one imperfection
+of one category (``CATEGORIES``; levels in the constants below), the controller designed on
+the nominal model.  A category's score is its fraction of successful runs
+(:class:`~pendubot.analysis.scenario.SuccessCriteria`), the overall score the mean of the six.
+What is run and how to read it: ``docs/robustness.md``.
 """
 
 from __future__ import annotations
@@ -126,7 +106,7 @@ class RobustnessResult:
 
 def robustness_runs(scenario: Scenario, nominal: PendubotParams, seed: int = 0,
                     categories: tuple[str, ...] = CATEGORIES) -> list[RobustnessRun]:
-    """The list of runs of the benchmark (module docstring), deterministic in ``seed``."""
+    """The list of runs of the benchmark (``docs/robustness.md``), deterministic in ``seed``."""
     bad = [c for c in categories if c not in CATEGORIES]
     if bad:
         raise PendubotError(f"unknown robustness categories {', '.join(bad)}; "

@@ -161,7 +161,9 @@ class Scenario:
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> "Scenario":
-        """Read a scenario file: top-level keys are fields, ``[imperfections]`` a table of
+        """Read a scenario file (TOML).
+
+        Top-level keys are fields, ``[imperfections]`` a table of
         :class:`pendubot.simulation.Imperfections` fields.  Example::
 
             duration = 20.0
@@ -195,10 +197,11 @@ class SuccessCriteria:
         Band for the shoulder angle [rad]; default the support of the paper's TS memberships,
         (-15 deg, 195 deg), where its design is valid.
     max_torque : float
-        Torque limit [N m]; 10 N m is above the paper TS law's nominal peak (about 8 N m).
+        Torque limit [N m]; the default leaves room above the peak torque of the paper's TS
+        law in the nominal run (the report's table has that peak).
     max_error : float
-        Threshold on the second-half mean tracking error [rad]; 0.15 rad is about twice the
-        TS law's nominal figure and near the paper's 0.13.
+        Threshold on the second-half mean tracking error [rad]; the default is near the
+        paper's own TS figure, 0.13, and above the nominal error of our TS design.
     """
 
     q1_min: float = math.radians(-15.0)

@@ -1,36 +1,11 @@
-r"""The equations of section II, written once, as numba-compiled scalar kernels.
+r"""The equations of section II (eq. (1)-(2), and the regular form of section III-B), written
+once as numba-compiled scalar kernels.
 
-Every function takes the flat parameter array ``p`` of shape (8,) laid out as in
-:mod:`pendubot.model.params` (``m1 m2 l1 lc1 lc2 I1 I2 g``) and plain floats, and returns
-floats or tuples of floats, so that the compiled simulation loop calls them without
-allocating.  The NumPy-facing :class:`pendubot.model.Pendubot` calls the same functions.
-
-Equations (paper eq. (1), in the form fixed by ``corrections.md``, "Conventions")::
-
-    D11 = m1 lc1^2 + m2 (l1^2 + lc2^2 + 2 l1 lc2 cos q2) + I1 + I2
-    D12 = D21 = m2 (lc2^2 + l1 lc2 cos q2) + I2
-    D22 = m2 lc2^2 + I2
-    h   = -m2 l1 lc2 sin q2
-    C   = [[h dq2, h (dq1 + dq2)], [-h dq1, 0]]
-    G1  = (m1 lc1 + m2 l1) g cos q1 + m2 lc2 g cos(q1 + q2)
-    G2  = m2 lc2 g cos(q1 + q2)
-
-The ``*_trig`` variants take ``sin q_i, cos q_i`` (:func:`angle_trig`) instead of the angles
-(``cos(q1 + q2)`` by the angle sum): the compiled loop evaluates the four once per step and
-hands them to the plant and, when the controller measures the true state, to the law; every
-angle-taking kernel is the ``*_trig`` one after :func:`angle_trig`, so each equation is still
-written once.
-
-Forward dynamics (eq. (2)): ``ddq = D^-1 (B tau + tau_j - C dq - G)`` with ``B = [1, 0]^T``;
-``tau_j = [tau1_extra, tau2]`` carries joint torques that are not the motor's (friction).
-
-Regular form (section III-B, with misprint 5 of ``corrections.md`` noted)::
-
-    Delta = D11 D22 - D12^2,  g3 = D22 / Delta,  g4 = -D12 / Delta,
-    p3 = (D12 / D22)(C2 + G2) - C1 - G1,   p4 = (D11 / D12)(C2 + G2) - C1 - G1,
-
-so that ``ddq1 = g3 (tau + p3)`` and ``ddq2 = g4 (tau + p4)``; here ``C1, C2`` are the
-components of the vector ``C(q, dq) dq``.
+Every kernel takes the flat parameter array ``p`` of shape (8,) (:mod:`pendubot.model.params`)
+and plain floats, and returns floats or tuples of floats; :class:`pendubot.model.Pendubot`
+calls the same functions.  The ``*_trig`` variants take the sines and cosines of the angles
+(:func:`angle_trig`) instead of the angles.  The form of eq. (1): ``docs/corrections.md``,
+Conventions; design notes: ``docs/design/model.md``.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from .params import PendubotParams
 
 __all__ = ["Pendubot", "UPRIGHT", "as_state"]
 
-#: Fully upright point ``[q1, q2, dq1, dq2] = [pi/2, 0, 0, 0]`` (corrections.md, Conventions).
+#: Fully upright point ``[q1, q2, dq1, dq2] = [pi/2, 0, 0, 0]`` (docs/corrections.md, Conventions).
 UPRIGHT = np.array([math.pi / 2, 0.0, 0.0, 0.0])
 
 

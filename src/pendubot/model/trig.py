@@ -1,24 +1,10 @@
 r"""Sine and cosine of one angle together, in plain arithmetic the compiler can inline and
 vectorize.
 
-The compiled loops need ``sin`` and ``cos`` of both joint angles at every step.  The C
-library's functions are opaque calls: they cannot be vectorized across the runs of a batch
-(:mod:`pendubot.simulation.pack`).  :func:`sincos` is the classic fdlibm algorithm (Sun
-Microsystems, 1993; the same as in FreeBSD's and musl's ``libm``), without branches:
-
-1. Cody-Waite reduction ``x = n pi/2 + r``, ``|r| <= pi/4``, with ``pi/2`` split into
-   ``PIO2_1 + PIO2_2 + PIO2_2T`` (33 + 33 + 53 bits: ``n PIO2_1`` and ``n PIO2_2`` are
-   exact for ``|n| < 2^20``), the reduced argument kept as the double-double ``y0 + y1``
-   (``e_rem_pio2.c``, its second iteration);
-2. the minimax polynomials of ``k_sin.c`` (degree 13) and ``k_cos.c`` (degree 14) on
-   ``[-pi/4, pi/4]``;
-3. the quadrant ``n mod 4`` picks and signs the two by selection.
-
-Error at most 1 ulp against the C library's (correctly rounded in practice) ``sin``/``cos``
-for ``|x| <= SINCOS_EXACT_BELOW`` (checked in ``tests/test_trig.py``); beyond, the reduction is
-no longer exact and :func:`sincos` calls the C library instead.  The closed loops treat an
-angle beyond that bound as diverged (:data:`pendubot.simulation.kernel.MAX_ANGLE`), so their
-angles always take the branch-free path (:func:`sincos_reduced`).
+:func:`sincos` is fdlibm's algorithm (Sun Microsystems, 1993: Cody-Waite reduction and the
+minimax polynomials of ``k_sin.c`` and ``k_cos.c``) without branches, within 1 ulp of the C
+library's (``tests/test_trig.py``) for ``|x| <= SINCOS_EXACT_BELOW``.  Why and how:
+``docs/design/model.md``.
 """
 
 from __future__ import annotations
@@ -57,7 +43,7 @@ _TOINT = 6755399441055744.0  # 1.5 * 2^52: (x + TOINT) - TOINT rounds x to an in
 
 @kernel
 def sincos_reduced(x):
-    """``(sin x, cos x)`` for ``|x| <= SINCOS_EXACT_BELOW`` (module docstring), branch-free.
+    """``(sin x, cos x)`` for ``|x| <= SINCOS_EXACT_BELOW``, branch-free (fdlibm's reduction and polynomials).
 
     Non-finite ``x`` gives ``(nan, nan)``.
     """

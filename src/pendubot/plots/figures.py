@@ -1,23 +1,8 @@
 r"""The figures of section IV (Figs. 2, 5-8) and one the paper lacks (q1), from results only.
 
-Every function returns a new :class:`matplotlib.figure.Figure` built without ``pyplot`` (no
-global figure registry, no backend switch: the figures render with Agg when saved), laid out
-by matplotlib's constrained (tight) layout, and leaves saving to :func:`save_figure`, which
-writes atomically at ``DPI`` = 200.
-
-Conventions shared by all figures
-
-* colours: TS fuzzy regulator blue, sliding mode vermilion, reference black dashed,
-  disturbance pulses orange bands (Okabe-Ito palette, readable in grey and by colour-blind
-  readers);
-* panels ``(a)`` TS, ``(b)`` SM, as in the paper; angles in rad except Fig. 2 (degrees, as the
-  paper's design section), torques in N m, time in s;
-* the time axis always spans the *planned* duration of the run.  A run that diverged stops at
-  its last finite state, a dotted vertical line marks the time of divergence with the
-  annotation "diverged at t = ... s" and the rest of the axis is shaded: nothing is cut;
-* long trajectories are thinned by :func:`envelope` (per bin the minimum and the maximum, in
-  time order), which keeps every extreme, so a chattering signal is drawn as the band it is.
-  Numbers printed in the panels come from :meth:`pendubot.Result.metrics` (every step).
+Every function returns a new :class:`matplotlib.figure.Figure` built without ``pyplot``;
+:func:`save_figure` writes it atomically at ``DPI``.  The conventions shared by all figures
+(colours, panels, diverged runs, thinning by :func:`envelope`): ``docs/design/output.md``.
 """
 
 from __future__ import annotations
@@ -505,7 +490,7 @@ def fig8_disturbance(ts: Result, sm: Result, *, ts_nominal: Result | None = None
 def fig_q1(ts: Result, sm: Result) -> Figure:
     """The figure the paper lacks: ``q1`` and the absolute angle of link 2, ``q1 + q2``.
 
-    ``q1`` is the zero dynamics the sliding surface leaves to itself (corrections.md, "What
+    ``q1`` is the zero dynamics the sliding surface leaves to itself (docs/corrections.md, "What
     the paper does not show"); upright is ``q1 = q1 + q2 = pi/2`` (dotted line).
 
     Returns

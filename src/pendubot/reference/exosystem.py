@@ -1,15 +1,8 @@
 """The exosystem of section III-A: ``dw/dt = S w``, ``y_ref = Q w``.
 
-With misprint 1 of ``corrections.md`` fixed, the paper's sinusoid is::
-
-    S = [[0, 0, 0], [0, 0, a], [0, -a, 0]],  Q = [0, k, 0],  w(0) = [1, 0, 1]
-
-so ``w1 = 1`` (a constant mode that carries each rule's offset, correction 3),
-``w2 = sin(a t)``, ``w3 = cos(a t)`` and ``y_ref = k sin(a t)``.
-
-The simulator advances ``w`` by the exact transition ``w_{k+1} = expm(S dt) w_k``
-(:meth:`Exosystem.transition`), so the reference carries no integration error whatever the
-plant's solver; :meth:`Exosystem.w` is the closed form ``expm(S t) w0`` it is tested against.
+The paper's sinusoid with ``S`` as corrected in ``docs/corrections.md``, correction 1
+(:meth:`Exosystem.sine`); the simulator advances ``w`` by the exact transition
+``expm(S dt)`` (:meth:`Exosystem.transition`).
 """
 
 from __future__ import annotations
