@@ -38,6 +38,18 @@ def test_success_criteria_apply_each_stated_rule(change, reason):
     assert c.success(ok_metrics(**change)) == (reason is None)
 
 
+def test_default_criteria_accept_the_paper_ts_run_with_room(plant, ts_paper):
+    """The defaults of SuccessCriteria (their docstring): above the nominal TS peak torque and
+    error, so that the paper scenario with the paper's TS design is a success."""
+    import pendubot as pb
+
+    m = pb.simulate(plant, ts_paper, record_every=1000).metrics()
+    c = SuccessCriteria()
+    assert c.success(m)
+    assert m["max_abs_tau"] < c.max_torque
+    assert m["mean_abs_error_second_half"] < c.max_error
+
+
 def test_benchmark_runs_cover_every_category_and_vary_one_thing():
     nom = PendubotParams()
     runs = robustness_runs(Scenario(), nom, seed=1)

@@ -1,12 +1,7 @@
 """The sections of the ``reproduce`` report that go beyond the paper.
 
-* the internal (zero) dynamics of ``q2`` and what they do to the paper's sliding mode
-  (:func:`pendubot.report.analysis.analysis_section`);
-* every controller of the package compared on the same scenarios
-  (:func:`pendubot.report.compare.comparison_section`);
-* the robustness scores of every controller side by side
-  (:func:`pendubot.analysis.robustness.run_robustness`);
-* which controller to pick, read off those numbers.
+The internal dynamics of ``q2``, every controller compared on the same scenarios, their
+robustness scores side by side, and which controller to pick (``docs/report.md``).
 """
 
 from __future__ import annotations
