@@ -1,19 +1,9 @@
 """The one numba decorator every compiled kernel uses, and where its machine code is cached.
 
-``cache=True`` keeps compiled code between processes.  ``inline="always"`` inlines the small
-equation kernels into the loop that calls them (the laws and the plant become one function).
-``error_model="numpy"`` lets a float division by zero give inf/nan, as NumPy does, instead of
-raising: no per-division branch in the hot loop; a run that blows up is caught by the
-simulator's divergence check.  ``parallel_kernel`` is the same with ``parallel=True``, for the
-batch loop over runs (:mod:`pendubot.simulation.batch`).  :func:`borrowed` makes a view of an
-array that costs no reference counting in the hot loop.
-
-Numba's own cache is keyed on the source file of the cached function only, so a change in an
-inlined callee in another file would leave stale code behind.  The cache therefore lives in a
-directory named after a hash of every module of ``model``, ``control`` and ``simulation`` that
-holds compiled code (:func:`_compiles`) (``$NUMBA_CACHE_DIR`` or ``~/.cache/pendubot/numba``,
-then ``<hash>/``): an edit to any of them compiles afresh, an edit elsewhere keeps the cache,
-an unchanged package loads in milliseconds.
+The cache directory is named after a hash of the modules of ``model``, ``control`` and
+``simulation`` that hold compiled code (:func:`_compiles`; under ``$NUMBA_CACHE_DIR`` or
+``~/.cache/pendubot/numba``), so an edit there compiles afresh and an edit elsewhere keeps
+the cache.  Why these options and this cache: ``docs/design/infrastructure.md``.
 """
 
 from __future__ import annotations
@@ -93,7 +83,7 @@ def borrowed(typingctx, arr):
     call, and numba's reference-count pruning fails to remove these pairs where the callee
     branches (the law chosen at run time among all the laws, the exosystem update): the
     closed loop (:func:`pendubot.simulation.kernel.loop_body`) therefore works on
-    borrowed views of its arrays, about 50 ns per step less.
+    borrowed views of its arrays (what it saves per step: ``make bench``).
 
     Only valid while something else keeps ``arr`` alive: use it on a function's array
     arguments (the caller holds them), within that function, and never return it or store

@@ -17,7 +17,6 @@ from .params import PendubotParams
 
 __all__ = ["Pendubot", "NAMED_STATES", "as_state"]
 
-#: Fully upright point ``[q1, q2, dq1, dq2] = [pi/2, 0, 0, 0]`` (corrections.md, Conventions).
 #: Named initial states [rad, rad, rad/s, rad/s]: q1 is measured from the horizontal, so the
 #: arm points up at q1 = pi/2 and hangs down at q1 = -pi/2 (q2 = 0: link 2 in line).
 NAMED_STATES = {
