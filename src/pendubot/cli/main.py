@@ -126,7 +126,7 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``pendubot`` command."""
     parser = _Parser(prog=PROG, description="The Pendubot and its tracking controllers "
-                     "(LACCEI 2021 paper, with the corrections of corrections.md).")
+                     "(LACCEI 2021 paper, with the corrections of docs/corrections.md).")
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 

@@ -41,7 +41,7 @@ mean q2 error); with ``L = 1215`` the q2 error of the paper run is that of the s
 (``tests/test_chattering.py``).
 
 The surface involves ``q2`` alone: the motion of ``q1`` (the zero dynamics) is left to itself
-(corrections.md, "What the paper does not show").
+(docs/corrections.md, "What the paper does not show").
 
 Law parameter array ``theta``::
 

@@ -1,7 +1,7 @@
 r"""Sliding-mode regulator: a sliding surface on the whole state error, so that q1 stays bounded.
 
 The paper's surface (section III-B) involves ``q2`` alone and leaves ``q1``, the unstable zero
-dynamics, to itself (corrections.md, "What the paper does not show").  This regulator slides on
+dynamics, to itself (docs/corrections.md, "What the paper does not show").  This regulator slides on
 a surface of the *whole* state error ``x - x_ss`` instead, chosen so that the motion on it is a
 stable third-order motion of ``(q1, q2, dq1, dq2)`` about the steady state.
 
