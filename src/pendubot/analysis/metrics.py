@@ -48,6 +48,7 @@ __all__ = [
     "chattering",
     "trajectory_metrics",
     "result_metrics",
+    "result_step_rows",
 ]
 
 #: Keys of :func:`trajectory_metrics` (a subset of ``Result.metrics()``, same definitions).
@@ -220,12 +221,22 @@ def result_metrics(result: "Result", window=None) -> dict[str, float]:
     """
     dt = float(result.dt)
     every = int(result.config.get("record_every", 1))
+    return trajectory_metrics(result.t, result.x, result.u, result.tau, result.y_ref,
+                              dt=dt * every, n_steps=result_step_rows(result), window=window)
+
+
+def result_step_rows(result: "Result") -> int:
+    """How many leading rows of ``result`` are steps (their torque was applied).
+
+    The steps are the rows before the end of the run: its ``duration``, or ``diverged_at`` for
+    a run that diverged (a row whose torque was not finite is not a step; the last row of a
+    run that ended normally is the final state).
+    """
+    dt = float(result.dt)
     if result.diverged_at is not None:
         t_end = float(result.diverged_at)
     else:
         t_end = float(result.config.get("duration", result.t[-1] if result.t.size else 0.0))
     k_end = int(round(t_end / dt))
     k = np.rint(np.asarray(result.t) / dt).astype(np.int64)
-    n_steps = int(np.count_nonzero(k < k_end))
-    return trajectory_metrics(result.t, result.x, result.u, result.tau, result.y_ref,
-                              dt=dt * every, n_steps=n_steps, window=window)
+    return int(np.count_nonzero(k < k_end))

@@ -4,6 +4,10 @@ Layout of the flat array handed to the compiled kernels (``PendubotParams.as_arr
 
     index  0    1    2    3     4     5    6    7
     field  m1   m2   l1   lc1   lc2   I1   I2   g
+
+``l2`` (the length of link 2, elbow to end effector) is optional and not in the array: the
+dynamics of eq. (1) do not depend on it; it serves the end effector's position (e.g. the height
+of the double_pendulum leaderboards, :mod:`pendubot.analysis.leaderboard`).
 """
 
 from __future__ import annotations
@@ -19,11 +23,14 @@ import numpy as np
 from ..errors import PendubotError
 from ..io import read_toml
 
-__all__ = ["PendubotParams", "PARAM_FIELDS", "N_PARAMS"]
+__all__ = ["PendubotParams", "PARAM_FIELDS", "OPTIONAL_FIELDS", "N_PARAMS"]
 
 #: Field order of :meth:`PendubotParams.as_array` (the compiled kernels' layout).
 PARAM_FIELDS: tuple[str, ...] = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2", "g")
 N_PARAMS = len(PARAM_FIELDS)
+#: Fields that may be None (unset) and are not part of the dynamics array.
+OPTIONAL_FIELDS: tuple[str, ...] = ("l2",)
+_KNOWN_FIELDS = PARAM_FIELDS + OPTIONAL_FIELDS
 
 
 @dataclass(frozen=True)
@@ -48,6 +55,10 @@ class PendubotParams:
         Moment of inertia of link 2 about its centre of mass [kg m^2].
     g : float
         Gravitational acceleration [m/s^2].
+    l2 : float or None
+        Length of link 2, elbow to end effector [m]; None (the default: Table 1 does not give
+        it) when unknown.  Not part of the dynamics (:meth:`as_array`); used for the end
+        effector's position only.
     """
 
     m1: float = 0.8293
@@ -58,10 +69,13 @@ class PendubotParams:
     I1: float = 0.0059
     I2: float = 0.0043
     g: float = 9.81
+    l2: float | None = None
 
     def __post_init__(self) -> None:
         for f in fields(self):
             raw = getattr(self, f.name)
+            if raw is None and f.name in OPTIONAL_FIELDS:
+                continue
             if isinstance(raw, bool) or not isinstance(raw, (int, float, np.floating, np.integer)):
                 raise PendubotError(f"parameter {f.name} must be a number, got {raw!r}")
             v = float(raw)
@@ -87,32 +101,38 @@ class PendubotParams:
 
     def replace(self, **changes: float) -> "PendubotParams":
         """Return a copy with some fields changed (validated again)."""
-        unknown = set(changes) - set(PARAM_FIELDS)
+        unknown = set(changes) - set(_KNOWN_FIELDS)
         if unknown:
             raise PendubotError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
         return dataclasses.replace(self, **changes)
 
     def scaled(self, factors: Mapping[str, float]) -> "PendubotParams":
         """Return a copy with each named field multiplied by its factor."""
+        unset = sorted(k for k in factors if k in OPTIONAL_FIELDS and getattr(self, k) is None)
+        if unset:
+            raise PendubotError(f"cannot scale parameter(s) {', '.join(unset)}: not set")
         return self.replace(**{k: getattr(self, k) * float(v) for k, v in factors.items()})
 
     def to_dict(self) -> dict[str, float]:
-        """Plain ``{field: value}`` mapping (JSON/TOML friendly)."""
-        return {name: getattr(self, name) for name in PARAM_FIELDS}
+        """Plain ``{field: value}`` mapping (JSON/TOML friendly); unset optional fields
+        (``l2 = None``) are left out."""
+        return {name: getattr(self, name) for name in _KNOWN_FIELDS
+                if getattr(self, name) is not None}
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], *, source: str = "mapping") -> "PendubotParams":
         """Build from a mapping of field names; unknown keys are an error naming ``source``."""
-        unknown = set(data) - set(PARAM_FIELDS)
+        unknown = set(data) - set(_KNOWN_FIELDS)
         if unknown:
             raise PendubotError(
                 f"{source}: unknown parameter(s) {', '.join(sorted(unknown))}; "
-                f"expected some of {', '.join(PARAM_FIELDS)}"
+                f"expected some of {', '.join(_KNOWN_FIELDS)}"
             )
         return cls(**dict(data))
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "PendubotParams":
-        """Read a TOML file whose top-level keys are fields (missing ones keep Table 1 values)."""
+        """Read a TOML file whose top-level keys are fields (missing ones keep Table 1 values;
+        ``l2`` stays unset when missing)."""
         data = read_toml(path, "parameter")
         return cls.from_mapping(data, source=str(path))
