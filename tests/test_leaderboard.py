@@ -308,3 +308,61 @@ def test_unknown_version_is_refused():
         lb.score_trajectory(np.arange(3.0), np.zeros((3, 4)), np.zeros(3), "v3")
     with pytest.raises(pb.PendubotError, match="v3"):
         lb.leaderboard_plant("v3")
+
+
+# -- their task, through pendubot.simulate ------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def ts_task_run():
+    """The TS regulator (y_ref = 0) on the v2 task: from hanging it saturates at 6 N m."""
+    plant = lb.leaderboard_plant("v2")
+    design = pb.TSFuzzyRegulator.paper(plant, pb.Exosystem.sine(amplitude=0.0))
+    return lb.run_task(design, "v2")
+
+
+def test_task_rows_are_their_layout_steps_0_to_4999(ts_task_run):
+    run = ts_task_run
+    assert run.result.config["method"] == "rk4" and run.result.config["dt"] == lb.TASK_DT
+    assert run.result.t.size == 5001  # the final state at 10 s is not a step
+    assert run.T.shape == (5000,) and run.X.shape == (5000, 4) and run.U.shape == (5000, 2)
+    np.testing.assert_array_equal(run.T, np.arange(5000) * lb.TASK_DT)
+    np.testing.assert_array_equal(run.X[0], [0.0, 0.0, 0.0, 0.0])  # at rest, hanging (theirs)
+    np.testing.assert_array_equal(run.X[:, 0], run.result.x[:5000, 0] + math.pi / 2)
+
+
+def test_task_scores_the_applied_clipped_torque(ts_task_run):
+    run = ts_task_run
+    u = run.result.u[:5000]
+    assert np.abs(u).max() > lb.TASK_TORQUE_LIMIT  # the controller asks for more ...
+    np.testing.assert_array_equal(run.U[:, 0], np.clip(u, -6.0, 6.0))  # ... the plant gets 6
+    assert np.all(run.U[:, 1] == 0.0)
+    assert run.score.max_tau == 6.0
+
+
+def test_task_rows_obey_one_rk4_step_of_the_reference_model_with_the_row_torque(ts_task_run, sym):
+    run = ts_task_run
+    p = lb.leaderboard_params("v2").as_array()
+    x = lb.from_their_state(run.X)
+
+    def f(state, tau):
+        return np.asarray(sym.f(p, state, tau), dtype=float).ravel()
+
+    for k in range(0, 4999, 97):
+        np.testing.assert_allclose(rk4_step(f, x[k], run.U[k, 0], lb.TASK_DT), x[k + 1],
+                                   rtol=1e-11, atol=1e-11)
+
+
+def test_task_written_in_their_layout_scores_the_same(ts_task_run, tmp_path):
+    run = ts_task_run
+    path = lb.write_trajectory(tmp_path / "trajectory.csv", run.T, run.X, run.U)
+    assert lb.score_file(path, "v2") == run.score
+    # this controller only tracks near the top: from hanging it spins the arm, no swing-up
+    assert run.score.success is False and run.score.score == 0.0
+
+
+def test_a_result_with_thinned_rows_is_refused():
+    plant = lb.leaderboard_plant("v1")
+    design = pb.TSFuzzyRegulator.paper(plant, pb.Exosystem.sine(amplitude=0.0))
+    res = pb.simulate(plant, design, duration=0.02, dt=0.002, method="rk4", record_every=2)
+    with pytest.raises(pb.PendubotError, match="record_every"):
+        lb.trajectory_from_result(res)

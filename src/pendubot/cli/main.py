@@ -45,6 +45,7 @@ from ..reference import Exosystem
 from ..simulation import DEFAULTS, Result, simulate, step_count
 from .analysis import add_commands as add_analysis_commands
 from .campaign import add_commands as add_campaign_commands
+from .leaderboard import add_commands as add_leaderboard_commands
 from .options import add_scenario_options, params_from_file, scenario_from_args
 
 __all__ = ["main", "build_parser", "EXIT_OK", "EXIT_USAGE", "EXIT_UNAVAILABLE", "EXIT_INTERRUPTED"]
@@ -156,6 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_campaign_commands(sub, _positive_int)
     add_analysis_commands(sub)
+    add_leaderboard_commands(sub)
     return parser
 
 

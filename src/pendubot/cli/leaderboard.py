@@ -1,0 +1,115 @@
+"""``pendubot leaderboard``: score a trajectory file, or run the leaderboard task (parsing only).
+
+``pendubot leaderboard --score FILE.csv --version v1|v2 [--json]``
+    :func:`pendubot.analysis.leaderboard.score_file`; prints the criteria and the score (one
+    JSON object with ``--json``).
+``pendubot leaderboard --version v1|v2 --controller NAME --out DIR [--json]``
+    designs ``NAME`` on the leaderboard plant (reference ``y_ref = 0``: upright, ``q2 = 0``),
+    :func:`pendubot.analysis.leaderboard.run_task`, and writes ``DIR/trajectory.csv`` (their
+    layout) and ``DIR/score.json`` together through :func:`pendubot.io.result_dir`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+from pathlib import Path
+from typing import Sequence
+
+from ..control import CONTROLLERS
+
+__all__ = ["add_commands", "TRAJECTORY_FILE", "SCORE_FILE"]
+
+TRAJECTORY_FILE = "trajectory.csv"
+SCORE_FILE = "score.json"
+
+_LABELS = (("success", "success", ""), ("swingup_time", "swing-up time", "s"),
+           ("energy", "energy", "J"), ("max_tau", "max torque", "N m"),
+           ("integ_tau", "integrated torque", "N m s"), ("tau_cost", "torque cost", "N^2 m^2 s"),
+           ("tau_smoothness", "torque smoothness", "N m"),
+           ("velocity_cost", "velocity cost", "rad^2/s"), ("score", "score", ""))
+
+
+def add_commands(sub) -> None:
+    """Add ``leaderboard`` to the sub-parsers ``sub``."""
+    from ..analysis.leaderboard import VERSIONS
+
+    lb = sub.add_parser(
+        "leaderboard", help="the double_pendulum pendubot leaderboards (v1, v2): score a "
+                            "trajectory file, or run their task with a controller")
+    lb.add_argument("--version", required=True, choices=list(VERSIONS),
+                    help="leaderboard: its plant (params_v1/v2) and its score formula")
+    what = lb.add_mutually_exclusive_group(required=True)
+    what.add_argument("--score", type=Path, default=None, metavar="FILE.csv",
+                      help="score this trajectory file (their layout: time,pos_meas1,pos_meas2,"
+                           "vel_meas1,vel_meas2,tau_con1,tau_con2, their angles)")
+    what.add_argument("--controller", choices=list(CONTROLLERS), default=None,
+                      help="run the task (RK4, dt 0.002 s, 10 s, |tau| <= 6 N m, from hanging) "
+                           "with this controller, designed on the leaderboard plant")
+    lb.add_argument("--out", type=Path, default=None, metavar="DIR",
+                    help=f"with --controller: write {TRAJECTORY_FILE} and {SCORE_FILE} here")
+    lb.add_argument("--json", action="store_true",
+                    help="print the criteria and the score as one JSON object")
+    lb.set_defaults(run=_cmd_leaderboard)
+
+
+def _table(title: str, values: dict) -> str:
+    lines = [title]
+    for key, label, unit in _LABELS:
+        v = values[key]
+        text = ("yes" if v else "no") if key == "success" else (
+            "inf" if v is None else f"{v:.10g}")
+        lines.append(f"  {label:<18} {text}{' ' + unit if unit and v is not None else ''}")
+    return "\n".join(lines)
+
+
+def _cmd_leaderboard(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    from .. import __version__
+    from ..analysis import leaderboard as lb
+    from ..control import make_controller
+    from ..errors import PendubotError
+    from ..io import prepare_out_dir, result_dir, write_json
+    from ..reference import Exosystem
+
+    if args.score is not None:
+        if args.out is not None:
+            raise PendubotError("--out goes with --controller (--score only reads FILE.csv)")
+        values = lb.score_file(args.score, args.version).to_dict()
+        print(json.dumps(values) if args.json else
+              _table(f"{args.version} leaderboard: {args.score}", values))
+        return 0
+    if args.out is None:
+        raise PendubotError("--controller needs --out DIR for the trajectory and the score")
+    design = make_controller(args.controller, lb.leaderboard_plant(args.version),
+                             Exosystem.sine(amplitude=0.0))
+    prepare_out_dir(args.out)
+    run = lb.run_task(design, args.version)
+    values = run.score.to_dict()
+    record = {
+        **values,
+        "version": args.version,
+        "controller": args.controller,
+        "status": run.result.status,
+        "diverged_at": run.result.diverged_at,
+        "task": {"method": lb.TASK_METHOD, "dt": lb.TASK_DT, "duration": lb.TASK_DURATION,
+                 "torque_limit": lb.TASK_TORQUE_LIMIT, "x0_ours": list(lb.HANGING),
+                 "reference": "y_ref = 0"},
+        "plant_params": lb.leaderboard_params(args.version).to_dict(),
+        "trajectory": {"file": TRAJECTORY_FILE, "columns": list(lb.CSV_COLUMNS),
+                       "rows": int(run.T.size)},
+        "command": shlex.join(["pendubot", *argv]),
+        "pendubot_version": __version__,
+    }
+    try:
+        with result_dir(args.out) as stage:
+            lb.write_trajectory(stage / TRAJECTORY_FILE, run.T, run.X, run.U)
+            write_json(stage / SCORE_FILE, record)
+    except OSError as exc:
+        raise PendubotError(f"cannot write results into {args.out}: "
+                            f"{exc.strerror or exc}") from None
+    out = Path(args.out)
+    print(json.dumps(values) if args.json else
+          _table(f"{args.version} leaderboard: {args.controller} ({run.result.status})", values)
+          + f"\nwrote {out / TRAJECTORY_FILE} ({run.T.size} rows) and {out / SCORE_FILE}")
+    return 0
