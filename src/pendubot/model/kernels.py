@@ -57,6 +57,7 @@ __all__ = [
     "regular_form_terms",
     "regular_form_terms_trig",
     "potential_energy",
+    "mechanical_energy",
     "friction_torques",
 ]
 
@@ -147,6 +148,15 @@ def potential_energy(p, q1, q2):
     """Potential energy ``V`` with ``dV/dq = G`` (zero at horizontal links) [J]."""
     m1, m2, l1, lc1, lc2, g = p[0], p[1], p[2], p[3], p[4], p[7]
     return (m1 * lc1 + m2 * l1) * g * sincos(q1)[0] + m2 * lc2 * g * sincos(q1 + q2)[0]
+
+
+@kernel
+def mechanical_energy(p, q1, q2, dq1, dq2):
+    """Total mechanical energy ``dq^T D(q) dq / 2 + V(q)`` [J] (eq. (1)'s ``D``;
+    :func:`potential_energy`); ``dE/dt = dq1 tau`` along eq. (2) without friction."""
+    d11, d12, d22 = mass_matrix_terms(p, q2)
+    kinetic = 0.5 * (d11 * dq1 * dq1 + 2.0 * d12 * dq1 * dq2 + d22 * dq2 * dq2)
+    return kinetic + potential_energy(p, q1, q2)
 
 
 @kernel

@@ -83,9 +83,7 @@ class Pendubot:
     def energy(self, x) -> float:
         """Total mechanical energy ``dq^T D dq / 2 + V(q)`` [J]."""
         x = np.asarray(x, dtype=np.float64)
-        dq = x[2:]
-        kinetic = 0.5 * dq @ self.mass_matrix(x[:2]) @ dq
-        return float(kinetic + _k.potential_energy(self.p, x[0], x[1]))
+        return float(_k.mechanical_energy(self.p, x[0], x[1], x[2], x[3]))
 
     def regular_form(self, x) -> tuple[float, float, float, float]:
         """Regular-form quantities ``(g3, g4, p3, p4)`` of section III-B at state ``x``."""
