@@ -551,7 +551,10 @@ def trajectory_from_result(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ``[t_k, t_k + dt)``, as theirs; only the steps are kept
     (:func:`pendubot.analysis.metrics.result_step_rows`: the final state of a run, whose torque
     is never applied, is left out, so a 10 s run at 2 ms gives rows ``k = 0 .. 4999``).  ``U``
-    is the applied torque ``result.tau`` (after the torque limit), the elbow's zero.
+    is the applied torque ``result.tau`` (after the torque limit), the elbow's zero.  These
+    are the README's rows; the archived v1 files are shifted by one row (``t_{k+1}, x_{k+1},
+    u_k``, README "The task"), which changes a v1 score in the 7th digit (the iLQR entry:
+    0.8467776957 as archived, 0.8467779113 realigned).
 
     Returns
     -------
