@@ -12,17 +12,16 @@ passivity (``dE/dt = dq1 tau``) and the first row of ``ddq = D^-1 ([tau, 0] - C 
     tau = -(kV dq1 Delta + kP (q1 - pi/2) Delta + kD (D12 H2 - D22 H1))
           / (kE (E - E_top) Delta + kD D22),
 
-``H = C(q, dq) dq + G(q)``, ``Delta = D11 D22 - D12^2``.  Not yet a controller of the compiled
-simulator: :func:`energy_swingup_law` has the law signature and :meth:`EnergySwingUp.law_params`
-its ``theta``, to be given a ``LAW_*`` id, a branch of ``control/dispatch.py`` and a registry
-entry.
+``H = C(q, dq) dq + G(q)``, ``Delta = D11 D22 - D12^2``.  A controller of the compiled
+simulator like the others (:func:`energy_swingup_law`); it swings up but does not balance: the
+catch by a balancing controller is not built yet.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -31,7 +30,8 @@ from ..errors import PendubotError, require_positive
 from ..model import N_PARAMS, Pendubot, PendubotParams, as_state
 from ..model.kernels import (angle_trig, coriolis_terms_trig, gravity_terms_trig,
                              mass_matrix_terms_trig, mechanical_energy, potential_energy)
-from .base import NZ
+from ..reference import Exosystem
+from .base import NZ, ControllerDesign
 
 __all__ = ["EnergySwingUp", "energy_swingup_law", "energy_swingup_terms", "THETA_LAYOUT"]
 
@@ -90,8 +90,8 @@ def energy_swingup_law(theta, t, x, trig, w, z, h):
     return -num / den
 
 
-@dataclass(frozen=True)
-class EnergySwingUp:
+@dataclass(frozen=True, eq=False)
+class EnergySwingUp(ControllerDesign):
     """Energy-based swing-up design (Fantoni, Lozano and Spong, 2000), our angles.
 
     Attributes
@@ -123,6 +123,7 @@ class EnergySwingUp:
     """
 
     NAME: ClassVar[str] = "energy"
+    LAW: ClassVar[Any] = energy_swingup_law
 
     params: PendubotParams
     kE: float
@@ -131,6 +132,8 @@ class EnergySwingUp:
     kV: float
     E_top: float = field(init=False)
     kD_min: float = field(init=False)
+    #: Recorded as ``y_ref`` only (the law tracks no reference).
+    reference: Exosystem = field(default_factory=Exosystem.sine)
 
     #: Default gains of :meth:`design` (chosen by simulating the Table 1 and leaderboard plants
     #: from hanging: q1 -> pi/2 and E -> E_top within 20 s, see the report).
