@@ -51,6 +51,7 @@ __all__ = [
     "DEFAULT_CHUNK_SIZE",
     "DISTRIBUTIONS",
     "VARIED_DEFAULT",
+    "draw_params",
     "draw_run",
     "run_chunk",
     "run_montecarlo",
@@ -174,23 +175,39 @@ def draw_run(spec: MonteCarloSpec, i: int) -> tuple[PendubotParams, int]:
     ss_params, ss_noise = np.random.SeedSequence(spec.seed, spawn_key=(int(i),)).spawn(2)
     rng = np.random.default_rng(ss_params)
     noise_seed = int(ss_noise.generate_state(1, dtype=np.uint32)[0])
-    nominal = spec.nominal.to_dict()
+    try:
+        params = draw_params(rng, spec.nominal, spec.spread, spec.varied, spec.distribution)
+    except PendubotError as exc:
+        raise PendubotError(f"run {i}: {exc}") from None
+    return params, noise_seed
+
+
+def draw_params(rng: np.random.Generator, nominal: PendubotParams, spread: float,
+                varied: tuple[str, ...] = VARIED_DEFAULT,
+                distribution: str = "uniform") -> PendubotParams:
+    """Draw one parameter set around ``nominal`` (the module docstring's rule) from ``rng``.
+
+    Each field of ``varied`` is multiplied by ``1 + spread * z``; a draw that is not a valid
+    :class:`PendubotParams` (``lc1 > l1``) is drawn again, up to ``_MAX_REDRAWS`` times.
+    Used by the campaigns and by the Gymnasium environments' domain randomisation.
+    """
+    values0 = nominal.to_dict()
     for _ in range(_MAX_REDRAWS):
-        if spec.distribution == "uniform":
-            z = rng.uniform(-1.0, 1.0, size=len(spec.varied))
+        if distribution == "uniform":
+            z = rng.uniform(-1.0, 1.0, size=len(varied))
         else:
-            z = rng.standard_normal(size=len(spec.varied))
+            z = rng.standard_normal(size=len(varied))
             while np.any(np.abs(z) > 2.0):
                 bad = np.abs(z) > 2.0
                 z[bad] = rng.standard_normal(size=int(bad.sum()))
-        values = dict(nominal)
-        for name, zi in zip(spec.varied, z):
-            values[name] = nominal[name] * (1.0 + spec.spread * zi)
+        values = dict(values0)
+        for name, zi in zip(varied, z):
+            values[name] = values0[name] * (1.0 + spread * zi)
         try:
-            return PendubotParams(**values), noise_seed
+            return PendubotParams(**values)
         except PendubotError:
             continue
-    raise PendubotError(f"run {i}: no valid parameter set in {_MAX_REDRAWS} draws "
+    raise PendubotError(f"no valid parameter set in {_MAX_REDRAWS} draws "
                         "(the spread makes lc1 > l1 too likely)")
 
 
