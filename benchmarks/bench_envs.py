@@ -48,9 +48,10 @@ def per_step_single(env_id: str, n: int, repeats: int) -> float:
     return best
 
 
-def vector_rate(env_id: str, num_envs: int, n: int, repeats: int) -> float:
+def vector_rate(env_id: str, num_envs: int, n: int, repeats: int) -> tuple[float, float]:
     """Best-of-``repeats`` env steps per second of ``make_vec(env_id, num_envs)`` (random
-    actions drawn beforehand; autoresets included)."""
+    actions drawn beforehand; autoresets included), and the process CPU time per env step
+    [s] of that repeat (all threads; a figure that a loaded machine inflates less)."""
     envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -58,15 +59,17 @@ def vector_rate(env_id: str, num_envs: int, n: int, repeats: int) -> float:
     actions = rng.uniform(-lim, lim, size=(n, num_envs, 1)).astype(np.float32)
     for k in range(20):
         envs.step(actions[k])
-    best = 0.0
+    best, cpu = 0.0, np.inf
     for _ in range(repeats):
         envs.reset(seed=0)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for k in range(n):
             envs.step(actions[k])
-        best = max(best, n * num_envs / (time.perf_counter() - t0))
+        rate = n * num_envs / (time.perf_counter() - t0)
+        if rate > best:
+            best, cpu = rate, (time.process_time() - c0) / (n * num_envs)
     envs.close()
-    return best
+    return best, cpu
 
 
 def main() -> None:
@@ -92,9 +95,10 @@ def main() -> None:
         print(f"{env_id:24s} env.step {t * 1e6:7.2f} us = {ratio:.2f} x Acrobot "
               f"(target <= 0.5: {'met' if ratio <= 0.5 else 'NOT met'})")
     for env_id in ENV_IDS:
-        rate = vector_rate(env_id, args.num_envs, args.vec_steps, args.repeats)
+        rate, cpu = vector_rate(env_id, args.num_envs, args.vec_steps, args.repeats)
         print(f"{env_id:24s} {args.num_envs} vector envs: {rate:.3g} env steps/s "
-              f"(target >= 5e5: {'met' if rate >= 5e5 else 'NOT met'})")
+              f"(target >= 5e5: {'met' if rate >= 5e5 else 'NOT met'}); "
+              f"CPU {cpu * 1e9:.0f} ns per env step")
 
 
 if __name__ == "__main__":

@@ -200,6 +200,7 @@ def test_seeding_is_reproducible():
     ({"initial_sate": [0, 0, 0, 0]}, "initial_sate"),
     ({"initial_state": [0, 0, 0]}, "initial_state"),
     ({"initial_state": [0, 0, np.nan, 0]}, "finite"),
+    ({"initial_state": [0, 0, 2e3, 0]}, "speeds"),
     ({"param_spread": 1.5}, "param_spread"),
     ({"param_spread": -0.1}, "param_spread"),
     ({"reference": {"amplitude": 1.0, "omega": -1.0}}, "omega"),

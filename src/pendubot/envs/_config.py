@@ -24,7 +24,7 @@ from ..simulation.kernel import METHODS
 from . import _kernel as K
 
 __all__ = ["TaskConfig", "EpisodeOptions", "parse_options", "draw_episode", "Q1_BAND",
-           "HANGING", "DEFAULT_TORQUE_LIMIT", "OPTION_KEYS"]
+           "HANGING", "DEFAULT_TORQUE_LIMIT", "OPTION_KEYS", "MAX_SPEED"]
 
 #: The q1 band of Track-v0 [rad]: the support of the TS memberships, from the first to the
 #: last breakpoint ``a`` of section III-A (:data:`pendubot.control.ts_fuzzy.PAPER_BREAKPOINTS_DEG`).
@@ -36,6 +36,8 @@ HANGING = np.array([-math.pi / 2, 0.0, 0.0, 0.0])
 DEFAULT_TORQUE_LIMIT = 5.0
 #: Keys accepted in ``reset(options=...)``.
 OPTION_KEYS = ("initial_state", "reference", "param_spread")
+#: Joint speed beyond which a run counts as diverged [rad/s] (the simulator's default).
+MAX_SPEED = float(DEFAULTS["max_speed"])
 
 _TASKS = {"track": K.TASK_TRACK, "balance": K.TASK_BALANCE, "swingup": K.TASK_SWINGUP}
 
@@ -57,6 +59,15 @@ def _reference(value: Any, name: str) -> Exosystem:
         raise PendubotError(f"{name} must have {K.NW} exosystem states (the sinusoid "
                             f"w = [1, sin, cos]), got {ref.nw}")
     return ref
+
+
+def _start(value: Any, name: str) -> np.ndarray:
+    """A validated start state whose joint speeds are within ``MAX_SPEED``."""
+    x = as_state(value, name)
+    if np.any(np.abs(x[2:]) > MAX_SPEED):
+        raise PendubotError(f"{name}: joint speeds must be within {MAX_SPEED:g} rad/s (the "
+                            f"divergence threshold), got {x[2:].tolist()}")
+    return x
 
 
 def _spread(value: Any, name: str) -> float:
@@ -124,8 +135,8 @@ class TaskConfig:
         if self.method not in METHODS:
             raise PendubotError(f"unknown method {self.method!r}; use {' or '.join(METHODS)}")
         default_x0 = {"track": UPRIGHT, "balance": UPRIGHT, "swingup": HANGING}[self.task]
-        x0 = default_x0 if self.initial_state is None else as_state(self.initial_state,
-                                                                    "initial_state")
+        x0 = default_x0 if self.initial_state is None else _start(self.initial_state,
+                                                                  "initial_state")
         x0 = np.array(x0, dtype=np.float64)
         x0.setflags(write=False)
         set_("initial_state", x0)
@@ -160,7 +171,7 @@ class TaskConfig:
         c[K.CFG_N_SUB] = self.n_sub
         c[K.CFG_DT] = self.dt
         c[K.CFG_METHOD] = METHODS[self.method]
-        c[K.CFG_MAX_SPEED] = DEFAULTS["max_speed"]
+        c[K.CFG_MAX_SPEED] = MAX_SPEED
         costs = self.costs
         c[K.CFG_C_TAU] = costs["c_tau"]
         c[K.CFG_C_VEL] = costs.get("c_vel", 0.0)
@@ -206,7 +217,7 @@ def parse_options(config: TaskConfig, options: Mapping[str, Any] | None) -> Epis
     x0 = config.initial_state
     exact = False
     if options.get("initial_state") is not None:
-        x0 = as_state(options["initial_state"], "options['initial_state']")
+        x0 = _start(options["initial_state"], "options['initial_state']")
         exact = True
     ref = config.reference
     phi = config._phi

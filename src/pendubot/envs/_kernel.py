@@ -16,6 +16,7 @@ Layouts (float64 unless said)::
     state  (N, N_STATE)      q1 q2 dq1 dq2 [rad, rad/s], w (3,), k (periods taken), hold
     torque (N,)              the agent's shoulder torque [N m] (clipped here)
     active (N,) bool         False: do not step (a fresh reset), only observe
+    imp    (N_IMP,)          zeros: the plant step's imperfections (no friction)
     obs    (N, n_obs) float32
     out    (N, N_OUT)        OUT_* slots: reward, terminated, diverged, success, applied torque
 """
@@ -27,12 +28,12 @@ import math
 import numpy as np
 from numba import prange
 
-from .._jit import kernel, loop_kernel, parallel_kernel
+from .._jit import borrowed, kernel, loop_kernel, parallel_kernel
 from ..model.kernels import angle_trig
 from ..simulation.imperfections import N_IMP
 from ..simulation.kernel import _state_ok, _step, saturate
 
-__all__ = ["step_envs", "step_envs_parallel", "wrap_angle", "TASK_TRACK", "TASK_BALANCE",
+__all__ = ["step_envs", "no_imperfections", "step_envs_parallel", "wrap_angle", "TASK_TRACK", "TASK_BALANCE",
            "TASK_SWINGUP", "N_CFG", "N_PLANT", "N_STATE", "N_OUT", "NW", "OBS_SIZES"]
 
 TASK_TRACK = 0
@@ -84,6 +85,13 @@ OUT_TAU = 4
 N_OUT = 5
 
 _TWO_PI = 2.0 * math.pi
+
+
+def no_imperfections() -> np.ndarray:
+    """The ``imp`` argument: zeros, shape ``(N_IMP,)`` (no friction; nothing else is read)."""
+    return np.zeros(N_IMP)
+
+
 _HALF_PI = 0.5 * math.pi
 
 
@@ -183,6 +191,13 @@ def _observe(task, pl, st, obs):
 
 
 @kernel
+def _borrow(cfg, plant, state, torque, active, obs, out, imp):
+    """Borrowed views of the arrays (valid during the call that holds them)."""
+    return (borrowed(cfg), borrowed(plant), borrowed(state), borrowed(torque),
+            borrowed(active), borrowed(obs), borrowed(out), borrowed(imp))
+
+
+@kernel
 def _one(task, cfg, pl, st, torque, active, imp, obs, out):
     """Step one environment if ``active``, then observe it."""
     if active:
@@ -191,20 +206,23 @@ def _one(task, cfg, pl, st, torque, active, imp, obs, out):
 
 
 @loop_kernel
-def step_envs(cfg, plant, state, torque, active, obs, out):
+def step_envs(cfg, plant, state, torque, active, imp, obs, out):
     """Step the active environments (module docstring) and observe all of them, in order
     (the single environment, N = 1)."""
     task = int(cfg[CFG_TASK])
-    imp = np.zeros(N_IMP)  # no friction: the plant step reads none of it
+    # borrowed views (pendubot._jit.borrowed): no reference counting at each inlined call
+    cfg, plant, state, torque, active, obs, out, imp = _borrow(cfg, plant, state, torque,
+                                                               active, obs, out, imp)
     for i in range(state.shape[0]):
         _one(task, cfg, plant[i], state[i], torque[i], active[i], imp, obs[i], out[i])
 
 
 @parallel_kernel
-def step_envs_parallel(cfg, plant, state, torque, active, obs, out):
+def step_envs_parallel(cfg, plant, state, torque, active, imp, obs, out):
     """:func:`step_envs` with the environments spread over numba's threads (the vector
     environment); each environment's arithmetic is the same."""
     task = int(cfg[CFG_TASK])
-    imp = np.zeros(N_IMP)
+    cfg, plant, state, torque, active, obs, out, imp = _borrow(cfg, plant, state, torque,
+                                                               active, obs, out, imp)
     for i in prange(state.shape[0]):
         _one(task, cfg, plant[i], state[i], torque[i], active[i], imp, obs[i], out[i])

@@ -16,13 +16,15 @@ from gymnasium import spaces
 from ..errors import PendubotError
 from ..model import PendubotParams
 from . import _kernel as K
-from ._config import DEFAULT_TORQUE_LIMIT, TaskConfig, draw_episode, parse_options
+from ._config import (DEFAULT_TORQUE_LIMIT, MAX_SPEED, TaskConfig, draw_episode,
+                      parse_options)
 from .render import PendubotRenderer
 
 __all__ = ["PendubotEnv", "TrackEnv", "BalanceEnv", "SwingUpEnv", "RENDER_MODES"]
 
 RENDER_MODES = ("rgb_array", "human")
 _ACTIVE = np.ones(1, dtype=np.bool_)
+_INACTIVE = np.zeros(1, dtype=np.bool_)
 
 
 def _check_render_mode(render_mode: str | None) -> None:
@@ -32,10 +34,13 @@ def _check_render_mode(render_mode: str | None) -> None:
 
 
 def observation_space(config: TaskConfig) -> spaces.Box:
-    """The observation box of one environment (float32): cosines and sines in [-1, 1]."""
+    """The observation box of one environment (float32): cosines and sines in [-1, 1], the
+    joint speeds within the divergence threshold ``MAX_SPEED`` [rad/s] (a state beyond it
+    ends the episode and is not observed), Track's reference entries unbounded."""
     n = config.obs_size
     high = np.full(n, np.inf, dtype=np.float32)
     high[:4] = 1.0
+    high[4:6] = MAX_SPEED
     return spaces.Box(-high, high, dtype=np.float32)
 
 
@@ -145,6 +150,7 @@ class PendubotEnv(gym.Env[np.ndarray, np.ndarray]):
         self._torque = np.zeros(1)
         self._obs = np.zeros((1, self.config.obs_size), dtype=np.float32)
         self._out = np.zeros((1, K.N_OUT))
+        self._imp = K.no_imperfections()
         self._params = self.config.params
         self._started = False
         self._renderer: PendubotRenderer | None = None
@@ -156,8 +162,8 @@ class PendubotEnv(gym.Env[np.ndarray, np.ndarray]):
         opts = parse_options(self.config, options)
         self._params = draw_episode(self.config, opts, self.np_random, self._plant[0],
                                     self._state[0])
-        K.step_envs(self._cfg, self._plant, self._state, self._torque, ~_ACTIVE, self._obs,
-                    self._out)
+        K.step_envs(self._cfg, self._plant, self._state, self._torque, _INACTIVE, self._imp,
+                    self._obs, self._out)
         self._started = True
         if self.render_mode == "human":
             self.render()
@@ -167,8 +173,8 @@ class PendubotEnv(gym.Env[np.ndarray, np.ndarray]):
         if not self._started:
             raise PendubotError("call reset() before step()")
         self._torque[0] = torque_of(action)
-        K.step_envs(self._cfg, self._plant, self._state, self._torque, _ACTIVE, self._obs,
-                    self._out)
+        K.step_envs(self._cfg, self._plant, self._state, self._torque, _ACTIVE, self._imp,
+                    self._obs, self._out)
         out = self._out[0]
         info = {"t": self._state[0, K.ST_K] * self.config.control_period,
                 "tau": float(out[K.OUT_TAU]), "diverged": bool(out[K.OUT_DIVERGED])}

@@ -81,6 +81,7 @@ class PendubotVectorEnv(VectorEnv):
         self._state = np.zeros((n, K.N_STATE))
         self._obs = np.zeros((n, self.config.obs_size), dtype=np.float32)
         self._out = np.zeros((n, K.N_OUT))
+        self._imp = K.no_imperfections()
         self._prev_done = np.zeros(n, dtype=np.bool_)
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._params = [self.config.params] * n
@@ -112,7 +113,7 @@ class PendubotVectorEnv(VectorEnv):
             self._params[i] = draw_episode(self.config, opts, self._rngs[i], self._plant[i],
                                            self._state[i])
         K.step_envs_parallel(self._cfg, self._plant, self._state, np.zeros(self.num_envs),
-                             ~self._ones, self._obs, self._out)
+                             ~self._ones, self._imp, self._obs, self._out)
         self._prev_done[:] = False
         self._started = True
         return self._obs.copy(), {"t": np.zeros(self.num_envs), "_t": self._ones.copy()}
@@ -141,7 +142,7 @@ class PendubotVectorEnv(VectorEnv):
                 self._params[i] = draw_episode(self.config, self._default_opts, self._rngs[i],
                                                self._plant[i], self._state[i])
         active = ~done
-        K.step_envs_parallel(self._cfg, self._plant, self._state, u, active, self._obs,
+        K.step_envs_parallel(self._cfg, self._plant, self._state, u, active, self._imp, self._obs,
                              self._out)
         out = self._out
         reward = np.where(active, out[:, K.OUT_REWARD], 0.0)
