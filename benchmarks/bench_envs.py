@@ -72,6 +72,24 @@ def vector_rate(env_id: str, num_envs: int, n: int, repeats: int) -> tuple[float
     return best, cpu
 
 
+def closed_loop_ns_per_step(repeats: int) -> float:
+    """Best-of-``repeats`` ns per Euler step of the paper's TS closed loop (20 s, dt = 5e-5,
+    no trajectory kept), the figure of ``bench_steps.py``: 47-49 ns on a quiet machine (the
+    README), so its ratio to that tells how loaded this run's machine is."""
+    import pendubot as pb
+
+    plant = pb.Pendubot()
+    ts = pb.TSFuzzyRegulator.paper(plant)
+    n = 400_000
+    pb.simulate(plant, ts, duration=0.01)
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        pb.simulate(plant, ts, duration=20.0, record_every=n)
+        best = min(best, time.perf_counter() - t0)
+    return best / n * 1e9
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -87,6 +105,9 @@ def main() -> None:
     import numba
 
     print(f"numba threads: {numba.get_num_threads()}")
+    cl = closed_loop_ns_per_step(args.repeats)
+    print(f"calibration: TS closed loop {cl:.0f} ns/step (47-49 on a quiet machine: this run "
+          f"is {cl / 48:.1f}x slower)")
     acro = per_step_single(ACROBOT, args.steps, args.repeats)
     print(f"{ACROBOT:24s} env.step {acro * 1e6:7.2f} us")
     for env_id in ENV_IDS:

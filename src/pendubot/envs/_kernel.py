@@ -33,8 +33,8 @@ from ..model.kernels import angle_trig
 from ..simulation.imperfections import N_IMP
 from ..simulation.kernel import _state_ok, _step, saturate
 
-__all__ = ["step_envs", "no_imperfections", "step_envs_parallel", "wrap_angle", "TASK_TRACK", "TASK_BALANCE",
-           "TASK_SWINGUP", "N_CFG", "N_PLANT", "N_STATE", "N_OUT", "NW", "OBS_SIZES"]
+__all__ = ["step_envs", "step_envs_parallel", "no_imperfections", "wrap_angle", "TASK_TRACK",
+           "TASK_BALANCE", "TASK_SWINGUP", "N_CFG", "N_PLANT", "N_STATE", "N_OUT", "NW", "OBS_SIZES"]
 
 TASK_TRACK = 0
 TASK_BALANCE = 1

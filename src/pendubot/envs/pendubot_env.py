@@ -70,7 +70,9 @@ def torque_of(action: Any) -> float:
 class PendubotEnv(gym.Env[np.ndarray, np.ndarray]):
     """The shared machinery of the Pendubot environments (not registered itself).
 
-    Parameters (all keyword, to ``gymnasium.make(id, ...)``)
+    Every parameter is a keyword of ``gymnasium.make(id, ...)``.
+
+    Parameters
     ----------
     render_mode : {None, "rgb_array", "human"}
     params : PendubotParams, optional
