@@ -36,11 +36,12 @@ test: $(VENV)/.installed-test
 	$(MAKE) docs
 	$(BIN)/python -m pytest -q
 
-bench: $(VENV)/.installed
+bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/bench_steps.py
 	cd benchmarks && ../$(BIN)/python bench_tools.py
 	$(BIN)/python benchmarks/bench_batch.py
 	$(BIN)/python benchmarks/bench_open.py
+	$(BIN)/python benchmarks/bench_envs.py
 
 clean:
 	rm -rf $(VENV) results build src/*.egg-info .pytest_cache
