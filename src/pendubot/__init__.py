@@ -32,5 +32,15 @@ __all__ = [
     "Disturbance",
     "TorquePulse",
     "PendubotError",
+    "animate",
     "__version__",
 ]
+
+
+def __getattr__(name: str):
+    # ``pendubot.animate`` loads matplotlib's animation machinery only when it is used.
+    if name == "animate":
+        from .animation import animate
+
+        return animate
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

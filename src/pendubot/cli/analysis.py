@@ -8,6 +8,7 @@ from typing import Sequence
 
 from ..control import CONTROLLERS
 from ..io import prepare_out_dir
+from .animate import add_animation_rate_options
 from .options import add_scenario_options, params_from_file, scenario_from_args
 
 __all__ = ["add_commands"]
@@ -39,6 +40,12 @@ def add_commands(sub) -> None:
                     help="nominal parameters (Table 1 by default)")
     add_scenario_options(cp)
     cp.add_argument("--out", required=True, type=Path, metavar="DIR")
+    g = cp.add_argument_group("animation")
+    g.add_argument("--animate", nargs="?", const="compare.gif", default=None,
+                   metavar="FILE.gif|FILE.mp4",
+                   help="also write one animation of every controller side by side on the "
+                        "nominal scenario into DIR (file name; %(const)s when given alone)")
+    add_animation_rate_options(g, fps=15.0)
     cp.set_defaults(run=_cmd_compare)
 
 
@@ -55,7 +62,7 @@ def _cmd_analyze(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
 def _cmd_compare(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from ..errors import PendubotError
-    from ..report.compare import compare, comparison_markdown
+    from ..report.compare import check_animation, compare, comparison_markdown
 
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     bad = [c for c in names if c not in CONTROLLERS]
@@ -63,8 +70,11 @@ def _cmd_compare(args: argparse.Namespace, argv: Sequence[str]) -> int:
         raise PendubotError(f"unknown controller(s) {', '.join(bad) or '(none given)'}; known: "
                             f"{', '.join(CONTROLLERS)}")
     base = scenario_from_args(args)
+    check_animation(args.animate, args.fps, args.speed)
     prepare_out_dir(args.out)
-    cmp = compare(args.out, controllers=names, base=base, nominal=params_from_file(args.params))
+    cmp = compare(args.out, controllers=names, base=base, nominal=params_from_file(args.params),
+                  animate=args.animate, fps=args.fps, speed=args.speed)
     print(comparison_markdown(cmp))
-    print(f"wrote {Path(args.out) / 'compare.md'}, compare.json and figures")
+    print(f"wrote {Path(args.out) / 'compare.md'}, compare.json and figures"
+          + (f" and {Path(args.out) / args.animate}" if args.animate else ""))
     return 0

@@ -43,7 +43,9 @@ from ..io import prepare_out_dir, result_dir, write_csv, write_json
 from ..model import Pendubot
 from ..reference import Exosystem
 from ..simulation import DEFAULTS, Result, simulate, step_count
+from ..simulation.result import METRICS_FILE, TRAJECTORY_COLUMNS, TRAJECTORY_FILE
 from .analysis import add_commands as add_analysis_commands
+from .animate import add_commands as add_animate_commands
 from .campaign import add_commands as add_campaign_commands
 from .options import add_scenario_options, params_from_file, scenario_from_args
 
@@ -56,10 +58,6 @@ EXIT_INTERRUPTED = 130
 
 PROG = "pendubot"
 
-TRAJECTORY_FILE = "trajectory.csv"
-#: Columns of trajectory.csv: those of :meth:`pendubot.Result.table`.
-TRAJECTORY_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "u", "tau", "y_ref")
-METRICS_FILE = "metrics.json"
 
 
 class _UsageError(Exception):
@@ -156,6 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_campaign_commands(sub, _positive_int)
     add_analysis_commands(sub)
+    add_animate_commands(sub)
     return parser
 
 

@@ -4,6 +4,8 @@
   (:func:`pendubot.report.analysis.analysis_section`);
 * every controller of the package compared on the same scenarios
   (:func:`pendubot.report.compare.comparison_section`);
+* a short animated GIF of each controller's nominal run
+  (:func:`pendubot.report.animations.animation_section`);
 * the robustness scores of every controller side by side
   (:func:`pendubot.analysis.robustness.run_robustness`);
 * which controller to pick, read off those numbers.
@@ -17,6 +19,7 @@ from ..analysis.scenario import Scenario, SuccessCriteria
 from ..control.registry import CONTROLLERS
 from ..plots.robustness import scores_figure
 from .analysis import analysis_section
+from .animations import animation_section
 from .campaigns import robustness_markdown
 from .compare import comparison_section
 from .reproduce import ReportSection
@@ -78,11 +81,12 @@ def _pick(cmp, results) -> ReportSection:
 
 def beyond_sections(*, duration: float = 20.0, dt: float = 5e-5,
                     seed: int = 0) -> list[ReportSection]:
-    """All four sections, on the scenario ``duration`` / ``dt`` of the paper's reference."""
+    """All five sections, on the scenario ``duration`` / ``dt`` of the paper's reference."""
     scenario = Scenario(duration=duration, dt=dt)
     criteria = SuccessCriteria()
     cmp = compare_controllers(base=scenario)
     results = [run_robustness(c, scenario=scenario, criteria=criteria, seed=seed,
                               categories=CATEGORIES) for c in cmp.controllers]
-    return [analysis_section(duration=duration, dt=dt), comparison_section(cmp),
+    moving = animation_section({c: cmp.results["nominal", c] for c in cmp.controllers})
+    return [analysis_section(duration=duration, dt=dt), comparison_section(cmp), moving,
             robustness_section(results, scenario, criteria), _pick(cmp, results)]

@@ -13,7 +13,8 @@ from ..plots.compare import comparison_figure
 from ..plots.figures import save_figure
 from .reproduce import ReportSection, format_metric
 
-__all__ = ["comparison_markdown", "comparison_section", "write_comparison", "compare"]
+__all__ = ["comparison_markdown", "comparison_section", "write_comparison", "compare",
+           "check_animation"]
 
 _COLUMNS = (("status", "status"), ("mean_abs_error", "mean abs e [rad]"),
             ("mean_abs_error_second_half", "2nd half [rad]"), ("max_abs_error", "max abs e [rad]"),
@@ -78,18 +79,49 @@ def comparison_section(cmp: Comparison) -> ReportSection:
     return ReportSection("Controller comparison", body, figs)
 
 
-def write_comparison(cmp: Comparison, out: str | os.PathLike) -> None:
-    """``compare.md``, ``compare.json`` and one ``compare_<scenario>.png`` each, atomically."""
+def check_animation(animate: str | None, fps: float, speed: float) -> None:
+    """Refuse a bad ``animate`` file name (a plain ``NAME.gif`` / ``NAME.mp4``), fps or speed."""
+    if animate is None:
+        return
+    from ..animation import check_path, check_rate
+    from ..errors import PendubotError
+
+    path, _ = check_path(animate)
+    if path.name != str(animate) or path.name.startswith("."):
+        raise PendubotError(f"the comparison's animation is a plain file name inside the "
+                            f"output directory, got {animate!r}")
+    check_rate(fps, speed)
+
+
+def write_comparison(cmp: Comparison, out: str | os.PathLike, *, animate: str | None = None,
+                     animate_scenario: str = "nominal", fps: float = 15.0,
+                     speed: float = 1.0) -> None:
+    """``compare.md``, ``compare.json`` and one ``compare_<scenario>.png`` each, atomically.
+
+    With ``animate`` (a file name ending in ``.gif`` or ``.mp4``), also one animation of every
+    controller side by side on ``animate_scenario`` (:func:`pendubot.animation.animate`, at
+    ``fps`` and ``speed``), written with the other files.
+    """
+    check_animation(animate, fps, speed)
     sec = comparison_section(cmp)
     with result_dir(out) as stage:
         atomic_write_text(stage / "compare.md", f"# {sec.title}\n\n{sec.body}\n")
         write_json(stage / "compare.json", {"rows": cmp.table(), "errors": dict(cmp.errors)})
         for name, fig in sec.figures:
             save_figure(fig, stage / name)
+        if animate is not None:
+            from ..animation import animate as _animate
+
+            runs = {c: cmp.results[animate_scenario, c] for c in cmp.controllers
+                    if (animate_scenario, c) in cmp.results}
+            _animate(runs, stage / animate, fps=fps, speed=speed, dpi=80.0)
 
 
-def compare(out: str | os.PathLike, **options: Any) -> Comparison:
-    """:func:`pendubot.analysis.compare.compare_controllers` then :func:`write_comparison`."""
+def compare(out: str | os.PathLike, *, animate: str | None = None, fps: float = 15.0,
+            speed: float = 1.0, **options: Any) -> Comparison:
+    """:func:`pendubot.analysis.compare.compare_controllers` then :func:`write_comparison`
+    (``animate``, ``fps``, ``speed``: the side-by-side animation of the nominal scenario)."""
+    check_animation(animate, fps, speed)  # before the runs
     cmp = compare_controllers(**options)
-    write_comparison(cmp, out)
+    write_comparison(cmp, out, animate=animate, fps=fps, speed=speed)
     return cmp

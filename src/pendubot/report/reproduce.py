@@ -81,11 +81,15 @@ class ReportSection:
         Markdown text; refer to figures by their file names (relative links).
     figures : tuple of (str, Figure)
         Figures written beside ``report.md`` under the given ``.png`` file names.
+    files : tuple of (str, bytes)
+        Other files written beside ``report.md`` as they are (e.g. animated GIFs), under
+        plain file names that are not ``.png``.
     """
 
     title: str
     body: str
     figures: tuple[tuple[str, Figure], ...] = ()
+    files: tuple[tuple[str, bytes], ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.title, str) or not self.title.strip():
@@ -99,6 +103,13 @@ class ReportSection:
                                     "'<name>.png' file name")
             if not isinstance(fig, Figure):
                 raise PendubotError(f"report figure {name!r} is not a matplotlib Figure")
+        for name, data in self.files:
+            if (not isinstance(name, str) or os.sep in name or name.startswith(".")
+                    or "." not in name or name.endswith((".png", ".md", ".json"))):
+                raise PendubotError(f"report file name {name!r} must be a plain file name "
+                                    "with a suffix other than .png, .md and .json")
+            if not isinstance(data, bytes):
+                raise PendubotError(f"report file {name!r} must be given as bytes")
 
 
 @dataclass(frozen=True, eq=False)
@@ -584,6 +595,8 @@ def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float =
         for sec in sections:
             for name, fig in sec.figures:
                 _fig.save_figure(fig, stage / name)
+            for name, data in sec.files:
+                (stage / name).write_bytes(data)
         write_json(stage / "metrics.json", _metrics_document(runs))
         atomic_write_text(stage / "report.md", text)
     return Path(out_dir) / "report.md"

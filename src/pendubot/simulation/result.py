@@ -16,15 +16,26 @@ Metric definitions (computed in the compiled loop over every step, whatever ``re
 
 from __future__ import annotations
 
+import json
 import math
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..errors import PendubotError
 from . import kernel as _k
 
-__all__ = ["Result", "metrics_from_accumulators", "METRIC_NAMES"]
+__all__ = ["Result", "metrics_from_accumulators", "METRIC_NAMES", "TRAJECTORY_FILE",
+           "TRAJECTORY_COLUMNS", "METRICS_FILE"]
+
+#: Files of a run directory (``pendubot simulate --out DIR``; read back by :meth:`Result.read`).
+TRAJECTORY_FILE = "trajectory.csv"
+#: Columns of trajectory.csv: those of :meth:`Result.table`.
+TRAJECTORY_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "u", "tau", "y_ref")
+METRICS_FILE = "metrics.json"
 
 METRIC_NAMES = (
     "mean_abs_error", "rms_error", "max_abs_error", "max_abs_tau", "control_energy",
@@ -128,3 +139,72 @@ class Result:
     def table(self) -> np.ndarray:
         """Trajectory as one array, shape (nrec, 8), columns ``t q1 q2 dq1 dq2 u tau y_ref``."""
         return np.column_stack([self.t, self.x, self.u, self.tau, self.y_ref])
+
+    @classmethod
+    def read(cls, run_dir: str | os.PathLike) -> "Result":
+        """Read a run directory written by ``pendubot simulate --out DIR`` back into a Result.
+
+        ``DIR/trajectory.csv`` holds :meth:`table` under the header ``TRAJECTORY_COLUMNS``;
+        ``DIR/metrics.json`` the metrics (key ``"metrics"``) and the configuration (key
+        ``"config"``).  ``x_meas`` is not stored and comes back as None.
+
+        Parameters
+        ----------
+        run_dir : path-like
+            The directory.
+
+        Returns
+        -------
+        Result
+
+        Raises
+        ------
+        PendubotError
+            A missing directory or file, or a file that is not what ``simulate`` writes
+            (wrong header, non-numeric or ragged rows, times that are not finite and
+            increasing, a metrics file without status or configuration).
+        """
+        d = Path(run_dir)
+        if not d.is_dir():
+            raise PendubotError(f"run directory {d} not found (expected the --out of "
+                                "'pendubot simulate')" if not d.exists()
+                                else f"run path {d} is not a directory")
+        traj, meta = d / TRAJECTORY_FILE, d / METRICS_FILE
+        for f in (traj, meta):
+            if not f.is_file():
+                raise PendubotError(f"{f} not found: {d} is not a 'pendubot simulate' output")
+        try:
+            doc = json.loads(meta.read_text(encoding="utf-8"))
+            metrics, config = dict(doc["metrics"]), dict(doc["config"])
+            status, dt = str(metrics["status"]), float(config["dt"])
+            div = metrics.get("diverged_at")
+            diverged_at = None if div is None else float(div)
+        except OSError as exc:
+            raise PendubotError(f"cannot read {meta}: {exc.strerror}") from None
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise PendubotError(f"{meta} is not a metrics file of 'pendubot simulate' "
+                                f"({type(exc).__name__}: {exc})") from None
+        if status not in ("ok", "diverged") or (status == "diverged") != (diverged_at is not None):
+            raise PendubotError(f"{meta}: inconsistent status {status!r} and diverged_at "
+                                f"{diverged_at!r}")
+        try:
+            with traj.open(encoding="utf-8") as fh:
+                header = fh.readline().strip()
+                if tuple(h.strip() for h in header.split(",")) != TRAJECTORY_COLUMNS:
+                    raise PendubotError(f"{traj}: header {header[:80]!r} is not "
+                                        f"{','.join(TRAJECTORY_COLUMNS)}")
+                rows = np.loadtxt(fh, delimiter=",", dtype=np.float64, ndmin=2)
+        except OSError as exc:
+            raise PendubotError(f"cannot read {traj}: {exc.strerror}") from None
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise PendubotError(f"{traj} is not a trajectory table: "
+                                f"{' '.join(str(exc).split())}") from None
+        if rows.shape[0] < 1 or rows.shape[1] != len(TRAJECTORY_COLUMNS):
+            raise PendubotError(f"{traj}: expected rows of {len(TRAJECTORY_COLUMNS)} numbers, "
+                                f"got an array of shape {rows.shape}")
+        t = rows[:, 0]
+        if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
+            raise PendubotError(f"{traj}: the times t are not finite and increasing")
+        return cls(t=t.copy(), x=rows[:, 1:5].copy(), u=rows[:, 5].copy(),
+                   tau=rows[:, 6].copy(), y_ref=rows[:, 7].copy(), status=status,
+                   diverged_at=diverged_at, dt=dt, config=config, _metrics=metrics)
