@@ -319,3 +319,50 @@ def test_animate_command_unknown_suffix(run_dir, tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "must end in .gif or .mp4" in err and err.count("\n") == 1
     assert list(tmp_path.iterdir()) == []
+
+
+# -- reproduce and compare --------------------------------------------------------------------
+
+def test_report_section_embeds_a_small_gif_per_controller_and_says_its_size(
+        ts_run, diverged_run, tmp_path):
+    import io
+
+    from pendubot.report import reproduce
+    from pendubot.report.animations import animation_section
+
+    sec = animation_section({"ts": ts_run, "smc": diverged_run}, seconds=1.0, fps=5, dpi=30)
+    assert [n for n, _ in sec.files] == ["anim_ts.gif", "anim_smc.gif"]
+    for name, data in sec.files:
+        assert f"]({name})" in sec.body
+        assert f"{len(data) / 1024:.0f} KiB" in sec.body
+        with Image.open(io.BytesIO(data)) as im:
+            assert im.n_frames == 5  # the first 1 s at 5 fps
+    path = reproduce(tmp_path, duration=0.4, dt=1e-3, beyond=False, extra_sections=[sec])
+    text = path.read_text()
+    assert "## See it move" in text and "](anim_ts.gif)" in text
+    for name, data in sec.files:
+        assert (tmp_path / name).read_bytes() == data
+
+
+def test_compare_animate_writes_one_side_by_side_animation(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    code = main(["compare", "--controllers", "ts,smc", "--duration", "0.5", "--dt", "1e-3",
+                 "--out", str(out), "--animate", "--fps", "6"])
+    assert code == 0, capsys.readouterr().err
+    assert "compare.gif" in capsys.readouterr().out
+    with Image.open(out / "compare.gif") as im:
+        assert im.n_frames == 3  # 0.5 s at 6 fps
+        assert im.width > im.height  # two panels side by side (each taller than wide)
+
+
+@pytest.mark.parametrize("tail, word", [
+    (["--animate", "x.avi"], "must end in"), (["--animate", "sub/x.gif"], "plain file name"),
+    (["--animate", "--fps", "0"], "fps"), (["--animate", "--speed", "0"], "speed"),
+])
+def test_compare_animate_bad_options_fail_before_running(tmp_path, capsys, tail, word):
+    out = tmp_path / "cmp"
+    code = main(["compare", "--controllers", "ts", "--duration", "0.5", "--dt", "1e-3",
+                 "--out", str(out), *tail])
+    err = capsys.readouterr().err
+    assert code == 2 and word in err and err.count("\n") == 1
+    assert not out.exists()

@@ -226,7 +226,7 @@ class ArmPanel:
 
     def __init__(self, fig: Figure, ax_arm, ax_q2, ax_tau, res: Result, title: str,
                  color: str, t0: float, t1: float, trail_seconds: float | None,
-                 speed: float, frame_step: float) -> None:
+                 speed: float, frame_step: float, legend: bool = True) -> None:
         self.result = res
         params = PendubotParams.from_mapping(res.config["plant_params"]) \
             if "plant_params" in res.config else PendubotParams()
@@ -265,7 +265,7 @@ class ArmPanel:
                                   solid_capstyle="round")
         self.time_text = ax_arm.text(0.03, 0.97, "", transform=ax_arm.transAxes, ha="left",
                                      va="top")
-        self.diverged_text = ax_arm.text(0.5, 0.08, "", transform=ax_arm.transAxes,
+        self.diverged_text = ax_arm.text(0.5, 0.11, "", transform=ax_arm.transAxes,
                                          ha="center", va="bottom", color=_DIVERGED_COLOR,
                                          fontweight="bold")
         # torque bar, above the arm's reach
@@ -281,8 +281,8 @@ class ArmPanel:
         ax_arm.plot([0, 0], [y_bar - h_bar, y_bar + h_bar], color="k", lw=0.8)
         self.tau_bar = Rectangle((0, y_bar - h_bar / 2), 0.0, h_bar, color=color, alpha=0.85)
         ax_arm.add_patch(self.tau_bar)
-        self.tau_text = ax_arm.text(0.97, 0.97, "", transform=ax_arm.transAxes, ha="right",
-                                    va="top")
+        self.tau_text = ax_arm.text(0.97, 0.03, "", transform=ax_arm.transAxes, ha="right",
+                                    va="bottom")
 
         # side plots, thinned over the animated window (extremes kept)
         stop_t = min(t1, self.end)
@@ -300,7 +300,8 @@ class ArmPanel:
         ax_q2.set_xlim(t0, t1)
         ax_q2.set_ylim(*_robust_limits(q2[w], res.y_ref[w]))
         ax_q2.set_ylabel("q2, y_ref [rad]")
-        ax_q2.legend(loc="upper right", ncols=2, frameon=False)
+        if legend:
+            ax_q2.legend(loc="upper right", ncols=2, frameon=False)
         self.tau_line, = ax_tau.plot([], [], color=color, lw=0.9)
         ax_tau.set_xlim(t0, t1)
         ax_tau.set_ylim(*_robust_limits(res.tau[w]))
@@ -587,7 +588,7 @@ def build_animation(results: Results, *, fps: float = 30.0, speed: float = 1.0,
             ctrl = str(res.config.get("controller", name))
             panels.append(ArmPanel(fig, a_arm, a_q2, a_tau, res, _title(name, res, single),
                                    controller_color(ctrl, k), t0, t1, trail_s, speed,
-                                   speed / fps))
+                                   speed / fps, legend=k == 0))
         anim = PendubotAnimation(fig, panels, times, fps, speed, at_div)
         anim.draw(anim.n_frames - 1)  # the fullest frame sets the layout...
         fig.draw_without_rendering()
