@@ -2,7 +2,9 @@
 
 Run with ``.venv/bin/python benchmarks/bench_animation.py`` (``--quick``: 5 s instead of 20).
 Target: 20 s of the TS closed loop at 30 fps (600 frames) well under a minute. Prints one
-table: frames, wall time (drawing and encoding), ms per frame and file size, for a GIF and an
+table: frames, wall time (drawing and encoding), the CPU time of this process (ffmpeg's own
+is not counted; on a busy machine the CPU time is the better guide to an idle one's wall
+time: the rendering is single-threaded), per frame, and file size, for a GIF and an
 MP4 of one run and for the side-by-side GIF of every controller (the ``compare --animate``
 file), and for the short GIFs that ``reproduce`` embeds.
 """
@@ -42,14 +44,16 @@ def main() -> None:
             suffix = ".mp4" if "MP4" in name else ".gif"
             runs = target if target is not None else {
                 c: cmp.results["nominal", c] for c in cmp.controllers}
+            c0 = time.process_time()
             info = pb.animate(runs, Path(tmp) / f"a{len(rows)}{suffix}", **kw)
-            rows.append((name, info))
+            rows.append((name, info, time.process_time() - c0))
     print(f"\n{duration:g} s runs; machine load matters (2 cores shared)\n")
-    print("| animation | frames | wall [s] | ms / frame | size [KiB] |")
-    print("|---|---:|---:|---:|---:|")
-    for name, info in rows:
-        print(f"| {name} | {info.frames} | {info.render_seconds:.1f} | "
-              f"{1000 * info.render_seconds / info.frames:.0f} | {info.size_bytes / 1024:.0f} |")
+    print("| animation | frames | wall [s] | CPU of this process [s] | CPU ms / frame | "
+          "size [KiB] |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for name, info, cpu in rows:
+        print(f"| {name} | {info.frames} | {info.render_seconds:.1f} | {cpu:.1f} | "
+              f"{1000 * cpu / info.frames:.0f} | {info.size_bytes / 1024:.0f} |")
 
 
 if __name__ == "__main__":

@@ -232,7 +232,7 @@ def test_side_by_side_has_one_panel_per_run_on_one_clock(plant, diverged_run, tm
 @pytest.mark.parametrize("kwargs, word", [
     ({"fps": 0}, "fps"), ({"fps": -3}, "fps"), ({"fps": 500}, "fps"),
     ({"fps": float("nan")}, "fps"), ({"speed": 0}, "speed"), ({"speed": "fast"}, "speed"),
-    ({"start": 5.0}, "start"), ({"stop": 0.0}, "stop"),
+    ({"start": 5.0}, "start"), ({"stop": 0.0}, "stop"), ({"dpi": 0}, "dpi"),
 ])
 def test_bad_options_raise_one_error_and_write_nothing(ts_run, tmp_path, kwargs, word):
     with pytest.raises(pb.PendubotError, match=word):
@@ -366,3 +366,19 @@ def test_compare_animate_bad_options_fail_before_running(tmp_path, capsys, tail,
     err = capsys.readouterr().err
     assert code == 2 and word in err and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_animate_command_on_a_diverged_run_stops_there(tmp_path, capsys):
+    run = tmp_path / "smc"
+    assert main(["simulate", "--controller", "smc", "--duration", "6", "--dt", str(DT),
+                 "--record-every", "4", "--out", str(run)]) == 0
+    res = pb.Result.read(run)
+    assert res.status == "diverged" and res.diverged_at is not None
+    capsys.readouterr()
+    out = tmp_path / "smc.gif"
+    assert main(["animate", str(run), "--out", str(out), "--fps", "2", "--dpi", "30"]) == 0
+    text = capsys.readouterr().out
+    n = math.floor(res.diverged_at * 2 + 1e-9) + 1
+    assert f"{n} frames" in text and f"stops at the divergence (t = {res.diverged_at:.4g} s)" in text
+    with Image.open(out) as im:
+        assert im.n_frames == n

@@ -164,7 +164,7 @@ def frame_times(results: Results, fps: float = 30.0, speed: float = 1.0, *,
             raise PendubotError(f"stop must be > start = {start:g}, got {stop:g}")
         if stop < end:
             end, at_div = stop, False
-    if start >= end:
+    if start > end or (start == end and not at_div):
         raise PendubotError(f"start = {start:g} s is not before the end of the run(s), "
                             f"{end:g} s")
     n = int(math.floor((end - start) * fps / speed + 1e-9))
@@ -637,6 +637,7 @@ def animate(results: Results, path: str | os.PathLike, *, fps: float = 30.0,
         written then.
     """
     check_path(path)
+    require_positive("dpi", dpi)
     anim = build_animation(results, fps=fps, speed=speed, trail=trail, start=start, stop=stop,
                            panel_width=panel_width)
     return anim.save(path, dpi=dpi)

@@ -145,8 +145,9 @@ class Result:
         """Read a run directory written by ``pendubot simulate --out DIR`` back into a Result.
 
         ``DIR/trajectory.csv`` holds :meth:`table` under the header ``TRAJECTORY_COLUMNS``;
-        ``DIR/metrics.json`` the metrics (key ``"metrics"``) and the configuration (key
-        ``"config"``).  ``x_meas`` is not stored and comes back as None.
+        ``DIR/metrics.json`` the metrics (key ``"metrics"``; a NaN, stored as null, comes
+        back as NaN) and the configuration (key ``"config"``).  ``x_meas`` is not stored and
+        comes back as None.
 
         Parameters
         ----------
@@ -176,6 +177,9 @@ class Result:
         try:
             doc = json.loads(meta.read_text(encoding="utf-8"))
             metrics, config = dict(doc["metrics"]), dict(doc["config"])
+            # write_json stores NaN as null: give the float metrics their NaN back
+            metrics = {k: (math.nan if v is None and k not in ("status", "diverged_at") else v)
+                       for k, v in metrics.items()}
             status, dt = str(metrics["status"]), float(config["dt"])
             div = metrics.get("diverged_at")
             diverged_at = None if div is None else float(div)
@@ -194,6 +198,8 @@ class Result:
                     raise PendubotError(f"{traj}: header {header[:80]!r} is not "
                                         f"{','.join(TRAJECTORY_COLUMNS)}")
                 rows = np.loadtxt(fh, delimiter=",", dtype=np.float64, ndmin=2)
+        except PendubotError:
+            raise
         except OSError as exc:
             raise PendubotError(f"cannot read {traj}: {exc.strerror}") from None
         except (ValueError, UnicodeDecodeError) as exc:
