@@ -3,34 +3,57 @@
 Model and controllers of "Nonlinear Control Strategies for a Pendubot System" (LACCEI 2021),
 with the corrections of ``shared/paper/corrections.md``, a compiled closed-loop simulator,
 metrics, figures and a command-line tool.
+
+The names below are imported on first use (PEP 562), so that ``import pendubot`` and the
+command line's ``--help`` and ``--version`` do not load numba, SciPy and python-control.
 """
 
-from .control import SlidingModeController, TSFuzzyRegulator
-from .control import SlidingModeRegulator
-from .control import ExactRegulator
-from .errors import PendubotError
-from .model import Pendubot, PendubotParams
-from .reference import Exosystem
-from .simulation import (BatchResult, Disturbance, Imperfections, Result, TorquePulse, simulate,
-                         simulate_batch)
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "PendubotParams",
-    "Pendubot",
-    "Exosystem",
-    "TSFuzzyRegulator",
-    "SlidingModeController",
-    "SlidingModeRegulator",
-    "ExactRegulator",
-    "simulate",
-    "simulate_batch",
-    "BatchResult",
-    "Imperfections",
-    "Result",
-    "Disturbance",
-    "TorquePulse",
-    "PendubotError",
-    "__version__",
-]
+#: Public name -> the submodule that defines it (imported on first access).
+_LAZY = {
+    "PendubotParams": ".model",
+    "Pendubot": ".model",
+    "Exosystem": ".reference",
+    "TSFuzzyRegulator": ".control",
+    "SlidingModeController": ".control",
+    "SlidingModeRegulator": ".control",
+    "ExactRegulator": ".control",
+    "simulate": ".simulation",
+    "simulate_batch": ".simulation",
+    "BatchResult": ".simulation",
+    "Imperfections": ".simulation",
+    "Result": ".simulation",
+    "Disturbance": ".simulation",
+    "TorquePulse": ".simulation",
+    "PendubotError": ".errors",
+}
+
+__all__ = [*_LAZY, "__version__"]
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from .control import ExactRegulator, SlidingModeController, SlidingModeRegulator, TSFuzzyRegulator
+    from .errors import PendubotError
+    from .model import Pendubot, PendubotParams
+    from .reference import Exosystem
+    from .simulation import (BatchResult, Disturbance, Imperfections, Result, TorquePulse,
+                             simulate, simulate_batch)
+
+
+def __getattr__(name: str) -> Any:
+    """Import the submodule that defines ``name`` and cache the value in this module."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

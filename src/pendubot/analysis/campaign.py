@@ -29,17 +29,16 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-from tqdm import tqdm
 
 from ..errors import PendubotError
 from ..io import atomic_write_text, prepare_out_dir, write_csv, write_json
 from ..model import PARAM_FIELDS, PendubotParams
+from ..progress import Progress, as_progress
 from ..simulation.pack import LANES
 from .scenario import Scenario, SuccessCriteria
 
@@ -262,7 +261,7 @@ def _connect(scheduler: str, timeout: float):
 
 
 def run_montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, *, resume: bool = False,
-                   scheduler: str | None = None, progress: bool = True,
+                   scheduler: str | None = None, progress: Progress | bool | None = None,
                    connect_timeout: float = 5.0,
                    on_chunk: Callable[[int], None] | None = None) -> dict[str, Any]:
     """Run (or resume) a campaign into ``out``; returns the summary.
@@ -278,8 +277,9 @@ def run_montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, *, resume: bool
     scheduler : str, optional
         Address of a Dask distributed scheduler (``tcp://host:8786``); chunks run there.
         Without it, chunks run in this process on all local cores.
-    progress : bool
-        Show a progress bar with an ETA on stderr.
+    progress : Progress or bool, optional
+        Where to report the runs (a bar with the time left); None or False (default) reports
+        nothing, True reports on stderr.
     connect_timeout : float
         Seconds to wait for the scheduler before giving up with a clear error.
     on_chunk : callable, optional
@@ -291,7 +291,7 @@ def run_montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, *, resume: bool
     # Connect first: an unreachable scheduler must leave the directory untouched.
     client = _connect(scheduler, connect_timeout) if scheduler is not None else None
     try:
-        return _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk)
+        return _run(spec, spec_dict, out, meta, resume, client, as_progress(progress), on_chunk)
     finally:
         if client is not None:
             client.close()
@@ -328,8 +328,12 @@ def _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk) -> dict
             if data is not None:
                 chunks[k] = data
     pending = [k for k in range(spec.n_chunks) if k not in chunks]
-    bar = tqdm(total=spec.runs, initial=sum(len(v) for v in chunks.values()), unit="run",
-               desc="montecarlo", file=sys.stderr, dynamic_ncols=True, disable=not progress)
+    done = sum(len(v) for v in chunks.values())
+    progress.note(f"montecarlo: {spec.runs} runs of {spec.controller} ({spec.scenario.duration:g} s "
+                  f"at dt = {spec.scenario.dt:g} s) in {spec.n_chunks} chunks of up to "
+                  f"{spec.chunk_size}" + (f", {done} done before" if done else "")
+                  + ("" if client is None else ", on the Dask cluster"))
+    bar = progress.bar(spec.runs, "montecarlo", initial=done)
 
     def store(k: int, rows: np.ndarray) -> None:
         write_csv(_chunk_path(out, k), RUN_COLUMNS, rows)

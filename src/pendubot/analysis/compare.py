@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from ..model import Pendubot, PendubotParams
+from ..progress import Progress, as_progress
 from ..simulation import Result
 from .scenario import Scenario
 
@@ -75,7 +76,8 @@ class Comparison:
 def compare_controllers(controllers: Sequence[str] | None = None, *,
                         scenarios: Sequence[str] = COMPARISON_SCENARIOS,
                         base: Scenario | None = None, nominal: PendubotParams | None = None,
-                        record_every: int = 100) -> Comparison:
+                        record_every: int = 100,
+                        progress: Progress | bool | None = None) -> Comparison:
     """Run every controller on every scenario of the module docstring.
 
     Parameters
@@ -90,6 +92,8 @@ def compare_controllers(controllers: Sequence[str] | None = None, *,
         Design model (Table 1).
     record_every : int
         Trajectory decimation for the figures.
+    progress : Progress or bool, optional
+        A bar over the runs (:func:`pendubot.progress.as_progress`); silent by default.
     """
     from ..control.registry import CONTROLLERS, make_controller
     from ..errors import PendubotError
@@ -103,14 +107,18 @@ def compare_controllers(controllers: Sequence[str] | None = None, *,
     nominal = PendubotParams() if nominal is None else nominal
     results: dict[tuple[str, str], Result] = {}
     errors: dict[str, str] = {}
-    for c in names:
-        try:
-            design = make_controller(c, Pendubot(nominal), base.reference())
-        except PendubotError as exc:
-            errors[c] = str(exc)
-            continue
-        for s in scenarios:
-            params, sc = _plant_and_scenario(s, base, nominal)
-            results[s, c] = sc.run(Pendubot(params), design, record_every=record_every)
+    with as_progress(progress).bar(len(names) * len(scenarios), "compare") as bar:
+        for c in names:
+            try:
+                design = make_controller(c, Pendubot(nominal), base.reference())
+            except PendubotError as exc:
+                errors[c] = str(exc)
+                bar.update(len(scenarios))
+                continue
+            for s in scenarios:
+                bar.set_postfix_str(f"{c}, {s}")
+                params, sc = _plant_and_scenario(s, base, nominal)
+                results[s, c] = sc.run(Pendubot(params), design, record_every=record_every)
+                bar.update(1)
     return Comparison(tuple(c for c in names if c not in errors), tuple(scenarios), results,
                       errors)

@@ -6,18 +6,26 @@ import argparse
 from pathlib import Path
 from typing import Sequence
 
-from ..control import CONTROLLERS
-from ..io import prepare_out_dir
-from .options import add_scenario_options, params_from_file, scenario_from_args
+from ..progress import Progress
 
 __all__ = ["add_commands"]
 
 
 def add_commands(sub) -> None:
-    """Add ``analyze`` and ``compare`` to the sub-parsers ``sub``."""
-    an = sub.add_parser("analyze", help="linear analysis at the operating points: "
-                        "controllability, transmission zeros tau -> q2, zero dynamics, and what "
-                        "they mean for a controller")
+    """Add ``analyze`` and ``compare`` to the sub-parsers ``sub`` (their arguments when used:
+    :func:`pendubot.cli.main.add_command`)."""
+    from .main import add_command
+
+    add_command(sub, "analyze", "linear analysis at the operating points: controllability, "
+                "transmission zeros tau -> q2, zero dynamics, and what they mean for a "
+                "controller", _add_analyze)
+    add_command(sub, "compare", "every controller on the same scenarios (nominal, disturbed, "
+                "10 %% model mismatch, torque limit): table and figures", _add_compare)
+
+
+def _add_analyze(an: argparse.ArgumentParser) -> None:
+    from ..control import CONTROLLERS
+
     an.add_argument("--controller", choices=list(CONTROLLERS), default="smc",
                     help="controller whose closed loop is simulated to show q1 and q1 + q2 "
                          "(default %(default)s)")
@@ -31,8 +39,11 @@ def add_commands(sub) -> None:
                     help="also write analysis.md, analysis.json and internal_dynamics.png")
     an.set_defaults(run=_cmd_analyze)
 
-    cp = sub.add_parser("compare", help="every controller on the same scenarios (nominal, "
-                        "disturbed, 10 %% model mismatch, torque limit): table and figures")
+
+def _add_compare(cp: argparse.ArgumentParser) -> None:
+    from ..control import CONTROLLERS
+    from .options import add_scenario_options
+
     cp.add_argument("--controllers", default=",".join(CONTROLLERS), metavar="NAMES",
                     help="comma-separated controller names (default %(default)s)")
     cp.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
@@ -42,8 +53,10 @@ def add_commands(sub) -> None:
     cp.set_defaults(run=_cmd_compare)
 
 
-def _cmd_analyze(args: argparse.Namespace, argv: Sequence[str]) -> int:
+def _cmd_analyze(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
+    from ..io import prepare_out_dir
     from ..report.analysis import analyze
+    from .options import params_from_file
 
     if args.out is not None:
         prepare_out_dir(args.out)
@@ -53,9 +66,12 @@ def _cmd_analyze(args: argparse.Namespace, argv: Sequence[str]) -> int:
     return 0
 
 
-def _cmd_compare(args: argparse.Namespace, argv: Sequence[str]) -> int:
+def _cmd_compare(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
+    from ..control import CONTROLLERS
     from ..errors import PendubotError
+    from ..io import prepare_out_dir
     from ..report.compare import compare, comparison_markdown
+    from .options import params_from_file, scenario_from_args
 
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     bad = [c for c in names if c not in CONTROLLERS]
@@ -64,7 +80,8 @@ def _cmd_compare(args: argparse.Namespace, argv: Sequence[str]) -> int:
                             f"{', '.join(CONTROLLERS)}")
     base = scenario_from_args(args)
     prepare_out_dir(args.out)
-    cmp = compare(args.out, controllers=names, base=base, nominal=params_from_file(args.params))
+    cmp = compare(args.out, controllers=names, base=base, nominal=params_from_file(args.params),
+                  progress=progress)
     print(comparison_markdown(cmp))
     print(f"wrote {Path(args.out) / 'compare.md'}, compare.json and figures")
     return 0

@@ -8,15 +8,15 @@
 from __future__ import annotations
 
 import argparse
+import functools
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
-from ..analysis.campaign import DEFAULT_CHUNK_SIZE, DISTRIBUTIONS, VARIED_DEFAULT, MonteCarloSpec
-from ..analysis.scenario import SuccessCriteria
-from ..control import CONTROLLERS
 from ..errors import PendubotError, require_positive
-from ..io import prepare_out_dir
-from .options import add_scenario_options, params_from_file, scenario_from_args
+from ..progress import Progress
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..analysis.scenario import SuccessCriteria
 
 __all__ = ["add_commands", "parse_spread"]
 
@@ -33,6 +33,8 @@ def parse_spread(text: str) -> float:
 
 
 def _add_criteria(p: argparse.ArgumentParser) -> None:
+    from ..analysis.scenario import SuccessCriteria
+
     d = SuccessCriteria()
     g = p.add_argument_group("success criteria")
     g.add_argument("--max-error", type=float, default=d.max_error, metavar="RAD",
@@ -44,6 +46,8 @@ def _add_criteria(p: argparse.ArgumentParser) -> None:
 
 
 def _criteria(args: argparse.Namespace) -> SuccessCriteria:
+    from ..analysis.scenario import SuccessCriteria
+
     parts = str(args.q1_band).split(",")
     try:
         lo, hi = (float(v) for v in parts)
@@ -55,9 +59,22 @@ def _criteria(args: argparse.Namespace) -> SuccessCriteria:
 
 
 def add_commands(sub, positive_int) -> None:
-    """Add ``montecarlo`` and ``robustness`` to the sub-parsers ``sub``."""
-    mc = sub.add_parser("montecarlo", help="Monte Carlo campaign over drawn plant parameters "
-                        "(chunked, resumable, local cores or a Dask cluster)")
+    """Add ``montecarlo`` and ``robustness`` to the sub-parsers ``sub`` (their arguments when
+    used: :func:`pendubot.cli.main.add_command`)."""
+    from .main import add_command
+
+    add_command(sub, "montecarlo", "Monte Carlo campaign over drawn plant parameters (chunked, "
+                "resumable, local cores or a Dask cluster)",
+                functools.partial(_add_montecarlo, positive_int=positive_int))
+    add_command(sub, "robustness", "robustness benchmark: parameters +-25 %%, noise, lag, delay, "
+                "perturbations; score per category", _add_robustness)
+
+
+def _add_montecarlo(mc: argparse.ArgumentParser, positive_int) -> None:
+    from ..analysis.campaign import DEFAULT_CHUNK_SIZE, DISTRIBUTIONS, VARIED_DEFAULT
+    from ..control import CONTROLLERS
+    from .options import add_scenario_options
+
     mc.add_argument("--controller", required=True, choices=list(CONTROLLERS))
     mc.add_argument("--runs", type=positive_int, required=True, metavar="N")
     mc.add_argument("--spread", default="10%", metavar="P",
@@ -81,14 +98,18 @@ def add_commands(sub, positive_int) -> None:
                          "machine's cores)")
     mc.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
                     help="seconds to wait for the scheduler (default %(default)g)")
-    mc.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mc.add_argument("--no-progress", dest="quiet", action="store_true",
+                    default=argparse.SUPPRESS, help="the same as --quiet")
     add_scenario_options(mc, seed=False)
     _add_criteria(mc)
     mc.add_argument("--out", required=True, type=Path, metavar="DIR")
     mc.set_defaults(run=_cmd_montecarlo)
 
-    rb = sub.add_parser("robustness", help="robustness benchmark: parameters +-25 %%, noise, "
-                        "lag, delay, perturbations; score per category")
+
+def _add_robustness(rb: argparse.ArgumentParser) -> None:
+    from ..control import CONTROLLERS
+    from .options import add_scenario_options
+
     rb.add_argument("--controller", required=True, choices=list(CONTROLLERS) + ["all"],
                     help="controller to score, or 'all'")
     rb.add_argument("--seed", type=int, default=0, metavar="S")
@@ -98,8 +119,11 @@ def add_commands(sub, positive_int) -> None:
     rb.set_defaults(run=_cmd_robustness)
 
 
-def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str]) -> int:
+def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
+    from ..analysis.campaign import MonteCarloSpec
+    from ..io import prepare_out_dir
     from ..report.campaigns import montecarlo
+    from .options import params_from_file, scenario_from_args
 
     if args.plant_params is not None:
         raise PendubotError("montecarlo draws the plant parameters itself; use --params for the "
@@ -113,7 +137,7 @@ def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str]) -> int:
         chunk_size=args.chunk_size, nominal=params_from_file(args.params))
     prepare_out_dir(args.out)
     s = montecarlo(spec, args.out, resume=args.resume, scheduler=args.scheduler,
-                   progress=not args.no_progress, connect_timeout=args.connect_timeout)
+                   progress=progress, connect_timeout=args.connect_timeout)
     p = s["percentiles"]["mean_abs_error"]
     print(f"{spec.controller}: {s['runs']} runs, success rate {s['success_rate'] * 100:.1f} %, "
           f"{s['diverged']} diverged")
@@ -123,8 +147,11 @@ def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str]) -> int:
     return 0
 
 
-def _cmd_robustness(args: argparse.Namespace, argv: Sequence[str]) -> int:
+def _cmd_robustness(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
+    from ..control import CONTROLLERS
+    from ..io import prepare_out_dir
     from ..report.campaigns import robustness, robustness_markdown
+    from .options import scenario_from_args
 
     if args.plant_params is not None:
         raise PendubotError("robustness varies the plant itself; --plant-params does not apply")
@@ -132,7 +159,8 @@ def _cmd_robustness(args: argparse.Namespace, argv: Sequence[str]) -> int:
     scenario = scenario_from_args(args)
     criteria = _criteria(args)
     prepare_out_dir(args.out)
-    results = robustness(names, args.out, scenario=scenario, criteria=criteria, seed=args.seed)
+    results = robustness(names, args.out, scenario=scenario, criteria=criteria, seed=args.seed,
+                         progress=progress)
     print(robustness_markdown(results))
     print(f"wrote {Path(args.out) / 'robustness.csv'}, robustness.json, robustness.md and figures")
     return 0

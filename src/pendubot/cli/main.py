@@ -18,6 +18,11 @@ Controller names come from :data:`pendubot.control.CONTROLLERS`, switching funct
 :data:`pendubot.control.SWITCHING`, integrators from the simulator and defaults from
 :data:`pendubot.simulation.DEFAULTS`: nothing is listed twice.
 
+Progress (what is compiled or run, bars with the time left) goes to stderr unless ``--quiet``
+(:class:`pendubot.progress.Progress`); results and summaries go to stdout.  Building the parser
+imports nothing heavy: each command's arguments are added, and its modules imported, when it
+is used, so ``pendubot --help`` and ``--version`` start as fast as Python does.
+
 Exit status: 0 success (a run that diverged is a result, not an error: see ``status``),
 2 bad input (one line ``pendubot: error: ...`` on stderr, no result files written),
 1 a command that is not available in this installation, 130 interrupted.
@@ -27,25 +32,23 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 import inspect
 import re
 import shlex
 import sys
 from pathlib import Path
-from typing import Any, Sequence
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from .. import __version__
-from ..control import CONTROLLERS, SWITCHING, ControllerDesign, make_controller
 from ..errors import PendubotError, require_positive
-from ..io import prepare_out_dir, result_dir, write_csv, write_json
-from ..model import Pendubot
-from ..reference import Exosystem
-from ..simulation import DEFAULTS, Result, simulate, step_count
-from .analysis import add_commands as add_analysis_commands
-from .campaign import add_commands as add_campaign_commands
-from .options import add_scenario_options, params_from_file, scenario_from_args
+from ..progress import Progress
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..control import ControllerDesign
+    from ..model import Pendubot
+    from ..reference import Exosystem
+    from ..simulation import Result
 
 __all__ = ["main", "build_parser", "EXIT_OK", "EXIT_USAGE", "EXIT_UNAVAILABLE", "EXIT_INTERRUPTED"]
 
@@ -71,16 +74,58 @@ class _Unavailable(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    """ArgumentParser whose usage errors are exceptions, so that :func:`main` prints one line."""
+    """ArgumentParser whose usage errors are exceptions, so that :func:`main` prints one line.
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
+    A sub-command's parser is built with ``populate``, the function that adds its arguments;
+    it runs when that parser is first used (parsing, help, usage), so that ``pendubot --help``,
+    ``--version`` and every other command import only what they need.
+    """
+
+    def __init__(self, *args: Any, populate: Callable[[argparse.ArgumentParser], None] | None
+                 = None, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
+        self._populate = populate
         # No option of this tool starts with a digit, so "-1e-4" or "-0.5,0,0,0" is a value
         # (argparse alone accepts only "-1" and "-1.5" as negative numbers).
         self._negative_number_matcher = re.compile(r"^-\.?\d")
 
+    def populated(self) -> "_Parser":
+        """This parser with its arguments added (idempotent)."""
+        populate, self._populate = self._populate, None
+        if populate is not None:
+            populate(self)
+        return self
+
+    def parse_known_args(self, args=None, namespace=None):  # type: ignore[override]
+        return super(_Parser, self.populated()).parse_known_args(args, namespace)
+
+    def format_usage(self) -> str:
+        return super(_Parser, self.populated()).format_usage()
+
+    def format_help(self) -> str:
+        return super(_Parser, self.populated()).format_help()
+
     def error(self, message: str) -> None:  # type: ignore[override]
         raise _UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def add_command(sub: Any, name: str, help: str, populate: Callable[[argparse.ArgumentParser],
+                                                                     None]) -> None:
+    """Register the sub-command ``name`` on the sub-parsers ``sub``; ``populate(parser)`` adds
+    its arguments (and ``set_defaults(run=...)``) when the command is used, and every command
+    gets ``--quiet``."""
+
+    def full(p: argparse.ArgumentParser) -> None:
+        populate(p)
+        p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                       help="print no progress on stderr (errors still are)")
+
+    sub.add_parser(name, help=help, populate=full)
+
+
+def _progress(args: argparse.Namespace) -> Progress:
+    """Progress on stderr, unless ``--quiet``."""
+    return Progress.silent() if getattr(args, "quiet", False) else Progress(sys.stderr)
 
 
 # -- argument types ---------------------------------------------------------------------------
@@ -99,10 +144,14 @@ def _positive_int(text: str) -> int:
 # -- parser -----------------------------------------------------------------------------------
 
 def _controller_help() -> str:
+    from ..control import CONTROLLERS
+
     return "; ".join(f"{name}: {spec.summary}" for name, spec in CONTROLLERS.items())
 
 
 def _add_model_options(p: argparse.ArgumentParser) -> None:
+    from ..control import CONTROLLERS, SWITCHING
+
     g = p.add_argument_group("controller, plant and reference")
     g.add_argument("--controller", required=True, choices=list(CONTROLLERS),
                    help=_controller_help())
@@ -122,15 +171,10 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
                         "keep Table 1 values")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``pendubot`` command."""
-    parser = _Parser(prog=PROG, description="The Pendubot and its tracking controllers "
-                     "(LACCEI 2021 paper, with the corrections of corrections.md).")
-    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+def _add_simulate(sim: argparse.ArgumentParser) -> None:
+    from ..simulation import DEFAULTS
+    from .options import add_scenario_options
 
-    sim = sub.add_parser("simulate", help="simulate one closed loop and write its trajectory "
-                         "and metrics")
     _add_model_options(sim)
     add_scenario_options(sim)
     g = sim.add_argument_group("output")
@@ -141,12 +185,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"output directory for {TRAJECTORY_FILE} and {METRICS_FILE}")
     sim.set_defaults(run=_cmd_simulate)
 
-    des = sub.add_parser("design", help="print a controller design (rules, gains, A1/A2 checks)")
+
+def _add_design(des: argparse.ArgumentParser) -> None:
     _add_model_options(des)
     des.set_defaults(run=_cmd_design)
 
-    rep = sub.add_parser("reproduce", help="reproduce the paper's section IV (figures, metrics, "
-                         "report) into DIR")
+
+def _add_reproduce(rep: argparse.ArgumentParser) -> None:
     rep.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory")
     rep.add_argument("--duration", type=float, default=None, metavar="S",
                      help="length of each run [s] (default: reproduce's)")
@@ -154,6 +199,28 @@ def build_parser() -> argparse.ArgumentParser:
                      help="integration step [s] (default: reproduce's)")
     rep.set_defaults(run=_cmd_reproduce)
 
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``pendubot`` command.
+
+    Each sub-command's arguments are added when that sub-command is parsed or its help is
+    shown (:class:`_Parser`), so building the parser imports nothing heavy.
+    """
+    from .analysis import add_commands as add_analysis_commands
+    from .campaign import add_commands as add_campaign_commands
+
+    parser = _Parser(prog=PROG, description="The Pendubot and its tracking controllers "
+                     "(LACCEI 2021 paper, with the corrections of corrections.md).")
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="print no progress on stderr (errors still are)")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    add_command(sub, "simulate", "simulate one closed loop and write its trajectory and "
+                "metrics", _add_simulate)
+    add_command(sub, "design", "print a controller design (rules, gains, A1/A2 checks)",
+                _add_design)
+    add_command(sub, "reproduce", "reproduce the paper's section IV (figures, metrics, report) "
+                "into DIR", _add_reproduce)
     add_campaign_commands(sub, _positive_int)
     add_analysis_commands(sub)
     return parser
@@ -161,13 +228,37 @@ def build_parser() -> argparse.ArgumentParser:
 
 # -- building blocks (each a thin call into the package) --------------------------------------
 
+#: Names the commands take from the heavy layers, imported on first use (PEP 562) and looked
+#: up through this module (:func:`_lazy`), so that a test can replace one.
+_LAZY = {"simulate": "..simulation"}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __package__), name)
+    globals()[name] = value
+    return value
+
+
+def _lazy(name: str) -> Any:
+    """``name`` of :data:`_LAZY` as this module holds it now."""
+    return getattr(sys.modules[__name__], name)
+
+
 def _plant(args: argparse.Namespace) -> Pendubot:
     """The design model (``--params``, Table 1 by default)."""
+    from ..model import Pendubot
+    from .options import params_from_file
+
     return Pendubot(params_from_file(args.params))
 
 
 def _reference(args: argparse.Namespace) -> tuple[Exosystem, dict[str, Any]]:
     """The sine reference and its effective settings (defaults read from ``Exosystem.sine``)."""
+    from ..reference import Exosystem
+
     given = {k: v for k, v in (("amplitude", args.amplitude), ("omega", args.omega))
              if v is not None}
     ref = Exosystem.sine(**given)
@@ -181,11 +272,15 @@ def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _design(args: argparse.Namespace, plant: Pendubot, reference: Exosystem) -> ControllerDesign:
+    from ..control import make_controller
+
     return make_controller(args.controller, plant, reference, **_controller_options(args))
 
 
 def _design_settings(design: ControllerDesign) -> dict[str, Any]:
     """The design's scalar and small-array fields (for metrics.json)."""
+    import numpy as np
+
     out: dict[str, Any] = {}
     if not dataclasses.is_dataclass(design):
         return out
@@ -202,7 +297,11 @@ def _design_settings(design: ControllerDesign) -> dict[str, Any]:
 
 # -- commands ---------------------------------------------------------------------------------
 
-def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str]) -> int:
+def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
+    from ..io import prepare_out_dir, result_dir, write_csv, write_json
+    from ..model import Pendubot
+    from .options import params_from_file, scenario_from_args
+
     # Validate everything before running and before touching the output directory.
     design_plant = _plant(args)
     plant = design_plant if args.plant_params is None else Pendubot(
@@ -212,7 +311,7 @@ def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str]) -> int:
     design = _design(args, design_plant, reference)
     prepare_out_dir(args.out)
 
-    res = simulate(plant, design, record_every=args.record_every,
+    res = _lazy("simulate")(plant, design, record_every=args.record_every,
                    **scenario.simulate_kwargs())
     table = res.table()
     if table.shape[1] != len(TRAJECTORY_COLUMNS):  # pragma: no cover - a bug, not bad input
@@ -268,14 +367,17 @@ def _summary(args: argparse.Namespace, res: Result) -> str:
     return "\n".join(lines)
 
 
-def _cmd_design(args: argparse.Namespace, argv: Sequence[str]) -> int:
+def _cmd_design(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
     plant = _plant(args)
     reference, _ = _reference(args)
     print(_design(args, plant, reference).describe())
     return EXIT_OK
 
 
-def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str]) -> int:
+def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
+    from ..io import prepare_out_dir
+    from ..simulation import step_count
+
     options = {k: v for k, v in (("duration", args.duration), ("dt", args.dt)) if v is not None}
     for name, value in options.items():
         require_positive(name, value)
@@ -291,7 +393,9 @@ def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str]) -> int:
         bound.apply_defaults()
         step_count(bound.arguments["duration"], bound.arguments["dt"])
     prepare_out_dir(args.out)
-    path = reproduce(args.out, **options)
+    # A report layer without progress reporting (a substitute one) still runs.
+    extra = {"progress": progress} if "progress" in inspect.signature(reproduce).parameters else {}
+    path = reproduce(args.out, **options, **extra)
     print(f"wrote {path}")
     return EXIT_OK
 
@@ -324,7 +428,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version
             return _exit_code(exc)
-        return args.run(args, argv)
+        progress = _progress(args)
+        with progress.compiles():
+            return args.run(args, argv, progress)
     except (_UsageError, PendubotError) as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE

@@ -12,12 +12,13 @@
 from __future__ import annotations
 
 from ..analysis.compare import compare_controllers
-from ..analysis.robustness import CATEGORIES, run_robustness
+from ..analysis.robustness import CATEGORIES
 from ..analysis.scenario import Scenario, SuccessCriteria
 from ..control.registry import CONTROLLERS
 from ..plots.robustness import scores_figure
+from ..progress import Progress, as_progress
 from .analysis import analysis_section
-from .campaigns import robustness_markdown
+from .campaigns import robustness_markdown, run_robustness_all
 from .compare import comparison_section
 from .reproduce import ReportSection
 
@@ -76,13 +77,16 @@ def _pick(cmp, results) -> ReportSection:
     return ReportSection("Which controller to pick", body)
 
 
-def beyond_sections(*, duration: float = 20.0, dt: float = 5e-5,
-                    seed: int = 0) -> list[ReportSection]:
-    """All four sections, on the scenario ``duration`` / ``dt`` of the paper's reference."""
+def beyond_sections(*, duration: float = 20.0, dt: float = 5e-5, seed: int = 0,
+                    progress: Progress | bool | None = None) -> list[ReportSection]:
+    """All four sections, on the scenario ``duration`` / ``dt`` of the paper's reference;
+    ``progress`` reports each (:func:`pendubot.progress.as_progress`; silent by default)."""
+    progress = as_progress(progress)
     scenario = Scenario(duration=duration, dt=dt)
     criteria = SuccessCriteria()
-    cmp = compare_controllers(base=scenario)
-    results = [run_robustness(c, scenario=scenario, criteria=criteria, seed=seed,
-                              categories=CATEGORIES) for c in cmp.controllers]
+    cmp = compare_controllers(base=scenario, progress=progress)
+    results = run_robustness_all(cmp.controllers, scenario, criteria, seed, progress,
+                                 categories=CATEGORIES)
+    progress.note("reproduce: internal dynamics of the paper's sliding mode")
     return [analysis_section(duration=duration, dt=dt), comparison_section(cmp),
             robustness_section(results, scenario, criteria), _pick(cmp, results)]

@@ -22,13 +22,18 @@ from ..io import atomic_write_text, result_dir, write_json
 from ..plots.campaign import save_histograms
 from ..plots.figures import save_figure
 from ..plots.robustness import robustness_figure, scores_figure
+from ..progress import Progress, as_progress
 
-__all__ = ["montecarlo", "robustness", "robustness_markdown"]
+__all__ = ["montecarlo", "robustness", "robustness_markdown", "run_robustness_all"]
 
 
-def montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, **options: Any) -> dict[str, Any]:
-    """:func:`pendubot.analysis.campaign.run_montecarlo`, then ``histograms.png``."""
-    summary = run_montecarlo(spec, out, **options)
+def montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, *,
+               progress: Progress | bool | None = None, **options: Any) -> dict[str, Any]:
+    """:func:`pendubot.analysis.campaign.run_montecarlo`, then ``histograms.png``; ``progress``
+    as there."""
+    progress = as_progress(progress)
+    summary = run_montecarlo(spec, out, progress=progress, **options)
+    progress.note("montecarlo: drawing histograms.png")
     rows = np.loadtxt(Path(out) / "runs.csv", delimiter=",", skiprows=1, ndmin=2)
     save_histograms(rows, RUN_COLUMNS, Path(out) / "histograms.png",
                     title=f"{spec.controller}: {spec.runs} runs, spread {spec.spread * 100:g} % "
@@ -59,15 +64,17 @@ def robustness_markdown(results: Sequence[RobustnessResult]) -> str:
 
 def robustness(controllers: Sequence[str], out: str | os.PathLike, *,
                scenario: Scenario | None = None, criteria: SuccessCriteria | None = None,
-               seed: int = 0, **options: Any) -> list[RobustnessResult]:
+               seed: int = 0, progress: Progress | bool | None = None,
+               **options: Any) -> list[RobustnessResult]:
     """Run the benchmark for each controller and write, atomically, into ``out``:
     ``robustness.csv`` (every run), ``robustness.json`` (scores and settings),
     ``robustness.md`` (the score table), ``robustness_<name>.png`` per controller and, for more
-    than one, ``robustness_scores.png``."""
+    than one, ``robustness_scores.png``.  ``progress``: a bar over the controllers
+    (:func:`pendubot.progress.as_progress`; silent by default)."""
     scenario = Scenario() if scenario is None else scenario
     criteria = SuccessCriteria() if criteria is None else criteria
-    results = [run_robustness(c, scenario=scenario, criteria=criteria, seed=seed, **options)
-               for c in controllers]
+    results = run_robustness_all(controllers, scenario, criteria, seed, as_progress(progress),
+                                 **options)
     rows = [{"controller": r.controller, **row} for r in results for row in r.table()]
     with result_dir(out) as stage:
         atomic_write_text(stage / "robustness.csv", _csv(rows))
@@ -79,4 +86,18 @@ def robustness(controllers: Sequence[str], out: str | os.PathLike, *,
             save_figure(robustness_figure(r), stage / f"robustness_{r.controller}.png")
         if len(results) > 1:
             save_figure(scores_figure(results), stage / "robustness_scores.png")
+    return results
+
+
+def run_robustness_all(controllers: Sequence[str], scenario: Scenario,
+                       criteria: SuccessCriteria, seed: int, progress: Progress,
+                       **options: Any) -> list[RobustnessResult]:
+    """:func:`pendubot.analysis.robustness.run_robustness` for each controller, with a bar."""
+    results = []
+    with progress.bar(len(controllers), "robustness", unit="controller") as bar:
+        for c in controllers:
+            bar.set_postfix_str(c)
+            results.append(run_robustness(c, scenario=scenario, criteria=criteria, seed=seed,
+                                          **options))
+            bar.update(1)
     return results

@@ -11,6 +11,7 @@ from ..analysis.scenario import SuccessCriteria
 from ..io import atomic_write_text, result_dir, write_json
 from ..plots.compare import comparison_figure
 from ..plots.figures import save_figure
+from ..progress import as_progress
 from .reproduce import ReportSection, format_metric
 
 __all__ = ["comparison_markdown", "comparison_section", "write_comparison", "compare"]
@@ -89,7 +90,9 @@ def write_comparison(cmp: Comparison, out: str | os.PathLike) -> None:
 
 
 def compare(out: str | os.PathLike, **options: Any) -> Comparison:
-    """:func:`pendubot.analysis.compare.compare_controllers` then :func:`write_comparison`."""
+    """:func:`pendubot.analysis.compare.compare_controllers` (``progress`` too) then
+    :func:`write_comparison`."""
     cmp = compare_controllers(**options)
+    as_progress(options.get("progress")).note("compare: drawing the figures")
     write_comparison(cmp, out)
     return cmp

@@ -36,6 +36,7 @@ from ..errors import PendubotError
 from ..io import atomic_write_text, result_dir, write_json
 from ..model import Pendubot
 from ..plots import figures as _fig
+from ..progress import Progress, as_progress
 from ..simulation import DEFAULTS, Disturbance, Result, simulate
 
 __all__ = [
@@ -128,6 +129,7 @@ SectionSource = Union[ReportSection, Callable[[Mapping[str, Run]], ReportSection
 def run_section_iv(*, duration: float = 20.0, dt: float = 5e-5, method: str = "euler",
                    record_every: int = 1, max_speed: float = DEFAULTS["max_speed"],
                    plant: Pendubot | None = None, disturbance: Disturbance | None = None,
+                   progress: Progress | bool | None = None,
                    ) -> tuple[dict[str, Run], TSFuzzyRegulator, SlidingModeController]:
     """Run the four closed loops of section IV.
 
@@ -148,6 +150,8 @@ def run_section_iv(*, duration: float = 20.0, dt: float = 5e-5, method: str = "e
         Plant and design model (Table 1 when omitted).
     disturbance : Disturbance, optional
         Pulses of the disturbed runs (:meth:`Disturbance.paper` when omitted).
+    progress : Progress or bool, optional
+        A bar over the four runs (:func:`pendubot.progress.as_progress`); silent by default.
 
     Returns
     -------
@@ -161,14 +165,17 @@ def run_section_iv(*, duration: float = 20.0, dt: float = 5e-5, method: str = "e
     ts = TSFuzzyRegulator.paper(plant)
     smc = SlidingModeController.paper(plant)
     runs: dict[str, Run] = {}
-    for key in RUN_KEYS:
-        name, kind = key.split("_")
-        design = ts if name == "ts" else smc
-        disturbed = kind == "disturbed"
-        res = simulate(plant, design, duration=duration, dt=dt, method=method,
-                       disturbance=disturbance if disturbed else None,
-                       record_every=record_every, max_speed=max_speed)
-        runs[key] = Run(key, name, disturbed, res)
+    with as_progress(progress).bar(len(RUN_KEYS), "section IV") as bar:
+        for key in RUN_KEYS:
+            bar.set_postfix_str(key)
+            name, kind = key.split("_")
+            design = ts if name == "ts" else smc
+            disturbed = kind == "disturbed"
+            res = simulate(plant, design, duration=duration, dt=dt, method=method,
+                           disturbance=disturbance if disturbed else None,
+                           record_every=record_every, max_speed=max_speed)
+            runs[key] = Run(key, name, disturbed, res)
+            bar.update(1)
     return runs, ts, smc
 
 
@@ -535,7 +542,8 @@ def _metrics_document(runs: Mapping[str, Run]) -> dict:
 def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float = 5e-5,
               method: str = "euler", record_every: int = 1,
               max_speed: float = DEFAULTS["max_speed"], disturbance: Disturbance | None = None,
-              extra_sections: Sequence[SectionSource] = (), beyond: bool = True) -> Path:
+              extra_sections: Sequence[SectionSource] = (), beyond: bool = True,
+              progress: Progress | bool | None = None) -> Path:
     """Run section IV and write its figures, ``metrics.json`` and ``report.md`` into ``out_dir``.
 
     Parameters
@@ -561,6 +569,9 @@ def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float =
         Append what the paper does not show (:func:`pendubot.report.beyond.beyond_sections`:
         internal dynamics, every controller compared, robustness scores, which to pick), on
         the same ``duration`` and ``dt``.
+    progress : Progress or bool, optional
+        Where to report each stage, with bars over the runs and the figures
+        (:func:`pendubot.progress.as_progress`); silent by default.
 
     Returns
     -------
@@ -569,21 +580,26 @@ def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float =
     """
     if Path(out_dir).exists() and not Path(out_dir).is_dir():  # fail before the runs
         raise PendubotError(f"output path {out_dir} exists and is not a directory")
+    progress = as_progress(progress)
+    progress.note(f"reproduce: section IV of the paper, 4 runs of {duration:g} s at dt = {dt:g} s"
+                  + (", then what the paper leaves unshown" if beyond else ""))
     runs, ts, smc = run_section_iv(duration=duration, dt=dt, method=method,
                                    record_every=record_every, max_speed=max_speed,
-                                   disturbance=disturbance)
+                                   disturbance=disturbance, progress=progress)
     if beyond:
         from .beyond import beyond_sections
 
-        extra_sections = tuple(extra_sections) + tuple(beyond_sections(duration=duration, dt=dt))
+        extra_sections = tuple(extra_sections) + tuple(beyond_sections(duration=duration, dt=dt,
+                                                                       progress=progress))
     text, sections = render_report(runs, ts, smc, extra_sections)
-    figures = build_figures(runs, ts)
-    with result_dir(out_dir) as stage:
-        for name, fig in figures.items():
+    figures = list(build_figures(runs, ts).items())
+    figures += [item for sec in sections for item in sec.figures]
+    with result_dir(out_dir) as stage, progress.bar(len(figures), "figures",
+                                                    unit="figure") as bar:
+        for name, fig in figures:
+            bar.set_postfix_str(name)
             _fig.save_figure(fig, stage / name)
-        for sec in sections:
-            for name, fig in sec.figures:
-                _fig.save_figure(fig, stage / name)
+            bar.update(1)
         write_json(stage / "metrics.json", _metrics_document(runs))
         atomic_write_text(stage / "report.md", text)
     return Path(out_dir) / "report.md"

@@ -1,0 +1,134 @@
+"""Progress on stderr (and ``--quiet``), compile reports, and the lazy imports of the start-up."""
+
+from __future__ import annotations
+
+import io
+import json
+import subprocess
+import sys
+import textwrap
+
+import numba
+import pytest
+
+import pendubot
+from pendubot.cli.main import main
+from pendubot.progress import Progress, as_progress
+
+HEAVY = ("numba", "scipy", "control", "matplotlib")
+MC = ["montecarlo", "--controller", "ts", "--runs", "3", "--duration", "0.2", "--dt", "1e-3",
+      "--chunk-size", "2", "--seed", "1"]
+
+
+def _modules_after(code: str) -> set[str]:
+    """Top-level modules imported by a fresh interpreter running ``code``."""
+    script = textwrap.dedent(code) + textwrap.dedent("""
+        import json, sys
+        print(json.dumps(sorted({m.split(".")[0] for m in sys.modules})))
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    return set(json.loads(proc.stdout.splitlines()[-1]))
+
+
+# -- lazy imports ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("flag", ["--version", "--help"])
+def test_version_and_help_import_no_numba_scipy_control(flag):
+    loaded = _modules_after(f"""
+        import contextlib, io
+        from pendubot.cli.main import main
+        with contextlib.redirect_stdout(io.StringIO()) as out:
+            assert main([{flag!r}]) == 0
+        assert out.getvalue().strip(), "nothing printed"
+    """)
+    assert "pendubot" in loaded
+    assert not loaded & set(HEAVY), sorted(loaded & set(HEAVY))
+
+
+def test_import_pendubot_imports_no_numba_until_a_name_is_used():
+    loaded = _modules_after("import pendubot")
+    assert not loaded & set(HEAVY)
+    loaded = _modules_after("import pendubot as pb; pb.simulate")
+    assert "numba" in loaded
+
+
+def test_lazy_names_are_the_real_ones_and_listed():
+    from pendubot.simulation import simulate
+    from pendubot.control import TSFuzzyRegulator
+
+    assert pendubot.simulate is simulate
+    assert pendubot.TSFuzzyRegulator is TSFuzzyRegulator
+    for name in pendubot.__all__:
+        assert getattr(pendubot, name) is not None
+        assert name in dir(pendubot)
+    with pytest.raises(AttributeError, match="no_such_name"):
+        pendubot.no_such_name  # noqa: B018
+
+
+def test_a_subcommand_help_still_lists_its_options(capsys):
+    assert main(["montecarlo", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "--controller {ts,smc,smr,exact}" in out and "--quiet" in out and "--spread" in out
+
+
+# -- progress -------------------------------------------------------------------------------------
+
+def test_montecarlo_reports_its_runs_on_stderr(tmp_path, capsys):
+    assert main(MC + ["--out", str(tmp_path / "mc")]) == 0
+    captured = capsys.readouterr()
+    assert "montecarlo: 3 runs of ts" in captured.err
+    assert "3/3" in captured.err  # the bar at its end
+    assert "montecarlo: 3 runs" not in captured.out  # results only on stdout
+    assert "success rate" in captured.out
+
+
+@pytest.mark.parametrize("where", ["after", "before", "no-progress"])
+def test_quiet_prints_nothing_on_stderr(tmp_path, capsys, where):
+    args = {"after": MC + ["--quiet"], "before": ["--quiet"] + MC,
+            "no-progress": MC + ["--no-progress"]}[where]
+    assert main(args + ["--out", str(tmp_path / "mc")]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ""
+    assert "success rate" in captured.out
+
+
+def test_compiles_reports_a_compilation_and_not_a_compiled_call():
+    @numba.njit
+    def fresh(x):  # not cached: a first call compiles
+        return x + 1.0
+
+    stream = io.StringIO()
+    with Progress(stream).compiles():
+        fresh(1.0)
+    first = stream.getvalue().splitlines()
+    assert len(first) == 2, first
+    assert first[0].startswith("compiling ") and "fresh" in first[0]
+    assert first[1].startswith("compiled ") and "fresh" in first[1] and first[1].endswith(" s")
+    with Progress(stream).compiles():
+        fresh(2.0)  # compiled already: nothing to report
+    assert stream.getvalue().splitlines() == first
+
+
+def test_silent_progress_reports_nothing():
+    @numba.njit
+    def fresh2(x):
+        return x * 2.0
+
+    silent = Progress.silent()
+    with silent.compiles(), silent.bar(2, "x") as bar:
+        silent.note("not shown")
+        fresh2(1.0)
+        bar.update(2)
+    assert not silent.enabled
+
+
+def test_as_progress_accepts_bools_and_refuses_other_values():
+    stream = io.StringIO()
+    assert as_progress(None).enabled is False and as_progress(False).enabled is False
+    assert as_progress(True, stream).stream is stream
+    p = Progress(stream)
+    assert as_progress(p) is p
+    with pytest.raises(pendubot.PendubotError, match="progress"):
+        as_progress("yes")
