@@ -52,6 +52,7 @@ __all__ = [
     "VARIED_DEFAULT",
     "draw_run",
     "run_chunk",
+    "campaign_design",
     "run_montecarlo",
     "RUN_COLUMNS",
     "summarize",
@@ -193,17 +194,23 @@ def draw_run(spec: MonteCarloSpec, i: int) -> tuple[PendubotParams, int]:
                         "(the spread makes lc1 > l1 too likely)")
 
 
-def run_chunk(spec_dict: dict[str, Any], start: int, stop: int) -> np.ndarray:
-    """Rows of ``runs.csv`` for runs ``start .. stop-1``, shape (stop - start, len(RUN_COLUMNS)).
-
-    Takes the spec as a plain dict so that it ships to Dask workers unchanged.
-    """
+def campaign_design(spec: MonteCarloSpec):
+    """The controller design of every run: ``spec.controller`` on the nominal parameters."""
     from ..control.registry import make_controller
     from ..model import Pendubot
 
+    return make_controller(spec.controller, Pendubot(spec.nominal), spec.scenario.reference())
+
+
+def run_chunk(spec_dict: dict[str, Any], start: int, stop: int, design=None) -> np.ndarray:
+    """Rows of ``runs.csv`` for runs ``start .. stop-1``, shape (stop - start, len(RUN_COLUMNS)).
+
+    Takes the spec as a plain dict so that it ships to Dask workers unchanged; ``design``, if
+    given, is :func:`campaign_design` of that spec, computed once for the chunks of one process.
+    """
     spec = MonteCarloSpec.from_dict(spec_dict)
     sc = spec.scenario
-    design = make_controller(spec.controller, Pendubot(spec.nominal), sc.reference())
+    design = campaign_design(spec) if design is None else design
     draws = [draw_run(spec, i) for i in range(start, stop)]
     metrics = sc.run_many(design, [p for p, _ in draws], [s for _, s in draws])
     rows = np.empty((stop - start, len(RUN_COLUMNS)))
@@ -344,8 +351,9 @@ def _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk) -> dict
 
     try:
         if client is None:
+            design = campaign_design(spec) if pending else None
             for k in pending:
-                store(k, run_chunk(spec_dict, *spec.chunk_range(k)))
+                store(k, run_chunk(spec_dict, *spec.chunk_range(k), design))
         else:
             from dask.distributed import as_completed
 

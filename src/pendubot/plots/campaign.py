@@ -37,14 +37,19 @@ def histogram_figure(rows: np.ndarray, columns: Sequence[str], title: str = "") 
     """
     col = {c: j for j, c in enumerate(columns)}
     ok = rows[:, col["success"]] > 0.5
-    fig = Figure(figsize=(11, 6.5), dpi=150, layout="constrained")
+    # A fixed layout and one filled outline per stack (not one patch per bar) draw in half the
+    # time of a constrained layout of bars (benchmarks/bench_startup.py: the figure is a
+    # sizeable part of a short campaign's time).
+    fig = Figure(figsize=(11, 6.5), dpi=150)
+    fig.subplots_adjust(left=0.06, right=0.985, bottom=0.085, top=0.92, wspace=0.22, hspace=0.3)
     axes = fig.subplots(2, 3)
     for ax, (name, label) in zip(axes.ravel(), PANELS):
         v = rows[:, col[name]]
         fin = np.isfinite(v)
         data = [v[fin & ok], v[fin & ~ok]]
         if fin.any():
-            ax.hist(data, bins=30, stacked=True, color=["tab:blue", "tab:red"],
+            ax.hist(data, bins=30, stacked=True, histtype="stepfilled",
+                    color=["tab:blue", "tab:red"],
                     label=[f"success ({int(ok.sum())})", f"failure ({int((~ok).sum())})"])
         ax.set_xlabel(label)
         ax.set_ylabel("runs")
