@@ -75,12 +75,13 @@ def bench_startup(repeat: int) -> None:
     cmd = pendubot_command()
     numpy_w, numpy_c = median_of([sys.executable, "-c", "import numpy"], repeat)
     print(f"1. start-up, median of {repeat} [s] (target: <= 3x python -c 'import numpy')")
-    print(f"   {'command':<32} {'wall':>7} {'cpu':>7} {'ratio':>7}")
-    print(f"   {'python -c \"import numpy\"':<32} {numpy_w:>7.3f} {numpy_c:>7.3f} {1.0:>7.2f}")
+    print(f"   {'command':<32} {'wall':>7} {'cpu':>7} {'ratio':>7} {'cpu ratio':>9}")
+    label = 'python -c "import numpy"'
+    print(f"   {label:<32} {numpy_w:>7.3f} {numpy_c:>7.3f} {1.0:>7.2f} {1.0:>9.2f}")
     for flag in ("--help", "--version"):
         w, c = median_of(cmd + [flag], repeat)
-        print(f"   {'pendubot ' + flag:<32} {w:>7.3f} {c:>7.3f} {w / numpy_w:>7.2f}  "
-              f"{verdict(w / numpy_w, 3.0)}")
+        print(f"   {'pendubot ' + flag:<32} {w:>7.3f} {c:>7.3f} {w / numpy_w:>7.2f} "
+              f"{c / numpy_c:>9.2f}  {verdict(w / numpy_w, 3.0)}")
 
 
 # -- 2. montecarlo against a minimal loop -----------------------------------------------------------

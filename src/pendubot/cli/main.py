@@ -50,7 +50,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..reference import Exosystem
     from ..simulation import Result
 
-__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_USAGE", "EXIT_UNAVAILABLE", "EXIT_INTERRUPTED"]
+__all__ = ["main", "build_parser", "add_command", "EXIT_OK", "EXIT_USAGE", "EXIT_UNAVAILABLE", "EXIT_INTERRUPTED"]
 
 EXIT_OK = 0
 EXIT_UNAVAILABLE = 1
@@ -109,8 +109,8 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{message} (see '{self.prog} --help')")
 
 
-def add_command(sub: Any, name: str, help: str, populate: Callable[[argparse.ArgumentParser],
-                                                                     None]) -> None:
+def add_command(sub: Any, name: str, summary: str,
+                populate: Callable[[argparse.ArgumentParser], None]) -> None:
     """Register the sub-command ``name`` on the sub-parsers ``sub``; ``populate(parser)`` adds
     its arguments (and ``set_defaults(run=...)``) when the command is used, and every command
     gets ``--quiet``."""
@@ -120,7 +120,7 @@ def add_command(sub: Any, name: str, help: str, populate: Callable[[argparse.Arg
         p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
                        help="print no progress on stderr (errors still are)")
 
-    sub.add_parser(name, help=help, populate=full)
+    sub.add_parser(name, help=summary, populate=full)
 
 
 def _progress(args: argparse.Namespace) -> Progress:
