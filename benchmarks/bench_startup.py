@@ -126,8 +126,13 @@ def minimal_loop():
     compile_s = time.perf_counter() - t0
     # the loop is the paper's TS loop: its mean |e| is the package's for the same run
     e_min = loop(*args, n)
+    pb.simulate(plant, ts, duration=DT * 10, dt=DT)  # compiled or loaded before timing
+    t0 = time.perf_counter()
     e_pkg = pb.simulate(plant, ts, duration=DURATION, dt=DT, record_every=n).metrics()["mean_abs_error"]
+    t_pkg = time.perf_counter() - t0
     assert abs(e_min - e_pkg) < 1e-9 * max(1.0, e_pkg), (e_min, e_pkg)
+    print(f"   (the package's single TS run now: {t_pkg / n * 1e9:.1f} ns/step; README: 47-49 on "
+          "a quiet machine)")
     return loop, args, n, compile_s
 
 
@@ -136,22 +141,19 @@ def bench_montecarlo(repeat: int, runs: int) -> None:
 
     loop, args, n, compile_s = minimal_loop()
     numba.set_num_threads(1)
-    serial = []
-    cpu0 = time.process_time()
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(runs):
-            loop(*args, n)
-        serial.append(time.perf_counter() - t0)
-    serial_cpu = (time.process_time() - cpu0) / repeat
-    t_serial = statistics.median(serial)
+    serial, serial_cpu, mc = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         base = pendubot_command() + ["montecarlo", "--controller", "ts", "--runs", str(runs),
                                      "--seed", "1", "--quiet"]
         timed(base + ["--out", os.path.join(tmp, "warmup")])  # fills the compile cache
-        mc = []
-        for i in range(repeat):
+        for i in range(repeat):  # interleaved, so that a change of the machine's load hits both
+            t0, c0 = time.perf_counter(), time.process_time()
+            for _ in range(runs):
+                loop(*args, n)
+            serial.append(time.perf_counter() - t0)
+            serial_cpu.append(time.process_time() - c0)
             mc.append(timed(base + ["--out", os.path.join(tmp, f"mc{i}")])[:2])
+    t_serial, serial_cpu = statistics.median(serial), statistics.median(serial_cpu)
     t_mc, c_mc = statistics.median(w for w, _ in mc), statistics.median(c for _, c in mc)
     ratio = t_mc / t_serial
     print(f"2. {runs}-run montecarlo vs {runs} serial runs of the minimal loop, {DURATION:g} s at "
