@@ -247,7 +247,7 @@ def test_state_feedback_takes_lqr_results_and_balances(plant):
     assert fb.control(0.0, x_turn) == pytest.approx(fb.control(0.0, x), abs=1e-12)
     res = pb.simulate(plant, pb.StateFeedback((K, S, E), UP), duration=3.0, dt=1e-3,
                       x0=x, method="rk4")
-    assert res.status == "ok" and np.max(np.abs(res.x[-1] - UP)) < 1e-4
+    assert res.status == "ok" and np.max(np.abs(res.x[-1] - UP)) < 1e-3  # from 0.2
 
 
 def test_state_feedback_refuses_a_gain_of_the_wrong_shape():

@@ -3,53 +3,68 @@
 Model and controllers of "Nonlinear Control Strategies for a Pendubot System" (LACCEI 2021),
 with the corrections of ``docs/corrections.md``, a compiled closed-loop simulator,
 metrics, figures and a command-line tool.
+
+The names below are imported on first use (PEP 562), so that ``import pendubot`` and the
+command line's ``--help`` and ``--version`` do not load numba, SciPy and python-control.
 """
 
-from .control import SlidingModeController, TSFuzzyRegulator
-from .control import SlidingModeRegulator
-from .control import ExactRegulator
-from .control import (Controller, NumbaLaw, OpenLoop, RefSample, StateFeedback,
-                      register_controller)
-from .errors import PendubotError
-from .model import Pendubot, PendubotParams
-from .reference import Exosystem
-from .simulation import (BatchResult, Disturbance, Imperfections, Result, TorquePulse, simulate,
-                         Simulator, simulate_batch)
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "PendubotParams",
-    "Pendubot",
-    "Exosystem",
-    "TSFuzzyRegulator",
-    "SlidingModeController",
-    "SlidingModeRegulator",
-    "ExactRegulator",
-    "Controller",
-    "RefSample",
-    "NumbaLaw",
-    "OpenLoop",
-    "StateFeedback",
-    "Simulator",
-    "register_controller",
-    "simulate",
-    "simulate_batch",
-    "BatchResult",
-    "Imperfections",
-    "Result",
-    "Disturbance",
-    "TorquePulse",
-    "PendubotError",
-    "animate",
-    "__version__",
-]
+#: Public name -> the submodule that defines it (imported on first access).
+_LAZY = {
+    "PendubotParams": ".model",
+    "Pendubot": ".model",
+    "Exosystem": ".reference",
+    "TSFuzzyRegulator": ".control",
+    "SlidingModeController": ".control",
+    "SlidingModeRegulator": ".control",
+    "ExactRegulator": ".control",
+    "simulate": ".simulation",
+    "simulate_batch": ".simulation",
+    "BatchResult": ".simulation",
+    "Imperfections": ".simulation",
+    "Result": ".simulation",
+    "Disturbance": ".simulation",
+    "TorquePulse": ".simulation",
+    "Controller": ".control",
+    "RefSample": ".control",
+    "NumbaLaw": ".control",
+    "OpenLoop": ".control",
+    "StateFeedback": ".control",
+    "register_controller": ".control",
+    "Simulator": ".simulation",
+    "PendubotError": ".errors",
+    "animate": ".animation",
+}
+
+__all__ = [*_LAZY, "__version__"]
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from .animation import animate
+    from .control import (Controller, ExactRegulator, NumbaLaw, OpenLoop, RefSample,
+                          SlidingModeController, SlidingModeRegulator, StateFeedback,
+                          TSFuzzyRegulator, register_controller)
+    from .errors import PendubotError
+    from .model import Pendubot, PendubotParams
+    from .reference import Exosystem
+    from .simulation import (BatchResult, Disturbance, Imperfections, Result, Simulator,
+                             TorquePulse, simulate, simulate_batch)
 
 
-def __getattr__(name: str):
-    # ``pendubot.animate`` loads matplotlib's animation machinery only when it is used.
-    if name == "animate":
-        from .animation import animate
+def __getattr__(name: str) -> Any:
+    """Import the submodule that defines ``name`` and cache the value in this module."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
 
-        return animate
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

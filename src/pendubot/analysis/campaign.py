@@ -11,17 +11,16 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-from tqdm import tqdm
 
 from ..errors import PendubotError
 from ..io import atomic_write_text, prepare_out_dir, write_csv, write_json
 from ..model import PARAM_FIELDS, PendubotParams
+from ..progress import Progress, as_progress
 from ..simulation.pack import LANES
 from .scenario import Scenario, SuccessCriteria
 
@@ -36,6 +35,7 @@ __all__ = [
     "draw_params",
     "draw_run",
     "run_chunk",
+    "campaign_design",
     "run_montecarlo",
     "RUN_COLUMNS",
     "summarize",
@@ -194,17 +194,23 @@ def draw_params(rng: np.random.Generator, nominal: PendubotParams, spread: float
                         "(the spread makes lc1 > l1 too likely)")
 
 
-def run_chunk(spec_dict: dict[str, Any], start: int, stop: int) -> np.ndarray:
-    """Rows of ``runs.csv`` for runs ``start .. stop-1``, shape (stop - start, len(RUN_COLUMNS)).
-
-    Takes the spec as a plain dict so that it ships to Dask workers unchanged.
-    """
+def campaign_design(spec: MonteCarloSpec):
+    """The controller design of every run: ``spec.controller`` on the nominal parameters."""
     from ..control.registry import make_controller
     from ..model import Pendubot
 
+    return make_controller(spec.controller, Pendubot(spec.nominal), spec.scenario.reference())
+
+
+def run_chunk(spec_dict: dict[str, Any], start: int, stop: int, design=None) -> np.ndarray:
+    """Rows of ``runs.csv`` for runs ``start .. stop-1``, shape (stop - start, len(RUN_COLUMNS)).
+
+    Takes the spec as a plain dict so that it ships to Dask workers unchanged; ``design``, if
+    given, is :func:`campaign_design` of that spec, computed once for the chunks of one process.
+    """
     spec = MonteCarloSpec.from_dict(spec_dict)
     sc = spec.scenario
-    design = make_controller(spec.controller, Pendubot(spec.nominal), sc.reference())
+    design = campaign_design(spec) if design is None else design
     draws = [draw_run(spec, i) for i in range(start, stop)]
     metrics = sc.run_many(design, [p for p, _ in draws], [s for _, s in draws])
     rows = np.empty((stop - start, len(RUN_COLUMNS)))
@@ -262,7 +268,7 @@ def _connect(scheduler: str, timeout: float):
 
 
 def run_montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, *, resume: bool = False,
-                   scheduler: str | None = None, progress: bool = True,
+                   scheduler: str | None = None, progress: Progress | bool | None = None,
                    connect_timeout: float = 5.0,
                    on_chunk: Callable[[int], None] | None = None) -> dict[str, Any]:
     """Run (or resume) a campaign into ``out``; returns the summary.
@@ -278,8 +284,9 @@ def run_montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, *, resume: bool
     scheduler : str, optional
         Address of a Dask distributed scheduler (``tcp://host:8786``); chunks run there.
         Without it, chunks run in this process on all local cores.
-    progress : bool
-        Show a progress bar with an ETA on stderr.
+    progress : Progress or bool, optional
+        Where to report the runs (a bar with the time left); None or False (default) reports
+        nothing, True reports on stderr.
     connect_timeout : float
         Seconds to wait for the scheduler before giving up with a clear error.
     on_chunk : callable, optional
@@ -291,7 +298,7 @@ def run_montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, *, resume: bool
     # Connect first: an unreachable scheduler must leave the directory untouched.
     client = _connect(scheduler, connect_timeout) if scheduler is not None else None
     try:
-        return _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk)
+        return _run(spec, spec_dict, out, meta, resume, client, as_progress(progress), on_chunk)
     finally:
         if client is not None:
             client.close()
@@ -328,8 +335,12 @@ def _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk) -> dict
             if data is not None:
                 chunks[k] = data
     pending = [k for k in range(spec.n_chunks) if k not in chunks]
-    bar = tqdm(total=spec.runs, initial=sum(len(v) for v in chunks.values()), unit="run",
-               desc="montecarlo", file=sys.stderr, dynamic_ncols=True, disable=not progress)
+    done = sum(len(v) for v in chunks.values())
+    progress.note(f"montecarlo: {spec.runs} runs of {spec.controller} ({spec.scenario.duration:g} s "
+                  f"at dt = {spec.scenario.dt:g} s) in {spec.n_chunks} chunks of up to "
+                  f"{spec.chunk_size}" + (f", {done} done before" if done else "")
+                  + ("" if client is None else ", on the Dask cluster"))
+    bar = progress.bar(spec.runs, "montecarlo", initial=done)
 
     def store(k: int, rows: np.ndarray) -> None:
         write_csv(_chunk_path(out, k), RUN_COLUMNS, rows)
@@ -340,8 +351,9 @@ def _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk) -> dict
 
     try:
         if client is None:
+            design = campaign_design(spec) if pending else None
             for k in pending:
-                store(k, run_chunk(spec_dict, *spec.chunk_range(k)))
+                store(k, run_chunk(spec_dict, *spec.chunk_range(k), design))
         else:
             from dask.distributed import as_completed
 

@@ -6,19 +6,26 @@ import argparse
 from pathlib import Path
 from typing import Sequence
 
-from ..control import CONTROLLERS
-from ..io import prepare_out_dir
-from .animate import add_animation_rate_options
-from .options import add_scenario_options, params_from_file, scenario_from_args
+from ..progress import Progress
 
 __all__ = ["add_commands"]
 
 
 def add_commands(sub) -> None:
-    """Add ``analyze`` and ``compare`` to the sub-parsers ``sub``."""
-    an = sub.add_parser("analyze", help="linear analysis at the operating points: "
-                        "controllability, transmission zeros tau -> q2, zero dynamics, and what "
-                        "they mean for a controller")
+    """Add ``analyze`` and ``compare`` to the sub-parsers ``sub`` (their arguments when used:
+    :func:`pendubot.cli.main.add_command`)."""
+    from .main import add_command
+
+    add_command(sub, "analyze", "linear analysis at the operating points: controllability, "
+                "transmission zeros tau -> q2, zero dynamics, and what they mean for a "
+                "controller", _add_analyze)
+    add_command(sub, "compare", "every controller on the same scenarios (nominal, disturbed, "
+                "10 %% model mismatch, torque limit): table and figures", _add_compare)
+
+
+def _add_analyze(an: argparse.ArgumentParser) -> None:
+    from ..control import CONTROLLERS
+
     an.add_argument("--controller", choices=list(CONTROLLERS), default="smc",
                     help="controller whose closed loop is simulated to show q1 and q1 + q2 "
                          "(default %(default)s)")
@@ -32,8 +39,11 @@ def add_commands(sub) -> None:
                     help="also write analysis.md, analysis.json and internal_dynamics.png")
     an.set_defaults(run=_cmd_analyze)
 
-    cp = sub.add_parser("compare", help="every controller on the same scenarios (nominal, "
-                        "disturbed, 10 %% model mismatch, torque limit): table and figures")
+
+def _add_compare(cp: argparse.ArgumentParser) -> None:
+    from ..control import CONTROLLERS
+    from .options import add_scenario_options
+
     cp.add_argument("--controllers", default=",".join(CONTROLLERS), metavar="NAMES",
                     help="comma-separated controller names (default %(default)s)")
     cp.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
@@ -45,12 +55,16 @@ def add_commands(sub) -> None:
                    metavar="FILE.gif|FILE.mp4",
                    help="also write one animation of every controller side by side on the "
                         "nominal scenario into DIR (file name; %(const)s when given alone)")
+    from .animate import add_animation_rate_options
+
     add_animation_rate_options(g, fps=15.0)
     cp.set_defaults(run=_cmd_compare)
 
 
-def _cmd_analyze(args: argparse.Namespace, argv: Sequence[str]) -> int:
+def _cmd_analyze(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
+    from ..io import prepare_out_dir
     from ..report.analysis import analyze
+    from .options import params_from_file
 
     if args.out is not None:
         prepare_out_dir(args.out)
@@ -60,9 +74,12 @@ def _cmd_analyze(args: argparse.Namespace, argv: Sequence[str]) -> int:
     return 0
 
 
-def _cmd_compare(args: argparse.Namespace, argv: Sequence[str]) -> int:
+def _cmd_compare(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
+    from ..control import CONTROLLERS
     from ..errors import PendubotError
+    from ..io import prepare_out_dir
     from ..report.compare import check_animation, compare, comparison_markdown
+    from .options import params_from_file, scenario_from_args
 
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     bad = [c for c in names if c not in CONTROLLERS and ":" not in c]
@@ -73,7 +90,7 @@ def _cmd_compare(args: argparse.Namespace, argv: Sequence[str]) -> int:
     check_animation(args.animate, args.fps, args.speed)
     prepare_out_dir(args.out)
     cmp = compare(args.out, controllers=names, base=base, nominal=params_from_file(args.params),
-                  animate=args.animate, fps=args.fps, speed=args.speed)
+                  animate=args.animate, fps=args.fps, speed=args.speed, progress=progress)
     print(comparison_markdown(cmp))
     print(f"wrote {Path(args.out) / 'compare.md'}, compare.json and figures"
           + (f" and {Path(args.out) / args.animate}" if args.animate else ""))

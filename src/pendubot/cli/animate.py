@@ -19,10 +19,15 @@ def add_animation_rate_options(p: argparse.ArgumentParser, *, fps: float = 30.0)
 
 
 def add_commands(sub) -> None:
-    """Add ``animate`` to the sub-parsers ``sub``."""
-    an = sub.add_parser("animate", help="animate a 'pendubot simulate' output: the arm to "
-                        "scale, the reference pose as a ghost, the tip's trail, the torque, "
-                        "q2 vs y_ref and tau (GIF or MP4)")
+    """Add ``animate`` to the sub-parsers ``sub`` (its arguments when used)."""
+    from .main import add_command
+
+    add_command(sub, "animate", "animate a 'pendubot simulate' output: the arm to scale, the "
+                "reference pose as a ghost, the tip's trail, the torque, q2 vs y_ref and tau "
+                "(GIF or MP4)", _add_animate)
+
+
+def _add_animate(an: argparse.ArgumentParser) -> None:
     an.add_argument("run_dir", type=Path, metavar="RUN_DIR",
                     help="output directory of 'pendubot simulate --out' (trajectory.csv, "
                          "metrics.json)")

@@ -17,7 +17,6 @@ import shlex
 from pathlib import Path
 from typing import Sequence
 
-from ..control import CONTROLLERS
 
 __all__ = ["add_commands", "TRAJECTORY_FILE", "SCORE_FILE"]
 
@@ -32,21 +31,28 @@ _LABELS = (("success", "success", ""), ("swingup_time", "swing-up time", "s"),
 
 
 def add_commands(sub) -> None:
-    """Add ``leaderboard`` to the sub-parsers ``sub``."""
-    from ..analysis.leaderboard import VERSIONS
+    """Add ``leaderboard`` to the sub-parsers ``sub`` (its arguments when used)."""
+    from .main import add_command
 
-    lb = sub.add_parser(
-        "leaderboard", help="the double_pendulum pendubot leaderboards (v1, v2): score a "
-                            "trajectory file, or run their task with a controller")
+    add_command(sub, "leaderboard", "the double_pendulum pendubot leaderboards (v1, v2): score "
+                "a trajectory file, or run their task with a controller", _add_leaderboard)
+
+
+def _add_leaderboard(lb: argparse.ArgumentParser) -> None:
+    from ..analysis.leaderboard import VERSIONS
+    from ..control import CONTROLLERS
+
     lb.add_argument("--version", required=True, choices=list(VERSIONS),
                     help="leaderboard: its plant (params_v1/v2) and its score formula")
     what = lb.add_mutually_exclusive_group(required=True)
     what.add_argument("--score", type=Path, default=None, metavar="FILE.csv",
                       help="score this trajectory file (their layout: time,pos_meas1,pos_meas2,"
                            "vel_meas1,vel_meas2,tau_con1,tau_con2, their angles)")
-    what.add_argument("--controller", choices=list(CONTROLLERS), default=None,
+    what.add_argument("--controller", default=None, metavar="NAME",
                       help="run the task (RK4, dt 0.002 s, 10 s, |tau| <= 6 N m, from hanging) "
-                           "with this controller, designed on the leaderboard plant")
+                           f"with this controller ({', '.join(CONTROLLERS)}, "
+                           "path/to/file.py:NAME, package.module:NAME), designed on the "
+                           "leaderboard plant")
     lb.add_argument("--out", type=Path, default=None, metavar="DIR",
                     help=f"with --controller: write {TRAJECTORY_FILE} and {SCORE_FILE} here")
     lb.add_argument("--json", action="store_true",

@@ -11,6 +11,7 @@ from ..analysis.scenario import SuccessCriteria
 from ..io import atomic_write_text, result_dir, write_json
 from ..plots.compare import comparison_figure
 from ..plots.figures import save_figure
+from ..progress import as_progress
 from .reproduce import ReportSection, format_metric
 
 __all__ = ["comparison_markdown", "comparison_section", "write_comparison", "compare",
@@ -119,9 +120,11 @@ def write_comparison(cmp: Comparison, out: str | os.PathLike, *, animate: str | 
 
 def compare(out: str | os.PathLike, *, animate: str | None = None, fps: float = 15.0,
             speed: float = 1.0, **options: Any) -> Comparison:
-    """:func:`pendubot.analysis.compare.compare_controllers` then :func:`write_comparison`
-    (``animate``, ``fps``, ``speed``: the side-by-side animation of the nominal scenario)."""
+    """:func:`pendubot.analysis.compare.compare_controllers` (``progress`` too) then
+    :func:`write_comparison` (``animate``, ``fps``, ``speed``: the side-by-side animation of
+    the nominal scenario)."""
     check_animation(animate, fps, speed)  # before the runs
     cmp = compare_controllers(**options)
+    as_progress(options.get("progress")).note("compare: drawing the figures")
     write_comparison(cmp, out, animate=animate, fps=fps, speed=speed)
     return cmp

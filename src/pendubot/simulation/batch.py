@@ -175,7 +175,7 @@ def _per_run(name: str, value: Any, kinds: tuple[type, ...]) -> list | None:
 
 
 def simulate_batch(plants: Pendubot | Sequence[Pendubot],
-                   controller: ControllerDesign | Sequence[ControllerDesign],
+                   controller: Any,
                    duration: float = DEFAULTS["duration"], dt: float = DEFAULTS["dt"],
                    method: str = DEFAULTS["method"], x0=DEFAULTS["x0"],
                    disturbance: Disturbance | Sequence[Disturbance] | None = None,

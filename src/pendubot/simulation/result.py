@@ -32,10 +32,7 @@ __all__ = ["Result", "metrics_from_accumulators", "METRIC_NAMES", "TRAJECTORY_FI
            "TRAJECTORY_COLUMNS", "METRICS_FILE"]
 
 #: Files of a run directory (``pendubot simulate --out DIR``; read back by :meth:`Result.read`).
-TRAJECTORY_FILE = "trajectory.csv"
-#: Columns of trajectory.csv: those of :meth:`Result.table`.
-TRAJECTORY_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "u", "tau", "y_ref")
-METRICS_FILE = "metrics.json"
+from ..formats import METRICS_FILE, TRAJECTORY_COLUMNS, TRAJECTORY_FILE  # noqa: E402
 
 METRIC_NAMES = (
     "mean_abs_error", "rms_error", "max_abs_error", "max_abs_tau", "control_energy",
