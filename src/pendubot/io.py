@@ -9,6 +9,7 @@ the staging directory is removed and the destination is left as it was.
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import os
 import shutil
@@ -22,7 +23,7 @@ import numpy as np
 from .errors import PendubotError
 
 __all__ = ["result_dir", "atomic_write_text", "write_json", "write_csv", "prepare_out_dir",
-           "temporary_file", "read_toml"]
+           "temporary_file", "read_toml", "json_text", "csv_text"]
 
 
 def read_toml(path: str | os.PathLike, what: str) -> dict:
@@ -110,8 +111,8 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     return Path(path)
 
 
-def write_json(path: str | os.PathLike, data) -> Path:
-    """Write ``data`` as indented JSON (NaN written as null), atomically."""
+def json_text(data) -> str:
+    """``data`` as indented JSON text (NaN and inf written as null), as :func:`write_json` writes it."""
 
     def clean(v):
         if isinstance(v, dict):
@@ -129,13 +130,22 @@ def write_json(path: str | os.PathLike, data) -> Path:
             return bool(v)
         return v
 
-    return atomic_write_text(path, json.dumps(clean(data), indent=2) + "\n")
+    return json.dumps(clean(data), indent=2) + "\n"
+
+
+def write_json(path: str | os.PathLike, data) -> Path:
+    """Write ``data`` as indented JSON (NaN written as null), atomically."""
+    return atomic_write_text(path, json_text(data))
+
+
+def csv_text(header: list[str] | tuple[str, ...], rows: np.ndarray) -> str:
+    """A float table with a header as CSV text, full double precision (``%.17g`` round-trips)."""
+    rows = np.asarray(rows, dtype=np.float64)
+    buf = io.StringIO(newline="")
+    np.savetxt(buf, rows, fmt="%.17g", delimiter=",", header=",".join(header), comments="")
+    return buf.getvalue()
 
 
 def write_csv(path: str | os.PathLike, header: list[str] | tuple[str, ...], rows: np.ndarray) -> Path:
-    """Write a float table with a header, full double precision (``%.17g`` round-trips), atomically."""
-    rows = np.asarray(rows, dtype=np.float64)
-    with temporary_file(path) as tmp:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            np.savetxt(fh, rows, fmt="%.17g", delimiter=",", header=",".join(header), comments="")
-    return Path(path)
+    """Write :func:`csv_text` of ``header`` and ``rows`` to ``path``, atomically."""
+    return atomic_write_text(path, csv_text(header, rows))

@@ -26,7 +26,6 @@ Exit status: 0 success (a run that diverged is a result, not an error: see ``sta
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import inspect
 import re
 import shlex
@@ -34,12 +33,13 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-import numpy as np
 
 from .. import __version__
 from ..control import CONTROLLERS, SWITCHING, ControllerDesign, make_controller
 from ..errors import PendubotError, require_positive
-from ..io import prepare_out_dir, result_dir, write_csv, write_json
+from ..io import atomic_write_text, prepare_out_dir, result_dir
+from ..runfiles import (METRICS_FILE, TRAJECTORY_COLUMNS, TRAJECTORY_FILE, design_settings,
+                        metrics_json, run_record, trajectory_csv)
 from ..model import Pendubot
 from ..reference import Exosystem
 from ..simulation import DEFAULTS, Result, simulate, step_count
@@ -56,10 +56,6 @@ EXIT_INTERRUPTED = 130
 
 PROG = "pendubot"
 
-TRAJECTORY_FILE = "trajectory.csv"
-#: Columns of trajectory.csv: those of :meth:`pendubot.Result.table`.
-TRAJECTORY_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "u", "tau", "y_ref")
-METRICS_FILE = "metrics.json"
 
 
 class _UsageError(Exception):
@@ -93,6 +89,17 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+def _port(text: str) -> int:
+    """argparse type: a TCP port 0..65535."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port 0..65535, got {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port 0..65535, got {text!r}")
     return value
 
 
@@ -154,6 +161,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help="integration step [s] (default: reproduce's)")
     rep.set_defaults(run=_cmd_reproduce)
 
+    srv = sub.add_parser("serve", help="start the live playground, a local web page (needs "
+                         "the serve extra)")
+    srv.add_argument("--host", default="127.0.0.1", metavar="ADDR",
+                     help="address to listen on (default: %(default)s, this machine only)")
+    srv.add_argument("--port", type=_port, default=8050, metavar="N",
+                     help="TCP port, 0 for any free one (default: %(default)s)")
+    srv.set_defaults(run=_cmd_serve)
+
     add_campaign_commands(sub, _positive_int)
     add_analysis_commands(sub)
     return parser
@@ -184,22 +199,6 @@ def _design(args: argparse.Namespace, plant: Pendubot, reference: Exosystem) -> 
     return make_controller(args.controller, plant, reference, **_controller_options(args))
 
 
-def _design_settings(design: ControllerDesign) -> dict[str, Any]:
-    """The design's scalar and small-array fields (for metrics.json)."""
-    out: dict[str, Any] = {}
-    if not dataclasses.is_dataclass(design):
-        return out
-    for f in dataclasses.fields(design):
-        if f.name.startswith("_") or f.name in ("params", "reference"):
-            continue
-        v = getattr(design, f.name)
-        if isinstance(v, (bool, int, float, str)) or v is None:
-            out[f.name] = v
-        elif isinstance(v, np.ndarray) and v.size <= 64:
-            out[f.name] = v.tolist()
-    return out
-
-
 # -- commands ---------------------------------------------------------------------------------
 
 def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str]) -> int:
@@ -214,34 +213,21 @@ def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
     res = simulate(plant, design, record_every=args.record_every,
                    **scenario.simulate_kwargs())
-    table = res.table()
-    if table.shape[1] != len(TRAJECTORY_COLUMNS):  # pragma: no cover - a bug, not bad input
-        raise RuntimeError(f"Result.table() has {table.shape[1]} columns, expected "
-                           f"{', '.join(TRAJECTORY_COLUMNS)}")
     metrics = res.metrics()
-    record = {
-        "command": shlex.join([PROG, *argv]),
-        "argv": [PROG, *argv],
-        "pendubot_version": __version__,
-        "status": metrics["status"],
-        "diverged_at": metrics["diverged_at"],
-        "metrics": metrics,
-        "config": res.config,
-        "controller": {"name": design.NAME, "options": _controller_options(args),
-                       "settings": _design_settings(design)},
-        "scenario": scenario.to_dict(),
-        "params": design_plant.params.to_dict(),
-        "params_file": None if args.params is None else str(args.params),
-        "plant_params": plant.params.to_dict(),
-        "plant_params_file": None if args.plant_params is None else str(args.plant_params),
-        "reference": ref_settings,
-        "trajectory": {"file": TRAJECTORY_FILE, "columns": list(TRAJECTORY_COLUMNS),
-                       "rows": int(res.t.size)},
-    }
+    record = run_record(
+        command=shlex.join([PROG, *argv]), argv=[PROG, *argv], metrics=metrics,
+        config=res.config,
+        controller={"name": design.NAME, "options": _controller_options(args),
+                    "settings": design_settings(design)},
+        scenario=scenario.to_dict(), params=design_plant.params.to_dict(),
+        params_file=None if args.params is None else str(args.params),
+        plant_params=plant.params.to_dict(),
+        plant_params_file=None if args.plant_params is None else str(args.plant_params),
+        reference=ref_settings, rows=res.t.size)
     try:
         with result_dir(args.out) as stage:
-            write_csv(stage / TRAJECTORY_FILE, TRAJECTORY_COLUMNS, table)
-            write_json(stage / METRICS_FILE, record)
+            atomic_write_text(stage / TRAJECTORY_FILE, trajectory_csv(res.table()))
+            atomic_write_text(stage / METRICS_FILE, metrics_json(record))
     except OSError as exc:
         raise PendubotError(f"cannot write results into {args.out}: "
                             f"{exc.strerror or exc}") from None
@@ -266,6 +252,22 @@ def _summary(args: argparse.Namespace, res: Result) -> str:
     out = Path(args.out)
     lines.append(f"wrote {out / TRAJECTORY_FILE} ({res.t.size} rows) and {out / METRICS_FILE}")
     return "\n".join(lines)
+
+
+def _cmd_serve(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    try:
+        from ..serve.app import serve
+    except ImportError as exc:
+        if not (exc.name or "").startswith(("aiohttp", "threadpoolctl")):
+            raise
+        raise _Unavailable("the playground needs the serve extra: "
+                           "pip install 'pendubot[serve]'") from None
+
+    def ready(url: str) -> None:
+        print(f"pendubot playground at {url} (Ctrl-C to stop)", flush=True)
+
+    serve(args.host, args.port, ready)
+    return EXIT_OK
 
 
 def _cmd_design(args: argparse.Namespace, argv: Sequence[str]) -> int:
