@@ -217,7 +217,7 @@ class _ChunkedLoop:
         self.k = k0  # absolute step index of self.x
         self.chunks = 0
         self.status = "ok"
-        self.pulses: list[tuple[float, float, float]] = []  # absolute [t_on, t_off, N m]
+        self.pulses: list[tuple[int, int, float]] = []  # absolute steps [k_on, k_off), N m
         # Validate the whole configuration now (a bad one never replaces a good one).
         prepare_run(plant, design, 1000 * DT * RECORD_EVERY, DT, METHOD, self.x, None,
                     Imperfections(**self.imp) if self.imp else None, 1e3, RECORD_EVERY)
@@ -227,14 +227,17 @@ class _ChunkedLoop:
         return self.k * DT
 
     def push(self, amplitude: float, duration: float) -> None:
-        self.pulses.append((self.t, self.t + duration, amplitude))
+        self.pulses.append((self.k, self.k + max(1, int(round(duration / DT))), amplitude))
 
     def advance(self, n: int, sums: _MetricSums) -> np.ndarray:
         """Run ``n`` steps (a multiple of RECORD_EVERY); rows (n // RECORD_EVERY, 8), absolute t."""
-        t0, span = self.t, n * DT
-        pulses = tuple(TorquePulse(max(a, t0) - t0, min(b, t0 + span) - max(a, t0), amp)
-                       for a, b, amp in self.pulses if a < t0 + span and b > t0)
-        self.pulses = [p for p in self.pulses if p[1] > t0 + span]
+        t0, span, k1 = self.t, n * DT, self.k + n
+        # Pulse ends half a step off the grid, so that no rounding moves them by a step.
+        pulses = tuple(TorquePulse(max(a - self.k - 0.5, 0.0) * DT,
+                                   (min(b, k1) - self.k - 0.5) * DT
+                                   - max(a - self.k - 0.5, 0.0) * DT, amp)
+                       for a, b, amp in self.pulses if a < k1 and b > self.k)
+        self.pulses = [p for p in self.pulses if p[1] > k1]
         imp = Imperfections(**self.imp, seed=self.seed + self.chunks) if self.imp else None
         self.chunks += 1
         res = simulate(self.plant, _reference_at(self.design, t0), duration=span, dt=DT,
