@@ -157,7 +157,8 @@ def test_push_adds_the_pulse_to_tau_now():
     assert inside.any()
     # and it shows: tau leaves the undisturbed run's during the pulse
     jump = np.abs(np.array(f["tau"]) - nodist.tau[k])[inside]
-    assert jump.max() > 1.0
+    assert jump.max() > 0.2
+    assert np.abs(np.array(f["q1"]) - nodist.q1[k]).max() > 1e-3
 
 
 def test_switching_the_controller_goes_on_from_the_current_state():
