@@ -145,14 +145,14 @@ def test_push_adds_the_pulse_to_tau_now():
 
     pushed, f = run(main())
     t0 = pushed["t"]
+    # the pulse covers the steps k0 .. k0 + 3999 (its ends half a step off the grid)
     ref = _paper_ts(round(t0 + 0.6, 6), disturbance=pb.Disturbance(
-        (pb.TorquePulse(t0, 0.2, 3.0),)))
+        (pb.TorquePulse(t0 - 2.5e-5, 0.2, 3.0),)))
     nodist = _paper_ts(round(t0 + 0.6, 6))
     t = np.array(f["t"])
     k = np.rint(t / 1e-3).astype(int)
-    edge = np.isclose(t, t0 + 0.2, atol=1e-9)  # a step on the pulse's end: either side
-    diff = np.array(f["tau"]) - ref.tau[k]
-    assert np.allclose(diff[~edge], 0, atol=1e-6), np.c_[t, diff][np.abs(diff) > 1e-6]
+    assert np.allclose(f["tau"], ref.tau[k], atol=1e-6)
+    assert np.allclose(f["q1"], ref.q1[k], atol=1e-9)
     inside = (t >= t0) & (t < t0 + 0.2)
     assert inside.any()
     # and it shows: tau leaves the undisturbed run's during the pulse
