@@ -18,18 +18,30 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	@touch $@ $(VENV)/.installed
 
+$(VENV)/.installed-serve: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[serve]'
+	@touch $@ $(VENV)/.installed
+
 install: $(VENV)/.installed
 
 demo: $(VENV)/.installed
 	$(BIN)/pendubot reproduce --out results
 
+# The browser tests need Debian's chromium: installed here when missing and we are root with
+# apt-get (a no-op otherwise; without it those tests are skipped and say why).
 test: $(VENV)/.installed-test
+	@if ! command -v chromium >/dev/null 2>&1 && [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		echo "installing chromium for the browser tests"; \
+		(apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \
+		|| echo "could not install chromium: the browser tests will be skipped"; \
+	fi
 	$(BIN)/python -m pytest -q
 
-bench: $(VENV)/.installed
+bench: $(VENV)/.installed $(VENV)/.installed-serve
 	$(BIN)/python benchmarks/bench_steps.py
 	cd benchmarks && ../$(BIN)/python bench_tools.py
 	$(BIN)/python benchmarks/bench_batch.py
+	$(BIN)/python benchmarks/bench_serve.py
 
 clean:
 	rm -rf $(VENV) results build src/*.egg-info .pytest_cache

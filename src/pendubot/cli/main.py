@@ -13,6 +13,8 @@ thin call into the package:
     prints ``design.describe()``.
 ``pendubot reproduce --out DIR``
     :func:`pendubot.report.reproduce` (section IV of the paper from one command).
+``pendubot serve [--host 127.0.0.1 --port 8050]``
+    :func:`pendubot.serve.app.serve` (the live playground; prints its address).
 
 Controller names come from :data:`pendubot.control.CONTROLLERS`, switching functions from
 :data:`pendubot.control.SWITCHING`, integrators from the simulator and defaults from

@@ -187,7 +187,7 @@ function drawPlot(id, series, label, minSpan) {
   ctx.strokeStyle = "#d0d5dd"; ctx.lineWidth = 1; ctx.strokeRect(L, T, w - L - R, h - T - B);
   ctx.fillStyle = "#667085"; ctx.font = "11px system-ui, sans-serif";
   ctx.fillText(hi.toFixed(2), 2, T + 8); ctx.fillText(lo.toFixed(2), 2, h - B);
-  ctx.fillText(tStart.toFixed(1) + " s", L, h - 4); ctx.fillText(tEnd.toFixed(1) + " s", w - R - 40, h - 4);
+  ctx.fillText(tStart.toFixed(1) + " s", L, h - 4); ctx.fillText((tStart + WINDOW).toFixed(1) + " s", w - R - 40, h - 4);
   ctx.fillStyle = "#1d2330"; ctx.fillText(label, L + 4, 12);
   ctx.strokeStyle = "#c0392b"; ctx.setLineDash([3, 3]);
   for (const p of stats.pushes) {
