@@ -15,6 +15,7 @@ window.pendubotHistory = hist;
 let queue = [];            // frames received and not yet shown
 let playT = null, lastNow = null, geometry = { l1: 0.2032, l2: 0.327 };
 let ws = null, controllers = [], fpsCount = 0, fpsSince = performance.now();
+let dirty = true;          // redraw only when something new is to be shown
 
 function send(msg) { if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify(msg)); }
 function setting(name, value) { send({ type: "set", settings: { [name]: value } }); }
@@ -84,7 +85,7 @@ function wireControls() {
 
 // -- connection --------------------------------------------------------------------------
 function clearRun() {
-  queue = []; playT = null;
+  queue = []; playT = null; dirty = true;
   for (const k in hist) hist[k].length = 0;
   stats.pushes.length = 0;
 }
@@ -220,7 +221,7 @@ function frame(now) {
     }
     if (shown) {
       Object.assign(stats, { t: shown.t, q1: shown.q1, q2: shown.q2, tau: shown.tau, y_ref: shown.y_ref });
-      stats.framesDrawn += 1; fpsCount += 1;
+      stats.framesDrawn += 1; fpsCount += 1; dirty = true;
       while (hist.t.length && hist.t[0] < shown.t - WINDOW - 1) for (const k in hist) hist[k].shift();
     }
   } else if (playT !== null && lastNow !== null && !stats.running) {
@@ -232,6 +233,8 @@ function frame(now) {
     fpsCount = 0; fpsSince = now;
     $("fps").textContent = stats.fps.toFixed(0) + " fps";
   }
+  if (!dirty) { requestAnimationFrame(frame); return; }
+  dirty = false;
   $("clock").textContent = "t = " + stats.t.toFixed(2) + " s";
   drawArm(stats);
   drawPlot("plot-q2", [{ key: "q2", color: "#1f5fbf" }, { key: "y_ref", color: "#e8912d", dash: [6, 4] }],
