@@ -354,3 +354,22 @@ def test_cli_serve_prints_its_loopback_address():
     bad = subprocess.run([sys.executable, "-m", "pendubot", "serve", "--port", "70000"],
                          capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(SRC)})
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1
+
+
+def test_a_diverged_run_stops_where_simulate_says_and_a_bad_change_changes_nothing():
+    from pendubot.serve.session import DesignCache, Session
+
+    s = Session(DesignCache())
+    with pytest.raises(PendubotError, match="whole number of steps"):
+        s.update({"controller_rate": 333.0})
+    assert s.settings.controller_rate is None and s.state()["segments"] == 1
+    s.update({"controller": "smc"})  # the paper's sliding mode: q1 runs away (README)
+    while s.status == "ok" and s.t < 20:
+        s.advance(2000)
+    ref = pb.simulate(pb.Pendubot(), pb.SlidingModeController.paper(), duration=20.0,
+                      record_every=20)
+    assert s.status == "diverged" and ref.status == "diverged"
+    assert s.state()["diverged_at"] == pytest.approx(ref.diverged_at, abs=1e-9)
+    assert s.advance(2000)["t"] == []  # it stays stopped until a reset
+    s.reset()
+    assert s.status == "ok" and s.t == 0.0

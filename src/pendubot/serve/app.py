@@ -34,7 +34,8 @@ from ..runfiles import METRICS_FILE, TRAJECTORY_FILE
 from .protocol import (INITIAL_STATES, PUSH_LIMITS, SETTINGS_SCHEMA, Command, parse_message)
 from .session import DT, FRAME_EVERY, MAX_RUN_TIME, RECORD_EVERY, DesignCache, Session
 
-__all__ = ["create_app", "serve", "TICK", "STATIC_DIR", "DEFAULT_HOST", "DEFAULT_PORT"]
+__all__ = ["create_app", "serve", "TICK", "STATIC_DIR", "DEFAULT_HOST", "DEFAULT_PORT",
+           "MAX_SESSIONS"]
 
 #: Wall-clock seconds between two chunks of a running session (5 frames each).
 TICK = 0.1
@@ -42,6 +43,8 @@ TICK = 0.1
 MAX_LAG = 0.5
 #: The page's files (package data).
 STATIC_DIR = Path(__file__).resolve().parent / "static"
+#: Most sessions open at once; a page beyond is refused (HTTP 503) rather than slowing all.
+MAX_SESSIONS = 64
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8050
 
@@ -157,6 +160,9 @@ async def _ws(request: web.Request) -> web.StreamResponse:
     if not _same_origin(request):
         raise web.HTTPForbidden(text="cross-origin websocket refused")
     app = request.app
+    if len(app[_SESSIONS]) >= MAX_SESSIONS:
+        raise web.HTTPServiceUnavailable(text=f"the playground has {MAX_SESSIONS} sessions "
+                                              "open; close a tab")
     ws = web.WebSocketResponse(max_msg_size=1 << 20, heartbeat=30.0)
     await ws.prepare(request)
     sid = secrets.token_urlsafe(16)

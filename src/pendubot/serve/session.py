@@ -146,7 +146,9 @@ def _reference_at(design: ControllerDesign, t: float) -> ControllerDesign:
     The gains depend on ``S`` and ``Q`` only, not on ``w0`` (section III-A: the regulator
     equations are solved for every ``w``), so only the reference is replaced.
     """
-    ref = design.reference
+    ref = getattr(design, "reference", None)
+    if not (dataclasses.is_dataclass(design) and isinstance(ref, Exosystem)):
+        return design  # a design without an exosystem of its own: nothing to shift
     return dataclasses.replace(design, reference=Exosystem(ref.S, ref.Q, ref.w(t)))
 
 
