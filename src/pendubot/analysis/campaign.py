@@ -1,27 +1,9 @@
 """Monte Carlo campaigns: many runs with drawn plant parameters, written in resumable chunks.
 
-A campaign is a :class:`MonteCarloSpec` (controller, number of runs, parameter spread, seed,
-scenario, success criteria).  Run ``i`` depends on ``(spec, i)`` only:
-
-* its random stream is ``SeedSequence(spec.seed, spawn_key=(i,))``; the first child draws the
-  plant parameters, the second gives the run's noise ``seed`` (recorded in ``runs.csv``);
-* parameters: each varied field is multiplied by a factor ``1 + spread * z`` with
-  ``z ~ U(-1, 1)`` (``distribution="uniform"``: every value within +-spread) or
-  ``z ~ N(0, 1)`` truncated to ``|z| <= 2`` (``distribution="normal"``: spread is one standard
-  deviation); a draw that gives an invalid parameter set (``lc1 > l1``) is drawn again from
-  the same stream, so the result is still a function of ``(seed, i)``;
-* the controller is designed on the nominal parameters (model mismatch is the point).
-
-So chunks can run in any order, on any machine, and a resumed or distributed campaign gives
-exactly the rows of an uninterrupted local one.  Files in the campaign directory::
-
-    campaign.json        the spec (a resume must match it)
-    chunks/chunk-NNNNNN.csv   one per chunk, each written atomically
-    runs.csv             all rows, in run order (written when every chunk is done)
-    summary.json         success rate and metric percentiles
-
-(``histograms.png``, the distributions of the main metrics, is drawn by
-:func:`pendubot.report.campaigns.montecarlo`.)
+A campaign is a :class:`MonteCarloSpec`; run ``i`` depends on ``(spec.seed, i)`` only
+(:func:`draw_run`), so chunks run in any order, on any machine, and a resumed or distributed
+campaign gives exactly the rows of an uninterrupted one.  Design notes and the files of a
+campaign directory: ``docs/design/analysis.md``; how to run one: ``docs/cluster.md``.
 """
 
 from __future__ import annotations
@@ -51,6 +33,7 @@ __all__ = [
     "DEFAULT_CHUNK_SIZE",
     "DISTRIBUTIONS",
     "VARIED_DEFAULT",
+    "draw_params",
     "draw_run",
     "run_chunk",
     "run_montecarlo",
@@ -83,7 +66,8 @@ class MonteCarloSpec:
     spread : float
         Relative spread of each varied parameter, ``0 <= spread < 1`` (0.1 = 10 %).
     distribution : {"uniform", "normal"}
-        See the module docstring.
+        ``uniform``: factor ``1 + spread U(-1, 1)``; ``normal``: ``1 + spread N(0, 1)``
+        truncated at 2 standard deviations.
     seed : int
         Campaign seed, >= 0.
     varied : tuple of str
@@ -174,23 +158,39 @@ def draw_run(spec: MonteCarloSpec, i: int) -> tuple[PendubotParams, int]:
     ss_params, ss_noise = np.random.SeedSequence(spec.seed, spawn_key=(int(i),)).spawn(2)
     rng = np.random.default_rng(ss_params)
     noise_seed = int(ss_noise.generate_state(1, dtype=np.uint32)[0])
-    nominal = spec.nominal.to_dict()
+    try:
+        params = draw_params(rng, spec.nominal, spec.spread, spec.varied, spec.distribution)
+    except PendubotError as exc:
+        raise PendubotError(f"run {i}: {exc}") from None
+    return params, noise_seed
+
+
+def draw_params(rng: np.random.Generator, nominal: PendubotParams, spread: float,
+                varied: tuple[str, ...] = VARIED_DEFAULT,
+                distribution: str = "uniform") -> PendubotParams:
+    """Draw one parameter set around ``nominal`` (the module docstring's rule) from ``rng``.
+
+    Each field of ``varied`` is multiplied by ``1 + spread * z``; a draw that is not a valid
+    :class:`PendubotParams` (``lc1 > l1``) is drawn again, up to ``_MAX_REDRAWS`` times.
+    Used by the campaigns and by the Gymnasium environments' domain randomisation.
+    """
+    values0 = nominal.to_dict()
     for _ in range(_MAX_REDRAWS):
-        if spec.distribution == "uniform":
-            z = rng.uniform(-1.0, 1.0, size=len(spec.varied))
+        if distribution == "uniform":
+            z = rng.uniform(-1.0, 1.0, size=len(varied))
         else:
-            z = rng.standard_normal(size=len(spec.varied))
+            z = rng.standard_normal(size=len(varied))
             while np.any(np.abs(z) > 2.0):
                 bad = np.abs(z) > 2.0
                 z[bad] = rng.standard_normal(size=int(bad.sum()))
-        values = dict(nominal)
-        for name, zi in zip(spec.varied, z):
-            values[name] = nominal[name] * (1.0 + spec.spread * zi)
+        values = dict(values0)
+        for name, zi in zip(varied, z):
+            values[name] = values0[name] * (1.0 + spread * zi)
         try:
-            return PendubotParams(**values), noise_seed
+            return PendubotParams(**values)
         except PendubotError:
             continue
-    raise PendubotError(f"run {i}: no valid parameter set in {_MAX_REDRAWS} draws "
+    raise PendubotError(f"no valid parameter set in {_MAX_REDRAWS} draws "
                         "(the spread makes lc1 > l1 too likely)")
 
 

@@ -1,29 +1,9 @@
 r"""Metrics of a recorded trajectory, optionally over a time window.
 
-The compiled loop accumulates the metrics of a whole run on the fly
-(:func:`pendubot.simulation.result.metrics_from_accumulators`, definitions in the docstring of
-:mod:`pendubot.simulation.result`).  This module computes the same quantities from the recorded
-arrays of a :class:`~pendubot.Result`, so that a user can take them over part of a run (e.g.
-the last 10 s, after the transient).  With ``record_every = 1`` and no window they equal
-``Result.metrics()`` to rounding; with ``record_every = N`` they are the same sums over every
-N-th step (rows spaced ``N dt`` apart), an approximation.
-
-Definitions (``simulation/result.py``), with ``e_k = q2(t_k) - y_ref(t_k)`` and the sums over
-the ``n`` steps ``k`` that were taken (a step is a row whose torque was applied over
-``[t_k, t_k + dt)``; the last row of a run that ended normally is the final state, not a
-step)::
-
-    mean_abs_error   (1/n) sum |e_k|                                      [rad]
-    rms_error        sqrt((1/n) sum e_k^2)                                [rad]
-    max_abs_error    max |e_k|                                            [rad]
-    max_abs_tau      max |tau_k|                                          [N m]
-    control_energy   sum tau_k^2 dt                                       [N^2 m^2 s]
-    chattering       sum_{k >= 1} |u_k - u_{k-1}| / (n dt)                [N m / s]
-    q1_min, q1_max   extrema of q1 over the states reached                [rad]
-
-A window ``(t_from, t_to)`` [s] keeps the states with ``t_from <= t_k <= t_to`` (for the
-extrema of ``q1``) and, among them, the steps (for everything else); the total variation of
-``chattering`` runs over consecutive steps inside the window.
+The same quantities as :meth:`pendubot.Result.metrics` (definitions in
+:mod:`pendubot.simulation.result`), computed from the recorded arrays of a
+:class:`~pendubot.Result` so that they can be taken over part of a run; how windows and
+``record_every`` enter: ``docs/design/analysis.md``.
 """
 
 from __future__ import annotations
@@ -48,6 +28,7 @@ __all__ = [
     "chattering",
     "trajectory_metrics",
     "result_metrics",
+    "result_step_rows",
 ]
 
 #: Keys of :func:`trajectory_metrics` (a subset of ``Result.metrics()``, same definitions).
@@ -138,7 +119,7 @@ def _window_mask(t: np.ndarray, window, spacing: float) -> np.ndarray:
 
 def trajectory_metrics(t, x, u, tau, y_ref, *, dt: float, n_steps: int | None = None,
                        window=None) -> dict[str, float]:
-    """The metrics of the module docstring from recorded arrays.
+    """The metrics of :meth:`pendubot.Result.metrics` from recorded arrays.
 
     Parameters
     ----------
@@ -220,12 +201,22 @@ def result_metrics(result: "Result", window=None) -> dict[str, float]:
     """
     dt = float(result.dt)
     every = int(result.config.get("record_every", 1))
+    return trajectory_metrics(result.t, result.x, result.u, result.tau, result.y_ref,
+                              dt=dt * every, n_steps=result_step_rows(result), window=window)
+
+
+def result_step_rows(result: "Result") -> int:
+    """How many leading rows of ``result`` are steps (their torque was applied).
+
+    The steps are the rows before the end of the run: its ``duration``, or ``diverged_at`` for
+    a run that diverged (a row whose torque was not finite is not a step; the last row of a
+    run that ended normally is the final state).
+    """
+    dt = float(result.dt)
     if result.diverged_at is not None:
         t_end = float(result.diverged_at)
     else:
         t_end = float(result.config.get("duration", result.t[-1] if result.t.size else 0.0))
     k_end = int(round(t_end / dt))
     k = np.rint(np.asarray(result.t) / dt).astype(np.int64)
-    n_steps = int(np.count_nonzero(k < k_end))
-    return trajectory_metrics(result.t, result.x, result.u, result.tau, result.y_ref,
-                              dt=dt * every, n_steps=n_steps, window=window)
+    return int(np.count_nonzero(k < k_end))

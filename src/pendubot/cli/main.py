@@ -47,6 +47,7 @@ from ..reference import Exosystem
 from ..simulation import DEFAULTS, Result, simulate, step_count
 from .analysis import add_commands as add_analysis_commands
 from .campaign import add_commands as add_campaign_commands
+from .leaderboard import add_commands as add_leaderboard_commands
 from .options import add_scenario_options, params_from_file, scenario_from_args
 
 __all__ = ["main", "build_parser", "EXIT_OK", "EXIT_USAGE", "EXIT_UNAVAILABLE", "EXIT_INTERRUPTED"]
@@ -108,13 +109,14 @@ def _port(text: str) -> int:
 # -- parser -----------------------------------------------------------------------------------
 
 def _controller_help() -> str:
-    return "; ".join(f"{name}: {spec.summary}" for name, spec in CONTROLLERS.items())
+    return ("; ".join(f"{name}: {spec.summary}" for name, spec in CONTROLLERS.items())
+            + "; or your own: path/to/file.py:NAME or package.module:NAME (NAME a controller "
+              "or a function (plant, reference) -> controller)")
 
 
 def _add_model_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("controller, plant and reference")
-    g.add_argument("--controller", required=True, choices=list(CONTROLLERS),
-                   help=_controller_help())
+    g.add_argument("--controller", required=True, metavar="NAME", help=_controller_help())
     g.add_argument("--switching", choices=list(SWITCHING), default=None,
                    help="switching function of the sliding-mode law (controller default when "
                         "omitted)")
@@ -134,7 +136,7 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``pendubot`` command."""
     parser = _Parser(prog=PROG, description="The Pendubot and its tracking controllers "
-                     "(LACCEI 2021 paper, with the corrections of corrections.md).")
+                     "(LACCEI 2021 paper, with the corrections of docs/corrections.md).")
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -173,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_campaign_commands(sub, _positive_int)
     add_analysis_commands(sub)
+    add_leaderboard_commands(sub)
     return parser
 
 
@@ -219,7 +222,7 @@ def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str]) -> int:
     record = run_record(
         command=shlex.join([PROG, *argv]), argv=[PROG, *argv], metrics=metrics,
         config=res.config,
-        controller={"name": design.NAME, "options": _controller_options(args),
+        controller={"name": res.config["controller"], "options": _controller_options(args),
                     "settings": design_settings(design)},
         scenario=scenario.to_dict(), params=design_plant.params.to_dict(),
         params_file=None if args.params is None else str(args.params),
