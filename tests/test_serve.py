@@ -56,10 +56,10 @@ async def _frames(ws, until_t: float) -> dict[str, list[float]]:
     return out
 
 
-def _paper_ts(duration: float, **kw) -> pb.Result:
+def _paper_ts(duration: float, record_every: int = 20, **kw) -> pb.Result:
     plant = pb.Pendubot()
     design = pb.TSFuzzyRegulator.paper(plant, pb.Exosystem.sine())
-    return pb.simulate(plant, design, duration=duration, record_every=20, **kw)
+    return pb.simulate(plant, design, duration=duration, record_every=record_every, **kw)
 
 
 def test_page_and_assets_are_served_by_the_package_and_fetch_nothing_else():
@@ -145,9 +145,8 @@ def test_push_adds_the_pulse_to_tau_now():
 
     pushed, f = run(main())
     t0 = pushed["t"]
-    # the pulse covers the steps k0 .. k0 + 3999 (its ends half a step off the grid)
     ref = _paper_ts(round(t0 + 0.6, 6), disturbance=pb.Disturbance(
-        (pb.TorquePulse(t0 - 2.5e-5, 0.2, 3.0),)))
+        (pb.TorquePulse(t0, 0.2, 3.0),)))
     nodist = _paper_ts(round(t0 + 0.6, 6))
     t = np.array(f["t"])
     k = np.rint(t / 1e-3).astype(int)
@@ -289,8 +288,8 @@ def test_download_is_what_simulate_writes(tmp_path):
     assert tuple(rows[0]) == TRAJECTORY_COLUMNS
     table = np.array(rows[1:], dtype=float)
     duration = record["config"]["duration"]
-    assert table.shape[0] == record["trajectory"]["rows"] == round(duration / 1e-3)
-    ref = _paper_ts(duration)
+    assert table.shape[0] == record["trajectory"]["rows"] == round(duration / 0.02)
+    ref = _paper_ts(duration, record_every=400)
     assert np.allclose(table, ref.table()[:-1], atol=1e-8)
     for key in ("mean_abs_error", "max_abs_error", "max_abs_tau", "q1_min", "q1_max"):
         assert record["metrics"][key] == pytest.approx(ref.metrics()[key], rel=1e-6), key

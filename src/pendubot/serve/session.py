@@ -9,11 +9,12 @@ builds ``trajectory.csv`` and ``metrics.json`` as ``pendubot simulate --out`` wr
 
 The step is the paper's, Euler with dt = 5e-5 s: a closed-loop step costs 50-230 ns, so even
 the slowest built-in law in real time is about 0.5 % of a core per session; no coarser
-step is needed for the live view.
+step is needed for the live view.  Each segment runs on a :class:`pendubot.Simulator`.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import threading
@@ -28,8 +29,7 @@ from ..errors import PendubotError
 from ..model import Pendubot, PendubotParams
 from ..reference import Exosystem
 from ..runfiles import design_settings, metrics_json, run_record, trajectory_csv
-from ..simulation import Disturbance, Imperfections, TorquePulse, simulate
-from ..simulation.simulate import prepare_run
+from ..simulation import Imperfections, Simulator
 from .protocol import INITIAL_STATES
 
 __all__ = ["Settings", "Session", "DesignCache", "DT", "RECORD_EVERY", "FRAME_EVERY",
@@ -38,12 +38,12 @@ __all__ = ["Settings", "Session", "DesignCache", "DT", "RECORD_EVERY", "FRAME_EV
 #: Integration step [s] and method: the paper's (module docstring).
 DT = 5e-5
 METHOD = "euler"
-#: Steps per recorded row: rows every 1 ms (the download's trajectory.csv).
-RECORD_EVERY = 20
-#: Recorded rows per frame sent to the page: a frame every 20 ms, 50 frames per second.
-FRAME_EVERY = 20
-#: Longest run kept [s of simulated time] (about 46 MB of rows); the session pauses there.
-MAX_RUN_TIME = 600.0
+#: Steps per recorded row: rows every 20 ms (the download's trajectory.csv).
+RECORD_EVERY = 400
+#: Recorded rows per frame sent to the page: every row, 50 frames per second.
+FRAME_EVERY = 1
+#: Longest run kept [s of simulated time]; the session stops there (reset to go on).
+MAX_RUN_TIME = 300.0
 
 
 @dataclass(frozen=True)
@@ -201,64 +201,65 @@ class _MetricSums:
         }
 
 
-class _ChunkedLoop:
-    """TEMPORARY stand-in for ``pendubot.Simulator`` (issue 8), until main has it.
+class _SegmentLoop:
+    """One segment of the run (fixed settings) on a :class:`pendubot.Simulator`.
 
-    Runs :func:`pendubot.simulate` on each chunk from the state where the last chunk ended,
-    with the reference restarted at ``w(t)`` (so ``y_ref`` is continuous) and pushes cut to the
-    chunk.  What it cannot carry from one chunk to the next: law state (the super-twisting
-    integrator restarts at 0), the imperfections' filters, delay line and zero-order-hold phase
-    (restart each chunk), and the noise stream (a new seed per chunk).  With no imperfections
-    and a stateless law (ts, smc sign/sat/tanh, smr, exact) chunks join exactly as one run.
+    The simulator carries the law state, exosystem, noise generators, filters, delay line and
+    accumulators from one chunk to the next, so a segment's chunks give the bits of one
+    uninterrupted :func:`pendubot.simulate` run.  ``k0`` is the absolute step where the segment
+    starts; its reference starts at ``w(k0 dt)``, so ``y_ref`` goes on across segments.
     """
 
     def __init__(self, plant: Pendubot, design: ControllerDesign, imperfections: dict[str, Any],
                  x0: tuple[float, ...], k0: int, seed: int) -> None:
-        self.plant, self.design, self.imp, self.seed = plant, design, dict(imperfections), seed
-        self.x = np.array(x0, dtype=np.float64)
-        self.k = k0  # absolute step index of self.x
-        self.chunks = 0
-        self.status = "ok"
-        self.pulses: list[tuple[int, int, float]] = []  # absolute steps [k_on, k_off), N m
-        # Validate the whole configuration now (a bad one never replaces a good one).
-        prepare_run(plant, design, 1000 * DT * RECORD_EVERY, DT, METHOD, self.x, None,
-                    Imperfections(**self.imp) if self.imp else None, 1e3, RECORD_EVERY)
+        imp = Imperfections(**imperfections, seed=seed) if imperfections else None
+        self.k0 = k0
+        # Raises PendubotError for a bad configuration, before it replaces a good one.
+        self.sim = Simulator(plant, _reference_at(design, k0 * DT), dt=DT, method=METHOD,
+                             imperfections=imp, record_every=RECORD_EVERY,
+                             x0=tuple(float(v) for v in x0))
+        self._seen = 0      # rows of the segment already returned
+        self._metrics: dict[str, Any] | None = None
+
+    @property
+    def k(self) -> int:
+        return self.k0 + self.sim.steps
 
     @property
     def t(self) -> float:
         return self.k * DT
 
-    def push(self, amplitude: float, duration: float) -> None:
-        self.pulses.append((self.k, self.k + max(1, int(round(duration / DT))), amplitude))
+    @property
+    def x(self) -> np.ndarray:
+        return self.sim.x
 
-    def advance(self, n: int, sums: _MetricSums) -> np.ndarray:
-        """Run ``n`` steps (a multiple of RECORD_EVERY); rows (n // RECORD_EVERY, 8), absolute t."""
-        t0, span, k1 = self.t, n * DT, self.k + n
-        # Pulse ends half a step off the grid, so that no rounding moves them by a step.
-        pulses = tuple(TorquePulse(max(a - self.k - 0.5, 0.0) * DT,
-                                   (min(b, k1) - self.k - 0.5) * DT
-                                   - max(a - self.k - 0.5, 0.0) * DT, amp)
-                       for a, b, amp in self.pulses if a < k1 and b > self.k)
-        self.pulses = [p for p in self.pulses if p[1] > k1]
-        imp = Imperfections(**self.imp, seed=self.seed + self.chunks) if self.imp else None
-        self.chunks += 1
-        res = simulate(self.plant, _reference_at(self.design, t0), duration=span, dt=DT,
-                       method=METHOD, x0=self.x, disturbance=Disturbance(pulses),
-                       record_every=RECORD_EVERY, imperfections=imp)
+    @property
+    def status(self) -> str:
+        return self.sim.status
+
+    def push(self, amplitude: float, duration: float) -> None:
+        self.sim.push(amplitude, duration)
+
+    def advance(self, n: int) -> np.ndarray:
+        """Run ``n`` steps (a multiple of RECORD_EVERY); the new rows (nrow, 8), absolute t.
+
+        ``Simulator.result()`` copies the segment so far, so a chunk costs more as the segment
+        grows (about 1 ms per 10,000 rows): hence rows every 20 ms and MAX_RUN_TIME.
+        """
+        self.sim.step(int(n))
+        res = self.sim.result()
+        self._metrics = res.metrics()
         table = res.table()
-        table[:, 0] += t0
-        m = res.metrics()
-        if res.status == "ok":
-            sums.add(m, n, DT, t0)
-            self.x = res.x[-1].copy()
-            self.k += n
-            return table[:-1]
-        k_div = int(round(m["diverged_at"] / DT))
-        sums.add(m, k_div, DT, t0)
-        self.status = "diverged"
-        self.x = res.x[-1].copy()
-        self.k += k_div
-        return table
+        table[:, 0] += self.k0 * DT
+        # while running, the last row is the current state, recorded again by the next chunk
+        new = table[self._seen:-1] if res.status == "ok" else table[self._seen:]
+        self._seen += new.shape[0]
+        return new
+
+    def add_metrics(self, sums: "_MetricSums") -> None:
+        """Add this segment's metrics (over all of its steps) to ``sums``."""
+        if self._metrics is not None:
+            sums.add(self._metrics, self.sim.steps, DT, self.k0 * DT)
 
 
 class Session:
@@ -300,13 +301,13 @@ class Session:
 
     def state(self) -> dict[str, Any]:
         """The ``state`` message (without ``running``, which the server adds)."""
-        return {"t": self.t, "status": self.status, "diverged_at": self._sums.diverged_at,
+        return {"t": self.t, "status": self.status, "diverged_at": self._all_sums().diverged_at,
                 "settings": self.settings.to_dict(), "segments": len(self._segments)}
 
     # -- commands ----------------------------------------------------------------------------
-    def _new_loop(self, settings: Settings, x0, k0: int) -> _ChunkedLoop:
+    def _new_loop(self, settings: Settings, x0, k0: int) -> _SegmentLoop:
         design = self._designs.get(settings.controller, settings.amplitude, settings.omega)
-        return _ChunkedLoop(settings.plant(), design, settings.imperfections(), x0, k0,
+        return _SegmentLoop(settings.plant(), design, settings.imperfections(), x0, k0,
                             self._seed * 1_000_003 + 7919 * len(self._segments))
 
     def reset(self) -> None:
@@ -338,12 +339,26 @@ class Session:
                 self.reset()
                 raise
             return
-        loop = self._new_loop(new, self._loop.x, self._loop.k)  # raises before any change
-        loop.pulses = list(self._loop.pulses)
         if self._loop.status != "ok":
-            loop.status = self._loop.status
+            raise PendubotError(f"the run has stopped ({self._loop.status}); reset to change "
+                                "it")
+        loop = self._new_loop(new, self._loop.x, self._loop.k)  # raises before any change
+        # a push still under way goes on in the new segment
+        for t_on, t_off, amp in self._active_pushes():
+            loop.push(amp, t_off - self.t)
+        self._loop.add_metrics(self._sums)
         self.settings, self._loop = new, loop
         self._segments.append({"t_start": self.t, "settings": new.to_dict()})
+
+    def _all_sums(self) -> _MetricSums:
+        """The metric sums of the closed segments and the current one."""
+        sums = copy.deepcopy(self._sums)
+        self._loop.add_metrics(sums)
+        return sums
+
+    def _active_pushes(self) -> list[tuple[float, float, float]]:
+        return [(p["t"], p["t"] + p["duration"], p["amplitude"]) for p in self._pushes
+                if p["t"] + p["duration"] > self.t + DT / 2]
 
     def push(self, amplitude: float, duration: float) -> None:
         """Add a shoulder torque pulse of ``amplitude`` [N m] for ``duration`` [s] from now."""
@@ -360,7 +375,7 @@ class Session:
         n = min(int(n_steps), left) // RECORD_EVERY * RECORD_EVERY
         if n <= 0 or not self.can_run:
             return {k: [] for k in ("t", "q1", "q2", "tau", "y_ref")}
-        rows = self._loop.advance(n, self._sums)
+        rows = self._loop.advance(n)
         first = self._n_rows
         self._rows.append(rows)
         self._n_rows += rows.shape[0]
@@ -377,7 +392,7 @@ class Session:
     def files(self) -> tuple[str, str]:
         """``(trajectory.csv, metrics.json)`` of the run so far, as ``pendubot simulate`` writes."""
         table = self.table()
-        metrics = self._sums.metrics(table, DT)
+        metrics = self._all_sums().metrics(table, DT)
         s = self.settings
         design = self._designs.get(s.controller, s.amplitude, s.omega)
         segments = []
