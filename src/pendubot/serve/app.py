@@ -19,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import secrets
+import sys
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -113,7 +114,21 @@ async def _run(app: web.Application, live: _Live) -> None:
             if lag > MAX_LAG:  # the machine cannot keep up: go on at its pace
                 live.anchor = (now - TICK, live.session.t)
                 lag = TICK
-            frames = await _in_pool(app, live.session.advance, int(lag / DT))
+            try:
+                frames = await _in_pool(app, live.session.advance, int(lag / DT))
+            except PendubotError as exc:  # e.g. a user's controller that fails mid-run
+                live.running = False
+                await _send(live, {"type": "error", "message": str(exc)})
+                await _send(live, _state(live))
+                continue
+            except Exception as exc:  # a bug: say so on this page, keep the server up
+                live.running = False
+                print(f"pendubot serve: session {live.sid[:6]}: {type(exc).__name__}: {exc}",
+                      file=sys.stderr, flush=True)
+                await _send(live, {"type": "error", "message": f"the run stopped: "
+                                   f"{type(exc).__name__}: {exc}"})
+                await _send(live, _state(live))
+                continue
             status = live.session.status
         if frames["t"] and not await _send(live, {"type": "frames", **frames}):
             return
