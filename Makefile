@@ -32,7 +32,14 @@ demo: $(VENV)/.installed
 docs: $(VENV)/.installed-docs
 	$(BIN)/python -m sphinx -W --keep-going -E -q -b html docs build/docs
 
+# The browser tests need Debian's chromium: installed here when missing and we are root with
+# apt-get (a no-op otherwise; without it those tests are skipped and say why).
 test: $(VENV)/.installed-test
+	@if ! command -v chromium >/dev/null 2>&1 && [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		echo "installing chromium for the browser tests"; \
+		(apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \
+		|| echo "could not install chromium: the browser tests will be skipped"; \
+	fi
 	$(MAKE) docs
 	$(BIN)/python -m pytest -q
 
@@ -43,6 +50,7 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/bench_open.py
 	$(BIN)/python benchmarks/bench_envs.py
 	$(BIN)/python benchmarks/bench_startup.py
+	$(BIN)/python benchmarks/bench_serve.py
 
 clean:
 	rm -rf $(VENV) results build src/*.egg-info .pytest_cache
