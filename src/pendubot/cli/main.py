@@ -58,7 +58,7 @@ EXIT_INTERRUPTED = 130
 
 PROG = "pendubot"
 
-from ..formats import METRICS_FILE, TRAJECTORY_COLUMNS, TRAJECTORY_FILE  # noqa: E402
+from ..formats import METRICS_FILE, TRAJECTORY_FILE  # noqa: E402
 
 
 class _UsageError(Exception):
