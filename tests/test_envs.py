@@ -123,7 +123,7 @@ def test_swingup_reward_equals_its_formula_and_starts_hanging():
 
 def test_swingup_success_after_one_second_held_upright():
     env = gym.make("pendubot/SwingUp-v0")
-    env.reset(seed=0, options={"initial_state": pb.model.UPRIGHT})
+    env.reset(seed=0, options={"initial_state": np.array(pb.model.NAMED_STATES["upright"])})
     flags = [env.step(np.array([0.0]))[4]["is_success"] for _ in range(101)]
     assert not any(flags[:99]) and all(flags[99:])
 
@@ -304,7 +304,7 @@ def test_vector_autoreset_is_next_step():
     np.testing.assert_array_equal(obs, first)  # the constructor's start, not the option's
     assert r.tolist() == [0.0, 0.0] and not term.any() and not trunc.any()
     assert info["t"].tolist() == [0.0, 0.0]
-    np.testing.assert_array_equal(envs.unwrapped.states, np.tile(pb.model.UPRIGHT, (2, 1)))
+    np.testing.assert_array_equal(envs.unwrapped.states, np.tile(np.array(pb.model.NAMED_STATES["upright"]), (2, 1)))
     _, _, _, _, info = envs.step(np.zeros((2, 1)))
     assert info["t"] == pytest.approx([T, T])
 

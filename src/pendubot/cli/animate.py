@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 __all__ = ["add_commands", "add_animation_rate_options"]
 
@@ -46,7 +46,7 @@ def _add_animate(an: argparse.ArgumentParser) -> None:
     an.set_defaults(run=_cmd_animate)
 
 
-def _cmd_animate(args: argparse.Namespace, argv: Sequence[str]) -> int:
+def _cmd_animate(args: argparse.Namespace, argv: Sequence[str], progress: Any) -> int:
     from ..animation import animate
     from ..animation import check_path
     from ..simulation import Result

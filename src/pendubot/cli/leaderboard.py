@@ -15,7 +15,7 @@ import argparse
 import json
 import shlex
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 
 __all__ = ["add_commands", "TRAJECTORY_FILE", "SCORE_FILE"]
@@ -70,7 +70,7 @@ def _table(title: str, values: dict) -> str:
     return "\n".join(lines)
 
 
-def _cmd_leaderboard(args: argparse.Namespace, argv: Sequence[str]) -> int:
+def _cmd_leaderboard(args: argparse.Namespace, argv: Sequence[str], progress: Any) -> int:
     from .. import __version__
     from ..analysis import leaderboard as lb
     from ..control import make_controller

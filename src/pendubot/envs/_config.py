@@ -16,7 +16,7 @@ import numpy as np
 from ..analysis.campaign import draw_params
 from ..control.ts_fuzzy import PAPER_BREAKPOINTS_DEG
 from ..errors import PendubotError, require_number, require_positive
-from ..model import UPRIGHT, PendubotParams, as_state
+from ..model import NAMED_STATES, PendubotParams, as_state
 from ..reference import Exosystem
 from ..simulation import DEFAULTS
 from ..simulation.imperfections import whole_steps
@@ -30,7 +30,8 @@ __all__ = ["TaskConfig", "EpisodeOptions", "parse_options", "draw_episode", "Q1_
 #: last breakpoint ``a`` of section III-A (:data:`pendubot.control.ts_fuzzy.PAPER_BREAKPOINTS_DEG`).
 Q1_BAND = (math.radians(PAPER_BREAKPOINTS_DEG[0]), math.radians(PAPER_BREAKPOINTS_DEG[-1]))
 #: Hanging at rest ``[q1, q2, dq1, dq2] = [-pi/2, 0, 0, 0]`` (q1 from the horizontal).
-HANGING = np.array([-math.pi / 2, 0.0, 0.0, 0.0])
+UPRIGHT = np.array(NAMED_STATES["upright"])
+HANGING = np.array(NAMED_STATES["hanging"])
 #: Default bound of the action, the shoulder torque [N m] (as the comparison's saturated
 #: scenario, :data:`pendubot.analysis.compare.TORQUE_LIMIT`).
 DEFAULT_TORQUE_LIMIT = 5.0
