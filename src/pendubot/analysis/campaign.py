@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -37,8 +38,8 @@ from typing import Any, Callable
 import numpy as np
 from tqdm import tqdm
 
-from ..errors import PendubotError
-from ..io import atomic_write_text, prepare_out_dir, write_csv, write_json
+from ..errors import PendubotError, integer, number, require_memory, show
+from ..io import StagedDir, atomic_write_text, check_out_dir, results_kind, write_csv, write_json
 from ..model import PARAM_FIELDS, PendubotParams
 from ..simulation.pack import LANES
 from .scenario import Scenario, SuccessCriteria
@@ -113,13 +114,9 @@ class MonteCarloSpec:
     nominal: PendubotParams = field(default_factory=PendubotParams)
 
     def __post_init__(self) -> None:
-        if isinstance(self.runs, bool) or not isinstance(self.runs, (int, np.integer)) or self.runs < 1:
-            raise PendubotError(f"number of runs must be a whole number >= 1, got {self.runs!r}")
-        try:
-            spread = float(self.spread)
-        except (TypeError, ValueError):
-            raise PendubotError(f"spread must be a number, got {self.spread!r}") from None
-        if not (math.isfinite(spread) and 0.0 <= spread < 1.0):
+        integer("number of runs", self.runs, minimum=1)
+        spread = number("spread", self.spread)
+        if not 0.0 <= spread < 1.0:
             raise PendubotError(f"spread must be at least 0 % and below 100 %, got "
                                 f"{spread * 100:g} %")
         if self.distribution not in DISTRIBUTIONS:
@@ -127,9 +124,16 @@ class MonteCarloSpec:
                                 f"{' or '.join(DISTRIBUTIONS)}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise PendubotError(f"seed must be a whole number >= 0, got {self.seed!r}")
-        bad = [v for v in self.varied if v not in PARAM_FIELDS]
+        if isinstance(self.varied, (str, bytes)) or not hasattr(self.varied, "__iter__"):
+            raise PendubotError(f"varied must be a sequence of parameter names, got "
+                                f"{show(self.varied)}")
+        bad = [show(v) for v in self.varied if v not in PARAM_FIELDS]
         if bad:
-            raise PendubotError(f"unknown parameter(s) to vary: {', '.join(bad)}")
+            raise PendubotError(f"unknown parameter(s) to vary: {', '.join(bad)}; known: "
+                                f"{', '.join(PARAM_FIELDS)}")
+        twice = sorted({v for v in self.varied if list(self.varied).count(v) > 1})
+        if twice:
+            raise PendubotError(f"parameter(s) named twice to vary: {', '.join(twice)}")
         if (isinstance(self.chunk_size, bool) or not isinstance(self.chunk_size, (int, np.integer))
                 or self.chunk_size < 1):
             raise PendubotError(f"chunk size must be a whole number >= 1, got {self.chunk_size!r}")
@@ -194,17 +198,24 @@ def draw_run(spec: MonteCarloSpec, i: int) -> tuple[PendubotParams, int]:
                         "(the spread makes lc1 > l1 too likely)")
 
 
-def run_chunk(spec_dict: dict[str, Any], start: int, stop: int) -> np.ndarray:
-    """Rows of ``runs.csv`` for runs ``start .. stop-1``, shape (stop - start, len(RUN_COLUMNS)).
-
-    Takes the spec as a plain dict so that it ships to Dask workers unchanged.
-    """
+def design_for(spec: MonteCarloSpec):
+    """The campaign's controller, designed on the nominal parameters (model mismatch is the
+    point); raises PendubotError if it cannot be built."""
     from ..control.registry import make_controller
     from ..model import Pendubot
 
+    return make_controller(spec.controller, Pendubot(spec.nominal), spec.scenario.reference())
+
+
+def run_chunk(spec_dict: dict[str, Any], start: int, stop: int, design=None) -> np.ndarray:
+    """Rows of ``runs.csv`` for runs ``start .. stop-1``, shape (stop - start, len(RUN_COLUMNS)).
+
+    Takes the spec as a plain dict so that it ships to Dask workers unchanged; ``design``, if
+    given, is the campaign's controller (:func:`design_for`), else it is designed here.
+    """
     spec = MonteCarloSpec.from_dict(spec_dict)
     sc = spec.scenario
-    design = make_controller(spec.controller, Pendubot(spec.nominal), sc.reference())
+    design = design_for(spec) if design is None else design
     draws = [draw_run(spec, i) for i in range(start, stop)]
     metrics = sc.run_many(design, [p for p, _ in draws], [s for _, s in draws])
     rows = np.empty((stop - start, len(RUN_COLUMNS)))
@@ -261,10 +272,32 @@ def _connect(scheduler: str, timeout: float):
                             f"{timeout:g} s ({type(exc).__name__})") from None
 
 
+#: Bytes per value of a chunk or runs.csv file (``%.17g`` and a separator).
+_CSV_BYTES_PER_VALUE = 25
+
+
+def check_campaign_size(spec: MonteCarloSpec, out: str | os.PathLike) -> None:
+    """Refuse a campaign whose table cannot fit in memory (all rows are gathered for
+    ``runs.csv`` and the summary) or whose files cannot fit on the disk, before it starts."""
+    cols = len(RUN_COLUMNS)
+    require_memory(f"the campaign's table ({spec.runs} runs of {cols} columns)",
+                   2.0 * 8 * spec.runs * cols, "use fewer --runs")
+    need = 2.0 * spec.runs * cols * _CSV_BYTES_PER_VALUE  # the chunks and runs.csv
+    base = Path(out).absolute()
+    while not base.exists():
+        base = base.parent
+    free = shutil.disk_usage(base).free
+    if need > free:
+        raise PendubotError(f"the campaign's files would take about {need / 1e9:.3g} GB "
+                            f"({spec.runs} runs), more than the {free / 1e9:.3g} GB free on "
+                            f"{base}; use fewer --runs")
+
+
 def run_montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, *, resume: bool = False,
                    scheduler: str | None = None, progress: bool = True,
                    connect_timeout: float = 5.0,
-                   on_chunk: Callable[[int], None] | None = None) -> dict[str, Any]:
+                   on_chunk: Callable[[int], None] | None = None,
+                   force: bool = False) -> dict[str, Any]:
     """Run (or resume) a campaign into ``out``; returns the summary.
 
     Parameters
@@ -284,45 +317,64 @@ def run_montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, *, resume: bool
         Seconds to wait for the scheduler before giving up with a clear error.
     on_chunk : callable, optional
         Called with the chunk index after each chunk is written (used by tests to interrupt).
+    force : bool
+        Start afresh in an ``out`` that holds another campaign or another command's results:
+        the old set is replaced whole (when the first chunk is written).
+
+    Notes
+    -----
+    Everything is checked and the controller designed before anything is written.  A new
+    campaign is staged beside ``out`` and published (one rename) with its first chunk; so an
+    error or an interruption before that leaves the file system as it was, and after it
+    leaves a campaign that ``resume`` continues.
     """
-    out = prepare_out_dir(out)
-    meta = out / "campaign.json"
     spec_dict = spec.to_dict()
+    if resume:
+        dest = check_out_dir(out, "montecarlo")
+        meta = dest / "campaign.json"
+        if not meta.is_file():
+            raise PendubotError(f"nothing to resume: {out} holds no campaign.json")
+        try:
+            old = json.loads(meta.read_text())
+        except (OSError, ValueError):
+            raise PendubotError(f"{meta} is unreadable; use another output directory") from None
+        new = json.loads(json.dumps(spec_dict))
+        if old != new:
+            diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+            raise PendubotError(f"cannot resume: {out} was written with other settings "
+                                f"({', '.join(diff)} "
+                                f"{'differs' if len(diff) == 1 else 'differ'})")
+    else:
+        if out is not None and results_kind(out) == "montecarlo" and not force:
+            raise PendubotError(f"{out} already holds a campaign; pass --resume to continue it, "
+                                "--force to replace it, or choose another directory")
+        dest = check_out_dir(out, "montecarlo", force=force)
+    check_campaign_size(spec, dest)
+    design = design_for(spec)  # a design that fails must leave nothing behind
     # Connect first: an unreachable scheduler must leave the directory untouched.
     client = _connect(scheduler, connect_timeout) if scheduler is not None else None
     try:
-        return _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk)
+        if resume:
+            return _run(spec, spec_dict, dest, None, client, progress, on_chunk, design)
+        with StagedDir(out, "montecarlo", force=force) as staged:
+            atomic_write_text(staged.path / "campaign.json",
+                              json.dumps(spec_dict, indent=2) + "\n")
+            return _run(spec, spec_dict, dest, staged, client, progress, on_chunk, design)
     finally:
         if client is not None:
             client.close()
 
 
-def _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk) -> dict[str, Any]:
-    if meta.exists():
-        try:
-            old = json.loads(meta.read_text())
-        except (OSError, ValueError):
-            raise PendubotError(f"{meta} is unreadable; use another output directory") from None
-        if not resume:
-            raise PendubotError(f"{out} already holds a campaign; pass --resume to continue it "
-                                "or choose another directory")
-        if old != json.loads(json.dumps(spec_dict)):
-            diff = sorted(k for k in set(old) | set(spec_dict) if old.get(k) != json.loads(
-                json.dumps(spec_dict)).get(k))
-            raise PendubotError(f"cannot resume: {out} was written with other settings "
-                                f"({', '.join(diff)} differ)")
-    else:
-        if resume:
-            raise PendubotError(f"nothing to resume: {out} holds no campaign.json")
-        if (out / "runs.csv").exists() or (out / "chunks").exists():
-            raise PendubotError(f"{out} holds results of another campaign; choose another directory")
-        atomic_write_text(meta, json.dumps(spec_dict, indent=2) + "\n")
-    (out / "chunks").mkdir(exist_ok=True)
+def _run(spec, spec_dict, out, staged, client, progress, on_chunk, design) -> dict[str, Any]:
+    """Run the pending chunks into ``out`` (into ``staged`` until its first chunk, then
+    published as ``out``)."""
+    where = out if staged is None else staged.path
+    (where / "chunks").mkdir(exist_ok=True)
 
     chunks: dict[int, np.ndarray] = {}
     for k in range(spec.n_chunks):
         a, b = spec.chunk_range(k)
-        path = _chunk_path(out, k)
+        path = _chunk_path(where, k)
         if path.exists():
             data = _read_chunk(path, b - a)
             if data is not None:
@@ -332,7 +384,10 @@ def _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk) -> dict
                desc="montecarlo", file=sys.stderr, dynamic_ncols=True, disable=not progress)
 
     def store(k: int, rows: np.ndarray) -> None:
-        write_csv(_chunk_path(out, k), RUN_COLUMNS, rows)
+        nonlocal where
+        write_csv(_chunk_path(where, k), RUN_COLUMNS, rows)
+        if staged is not None and not staged.published:
+            where = staged.publish()
         chunks[k] = rows
         bar.update(rows.shape[0])
         if on_chunk is not None:
@@ -341,7 +396,7 @@ def _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk) -> dict
     try:
         if client is None:
             for k in pending:
-                store(k, run_chunk(spec_dict, *spec.chunk_range(k)))
+                store(k, run_chunk(spec_dict, *spec.chunk_range(k), design=design))
         else:
             from dask.distributed import as_completed
 
@@ -353,7 +408,7 @@ def _run(spec, spec_dict, out, meta, resume, client, progress, on_chunk) -> dict
         bar.close()
 
     rows = np.vstack([chunks[k] for k in range(spec.n_chunks)])
-    write_csv(out / "runs.csv", RUN_COLUMNS, rows)
     summary = summarize(rows, spec)
-    write_json(out / "summary.json", summary)
+    write_json(where / "summary.json", summary)
+    write_csv(where / "runs.csv", RUN_COLUMNS, rows)  # last: a complete campaign has runs.csv
     return summary

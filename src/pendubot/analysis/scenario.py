@@ -15,7 +15,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..errors import PendubotError, require_finite, require_positive
+from ..errors import PendubotError, array, choice, require_finite, require_positive, show
 from ..io import read_toml
 from ..model import Pendubot, PendubotParams
 from ..reference import Exosystem
@@ -65,14 +65,15 @@ class Scenario:
         step_count(self.duration, self.dt)
         object.__setattr__(self, "duration", float(self.duration))
         object.__setattr__(self, "dt", float(self.dt))
-        object.__setattr__(self, "x0", tuple(float(v) for v in self.x0))
-        require_finite("amplitude", self.amplitude)
-        require_positive("omega", self.omega)
-        if self.disturbance not in DISTURBANCES:
-            raise PendubotError(f"unknown disturbance {self.disturbance!r}; use "
-                                f"{' or '.join(DISTURBANCES)}")
-        if self.method not in METHODS:
-            raise PendubotError(f"unknown method {self.method!r}; use one of {', '.join(METHODS)}")
+        x0 = array("x0 (q1, q2, dq1, dq2)", self.x0, shape=(4,))
+        object.__setattr__(self, "x0", tuple(x0.tolist()))
+        object.__setattr__(self, "amplitude", require_finite("amplitude", self.amplitude))
+        object.__setattr__(self, "omega", require_positive("omega", self.omega))
+        choice("disturbance", self.disturbance, DISTURBANCES)
+        choice("method", self.method, tuple(METHODS))
+        if not isinstance(self.imperfections, dict):
+            raise PendubotError(f"imperfections must be a table of fields, got "
+                                f"{show(self.imperfections)}")
         object.__setattr__(self, "imperfections", dict(self.imperfections))
         imp = self.imperfections_object()  # validate now, not in the middle of a campaign
         if imp is not None:
@@ -94,8 +95,8 @@ class Scenario:
 
         kw = dict(self.imperfections)
         if seed is not None:
-            kw["seed"] = int(seed)
-        return Imperfections(**kw)
+            kw["seed"] = seed
+        return Imperfections.from_dict(kw)
 
     def simulate_kwargs(self, seed: int | None = None) -> dict[str, Any]:
         """Keyword arguments of :func:`pendubot.simulate` for this scenario."""
@@ -126,7 +127,7 @@ class Scenario:
 
         per_imp = [dict(self.imperfections)] * n if imperfections is None else [
             {**self.imperfections, **d} for d in imperfections]
-        imps = [Imperfections(**{**d, "seed": int(sd)}) for d, sd in zip(per_imp, seeds)]
+        imps = [Imperfections.from_dict({**d, "seed": sd}) for d, sd in zip(per_imp, seeds)]
         dists = [self.disturbance_object()] * n if disturbances is None else list(disturbances)
         batch = simulate_batch([Pendubot(p) for p in plants], design, duration=self.duration,
                                dt=self.dt, method=self.method, x0=self.x0, disturbance=dists,
@@ -142,22 +143,19 @@ class Scenario:
     @classmethod
     def from_dict(cls, d: dict[str, Any], *, source: str = "scenario") -> "Scenario":
         """Inverse of :meth:`to_dict`; unknown keys are an error naming ``source``."""
+        if not isinstance(d, dict):
+            raise PendubotError(f"{source}: a scenario must be a table, got {show(d)}")
         known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
+        unknown = sorted(show(k) for k in d if k not in known)
         if unknown:
             raise PendubotError(f"{source}: unknown scenario key(s) {', '.join(unknown)}; "
                                 f"known: {', '.join(sorted(known))}")
-        d = dict(d)
-        if "x0" in d:
-            try:
-                d["x0"] = tuple(float(v) for v in d["x0"])
-            except (TypeError, ValueError):
-                raise PendubotError(f"{source}: x0 must be 4 numbers q1, q2, dq1, dq2") from None
-            if len(d["x0"]) != 4 or not all(math.isfinite(v) for v in d["x0"]):
-                raise PendubotError(f"{source}: x0 must be 4 finite numbers q1, q2, dq1, dq2")
         if not isinstance(d.get("imperfections", {}), dict):
             raise PendubotError(f"{source}: imperfections must be a table")
-        return cls(**d)
+        try:
+            return cls(**d)
+        except PendubotError as exc:
+            raise PendubotError(f"{source}: {exc}") from None
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> "Scenario":

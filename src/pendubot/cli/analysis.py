@@ -7,8 +7,8 @@ from pathlib import Path
 from typing import Sequence
 
 from ..control import CONTROLLERS
-from ..io import prepare_out_dir
-from .options import add_scenario_options, params_from_file, scenario_from_args
+from ..io import check_out_dir
+from .options import add_out_options, add_scenario_options, params_from_file, scenario_from_args
 
 __all__ = ["add_commands"]
 
@@ -27,8 +27,8 @@ def add_commands(sub) -> None:
                     help="length of the illustrating run [s] (default %(default)g)")
     an.add_argument("--dt", type=float, default=5e-5, metavar="S",
                     help="step of the illustrating run [s] (default %(default)g)")
-    an.add_argument("--out", type=Path, default=None, metavar="DIR",
-                    help="also write analysis.md, analysis.json and internal_dynamics.png")
+    add_out_options(an, "also write analysis.md, analysis.json and internal_dynamics.png",
+                    required=False)
     an.set_defaults(run=_cmd_analyze)
 
     cp = sub.add_parser("compare", help="every controller on the same scenarios (nominal, "
@@ -38,7 +38,7 @@ def add_commands(sub) -> None:
     cp.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
                     help="nominal parameters (Table 1 by default)")
     add_scenario_options(cp)
-    cp.add_argument("--out", required=True, type=Path, metavar="DIR")
+    add_out_options(cp, "output directory for compare.md, compare.json and figures")
     cp.set_defaults(run=_cmd_compare)
 
 
@@ -46,9 +46,10 @@ def _cmd_analyze(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from ..report.analysis import analyze
 
     if args.out is not None:
-        prepare_out_dir(args.out)
+        check_out_dir(args.out, "analyze", force=args.force)
     text = analyze(args.controller, params=params_from_file(args.params),
-                   duration=args.duration, dt=args.dt, out=args.out)
+                   duration=args.duration, dt=args.dt, out=args.out, force=args.force)
+    args.published = args.out is not None
     print(text)
     return 0
 
@@ -62,9 +63,13 @@ def _cmd_compare(args: argparse.Namespace, argv: Sequence[str]) -> int:
     if bad or not names:
         raise PendubotError(f"unknown controller(s) {', '.join(bad) or '(none given)'}; known: "
                             f"{', '.join(CONTROLLERS)}")
+    if len(set(names)) != len(names):
+        raise PendubotError(f"--controllers names a controller twice: {args.controllers!r}")
     base = scenario_from_args(args)
-    prepare_out_dir(args.out)
-    cmp = compare(args.out, controllers=names, base=base, nominal=params_from_file(args.params))
+    check_out_dir(args.out, "compare", force=args.force)
+    cmp = compare(args.out, controllers=names, base=base, nominal=params_from_file(args.params),
+                  force=args.force)
+    args.published = True
     print(comparison_markdown(cmp))
     print(f"wrote {Path(args.out) / 'compare.md'}, compare.json and figures")
     return 0

@@ -15,10 +15,10 @@ from ..analysis.campaign import DEFAULT_CHUNK_SIZE, DISTRIBUTIONS, VARIED_DEFAUL
 from ..analysis.scenario import SuccessCriteria
 from ..control import CONTROLLERS
 from ..errors import PendubotError, require_positive
-from ..io import prepare_out_dir
-from .options import add_scenario_options, params_from_file, scenario_from_args
+from ..io import check_out_dir
+from .options import add_out_options, add_scenario_options, params_from_file, scenario_from_args
 
-__all__ = ["add_commands", "parse_spread"]
+__all__ = ["add_commands", "parse_spread", "parse_vary"]
 
 
 def parse_spread(text: str) -> float:
@@ -30,6 +30,18 @@ def parse_spread(text: str) -> float:
         raise PendubotError(f"--spread must be a percentage like 10% or a fraction like 0.1, "
                             f"got {text!r}") from None
     return v
+
+
+def parse_vary(text: str) -> tuple[str, ...]:
+    """``"m1,m2"`` -> ``("m1", "m2")``; an empty name or a name given twice is refused."""
+    names = tuple(v.strip() for v in str(text).split(","))
+    if not names or any(not v for v in names):
+        raise PendubotError(f"--vary must be comma-separated parameter names with none "
+                            f"empty, got {text!r}")
+    twice = sorted({v for v in names if names.count(v) > 1})
+    if twice:
+        raise PendubotError(f"--vary names {', '.join(twice)} twice, got {text!r}")
+    return names
 
 
 def _add_criteria(p: argparse.ArgumentParser) -> None:
@@ -84,7 +96,8 @@ def add_commands(sub, positive_int) -> None:
     mc.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_scenario_options(mc, seed=False)
     _add_criteria(mc)
-    mc.add_argument("--out", required=True, type=Path, metavar="DIR")
+    add_out_options(mc, "campaign directory (campaign.json, chunks/, runs.csv, summary.json, "
+                        "histograms.png)")
     mc.set_defaults(run=_cmd_montecarlo)
 
     rb = sub.add_parser("robustness", help="robustness benchmark: parameters +-25 %%, noise, "
@@ -94,7 +107,7 @@ def add_commands(sub, positive_int) -> None:
     rb.add_argument("--seed", type=int, default=0, metavar="S")
     add_scenario_options(rb, seed=False)
     _add_criteria(rb)
-    rb.add_argument("--out", required=True, type=Path, metavar="DIR")
+    add_out_options(rb, "output directory for robustness.csv, .json, .md and figures")
     rb.set_defaults(run=_cmd_robustness)
 
 
@@ -105,15 +118,18 @@ def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str]) -> int:
         raise PendubotError("montecarlo draws the plant parameters itself; use --params for the "
                             "nominal parameters")
     require_positive("--connect-timeout", args.connect_timeout)
+    if args.resume and args.force:
+        raise PendubotError("--resume continues the campaign in --out and --force replaces it; "
+                            "give one of them")
     spec = MonteCarloSpec(
         controller=args.controller, runs=args.runs, spread=parse_spread(args.spread),
-        distribution=args.distribution, seed=args.seed,
-        varied=tuple(v.strip() for v in args.vary.split(",") if v.strip()),
-        scenario=scenario_from_args(args), criteria=_criteria(args),
+        distribution=args.distribution, seed=args.seed, varied=parse_vary(args.vary),
+        scenario=scenario_from_args(args, seed=False), criteria=_criteria(args),
         chunk_size=args.chunk_size, nominal=params_from_file(args.params))
-    prepare_out_dir(args.out)
     s = montecarlo(spec, args.out, resume=args.resume, scheduler=args.scheduler,
-                   progress=not args.no_progress, connect_timeout=args.connect_timeout)
+                   progress=not args.no_progress, connect_timeout=args.connect_timeout,
+                   force=args.force)
+    args.published = True
     p = s["percentiles"]["mean_abs_error"]
     print(f"{spec.controller}: {s['runs']} runs, success rate {s['success_rate'] * 100:.1f} %, "
           f"{s['diverged']} diverged")
@@ -129,10 +145,12 @@ def _cmd_robustness(args: argparse.Namespace, argv: Sequence[str]) -> int:
     if args.plant_params is not None:
         raise PendubotError("robustness varies the plant itself; --plant-params does not apply")
     names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
-    scenario = scenario_from_args(args)
+    scenario = scenario_from_args(args, seed=False)
     criteria = _criteria(args)
-    prepare_out_dir(args.out)
-    results = robustness(names, args.out, scenario=scenario, criteria=criteria, seed=args.seed)
+    check_out_dir(args.out, "robustness", force=args.force)
+    results = robustness(names, args.out, scenario=scenario, criteria=criteria, seed=args.seed,
+                         force=args.force)
+    args.published = True
     print(robustness_markdown(results))
     print(f"wrote {Path(args.out) / 'robustness.csv'}, robustness.json, robustness.md and figures")
     return 0

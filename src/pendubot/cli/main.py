@@ -20,39 +20,48 @@ Controller names come from :data:`pendubot.control.CONTROLLERS`, switching funct
 
 Exit status: 0 success (a run that diverged is a result, not an error: see ``status``),
 2 bad input (one line ``pendubot: error: ...`` on stderr, no result files written),
-1 a command that is not available in this installation, 130 interrupted.
+1 a command that is not available in this installation, 130 interrupted (SIGINT), 143
+terminated (SIGTERM); an interruption prints one line saying what was kept, and leaves no
+staging folder (SIGTERM is raised as :class:`Terminated`, a ``KeyboardInterrupt``, so that
+every clean-up runs).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import inspect
 import re
 import shlex
+import shutil
+import signal
 import sys
+import threading
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
 from .. import __version__
 from ..control import CONTROLLERS, SWITCHING, ControllerDesign, make_controller
-from ..errors import PendubotError, require_positive
-from ..io import prepare_out_dir, result_dir, write_csv, write_json
+from ..errors import PendubotError, require_memory, require_positive
+from ..io import check_out_dir, result_dir, write_csv, write_json
 from ..model import Pendubot
 from ..reference import Exosystem
 from ..simulation import DEFAULTS, Result, simulate, step_count
 from .analysis import add_commands as add_analysis_commands
 from .campaign import add_commands as add_campaign_commands
-from .options import add_scenario_options, params_from_file, scenario_from_args
+from .options import add_out_options, add_scenario_options, params_from_file, scenario_from_args
 
-__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_USAGE", "EXIT_UNAVAILABLE", "EXIT_INTERRUPTED"]
+__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_USAGE", "EXIT_UNAVAILABLE", "EXIT_INTERRUPTED",
+           "EXIT_TERMINATED", "Terminated"]
 
 EXIT_OK = 0
 EXIT_UNAVAILABLE = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 PROG = "pendubot"
 
@@ -60,6 +69,15 @@ TRAJECTORY_FILE = "trajectory.csv"
 #: Columns of trajectory.csv: those of :meth:`pendubot.Result.table`.
 TRAJECTORY_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "u", "tau", "y_ref")
 METRICS_FILE = "metrics.json"
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like SIGINT's ``KeyboardInterrupt`` (so that every
+    ``finally`` and context manager cleans up)."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated()
 
 
 class _UsageError(Exception):
@@ -137,8 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--record-every", type=_positive_int, default=DEFAULTS["record_every"],
                    metavar="N", help="write every N-th step to trajectory.csv (metrics use "
                                      "every step; default: %(default)s)")
-    g.add_argument("--out", required=True, type=Path, metavar="DIR",
-                   help=f"output directory for {TRAJECTORY_FILE} and {METRICS_FILE}")
+    add_out_options(g, f"output directory for {TRAJECTORY_FILE} and {METRICS_FILE}")
     sim.set_defaults(run=_cmd_simulate)
 
     des = sub.add_parser("design", help="print a controller design (rules, gains, A1/A2 checks)")
@@ -147,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's section IV (figures, metrics, "
                          "report) into DIR")
-    rep.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory")
+    add_out_options(rep, "output directory")
     rep.add_argument("--duration", type=float, default=None, metavar="S",
                      help="length of each run [s] (default: reproduce's)")
     rep.add_argument("--dt", type=float, default=None, metavar="S",
@@ -177,7 +194,19 @@ def _reference(args: argparse.Namespace) -> tuple[Exosystem, dict[str, Any]]:
 
 
 def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
-    return {k: v for k, v in (("switching", args.switching), ("phi", args.phi)) if v is not None}
+    options = {k: v for k, v in (("switching", args.switching), ("phi", args.phi))
+               if v is not None}
+    if args.phi is not None:
+        spec = CONTROLLERS[args.controller]
+        param = inspect.signature(spec.build).parameters.get("switching")
+        switching = args.switching if args.switching is not None else (
+            None if param is None else param.default)
+        if switching is not None and switching not in ("sat", "tanh"):
+            raise PendubotError(f"--phi sets the boundary layer of sat or tanh switching; "
+                                f"{args.controller} switches with {switching!r} "
+                                f"({'given' if args.switching else 'its default'}): add "
+                                "--switching sat or tanh, or drop --phi")
+    return options
 
 
 def _design(args: argparse.Namespace, plant: Pendubot, reference: Exosystem) -> ControllerDesign:
@@ -195,8 +224,11 @@ def _design_settings(design: ControllerDesign) -> dict[str, Any]:
         v = getattr(design, f.name)
         if isinstance(v, (bool, int, float, str)) or v is None:
             out[f.name] = v
-        elif isinstance(v, np.ndarray) and v.size <= 64:
+        elif isinstance(v, np.ndarray) and v.size <= 64 and v.dtype.kind in "biuf":
             out[f.name] = v.tolist()
+        elif isinstance(v, np.ndarray) and v.size <= 64 and v.dtype.kind == "c":
+            # complex values (the exact design's Floquet multipliers) as [re, im] pairs
+            out[f.name] = np.stack([v.real, v.imag], axis=-1).tolist()
     return out
 
 
@@ -204,13 +236,14 @@ def _design_settings(design: ControllerDesign) -> dict[str, Any]:
 
 def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str]) -> int:
     # Validate everything before running and before touching the output directory.
+    check_out_dir(args.out, "simulate", force=args.force)
     design_plant = _plant(args)
     plant = design_plant if args.plant_params is None else Pendubot(
         params_from_file(args.plant_params))
     scenario = scenario_from_args(args)
     reference, ref_settings = _reference(args)
     design = _design(args, design_plant, reference)
-    prepare_out_dir(args.out)
+    _check_output_size(args, scenario)
 
     res = simulate(plant, design, record_every=args.record_every,
                    **scenario.simulate_kwargs())
@@ -238,15 +271,33 @@ def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str]) -> int:
         "trajectory": {"file": TRAJECTORY_FILE, "columns": list(TRAJECTORY_COLUMNS),
                        "rows": int(res.t.size)},
     }
-    try:
-        with result_dir(args.out) as stage:
-            write_csv(stage / TRAJECTORY_FILE, TRAJECTORY_COLUMNS, table)
-            write_json(stage / METRICS_FILE, record)
-    except OSError as exc:
-        raise PendubotError(f"cannot write results into {args.out}: "
-                            f"{exc.strerror or exc}") from None
+    with result_dir(args.out, "simulate", force=args.force) as stage:
+        write_csv(stage / TRAJECTORY_FILE, TRAJECTORY_COLUMNS, table)
+        write_json(stage / METRICS_FILE, record)
+    args.published = True
     print(_summary(args, res))
     return EXIT_OK
+
+
+#: Bytes of trajectory.csv per value written (``%.17g`` and a separator).
+_CSV_BYTES_PER_VALUE = 25
+
+
+def _check_output_size(args: argparse.Namespace, scenario) -> None:
+    """Refuse a trajectory whose arrays or file cannot fit, before the run starts."""
+    rows = step_count(scenario.duration, scenario.dt) // args.record_every + 1
+    cols = len(TRAJECTORY_COLUMNS)
+    require_memory(f"the trajectory ({rows:.4g} rows)", 8.0 * rows * (cols + 12),
+                   "record fewer rows (--record-every) or shorten --duration")
+    need = float(rows) * cols * _CSV_BYTES_PER_VALUE
+    base = Path(args.out).absolute()
+    while not base.exists():
+        base = base.parent
+    free = shutil.disk_usage(base).free
+    if need > free:
+        raise PendubotError(f"{TRAJECTORY_FILE} would take about {need / 1e9:.3g} GB ({rows:.4g} "
+                            f"rows), more than the {free / 1e9:.3g} GB free on {base}; record "
+                            "fewer rows (--record-every) or shorten --duration")
 
 
 def _summary(args: argparse.Namespace, res: Result) -> str:
@@ -290,8 +341,9 @@ def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str]) -> int:
         bound = inspect.signature(reproduce).bind_partial(**options)
         bound.apply_defaults()
         step_count(bound.arguments["duration"], bound.arguments["dt"])
-    prepare_out_dir(args.out)
-    path = reproduce(args.out, **options)
+    check_out_dir(args.out, "reproduce", force=args.force)
+    path = reproduce(args.out, force=args.force, **options)
+    args.published = True
     print(f"wrote {path}")
     return EXIT_OK
 
@@ -308,6 +360,33 @@ def _exit_code(exc: SystemExit) -> int:
     return exc.code if isinstance(exc.code, int) else EXIT_UNAVAILABLE
 
 
+def _kept(args: argparse.Namespace | None) -> str:
+    """What an interrupted command leaves behind, in a few words."""
+    out = None if args is None else getattr(args, "out", None)
+    if out is None:
+        return "nothing was written"
+    if getattr(args, "published", False):
+        return f"the results in {out} are complete"
+    chunks = Path(out) / "chunks"
+    if getattr(args, "command", None) == "montecarlo" and (Path(out) / "campaign.json").is_file():
+        done = len(list(chunks.glob("chunk-*.csv"))) if chunks.is_dir() else 0
+        return (f"{out} keeps the campaign's {done} finished chunk(s); --resume continues it")
+    return f"nothing was written ({out} is as it was)"
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """SIGTERM raises :class:`Terminated` in the main thread while the block runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``pendubot`` command with ``argv`` (``sys.argv[1:]`` when None).
 
@@ -315,16 +394,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     -------
     int
         The exit status: 0 success, 2 bad input (one line on stderr), 1 unavailable
-        command, 130 interrupted.
+        command, 130 interrupted (SIGINT), 143 terminated (SIGTERM).
     """
     argv = list(sys.argv[1:] if argv is None else argv)
+    args = None
     try:
-        parser = build_parser()
-        try:
-            args = parser.parse_args(argv)
-        except SystemExit as exc:  # --help, --version
-            return _exit_code(exc)
-        return args.run(args, argv)
+        with _sigterm_raises():
+            parser = build_parser()
+            try:
+                args = parser.parse_args(argv)
+            except SystemExit as exc:  # --help, --version
+                return _exit_code(exc)
+            return args.run(args, argv)
     except (_UsageError, PendubotError) as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
@@ -333,11 +414,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_UNAVAILABLE
     except MemoryError:
         print(f"{PROG}: error: not enough memory for this run; record fewer rows "
-              "(--record-every) or shorten --duration", file=sys.stderr)
+              "(--record-every), shorten --duration or use fewer runs", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:
+        term = isinstance(exc, Terminated)
+        print(f"{PROG}: {'terminated (SIGTERM)' if term else 'interrupted (SIGINT)'}; "
+              f"{_kept(args)}", file=sys.stderr)
+        return EXIT_TERMINATED if term else EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -20,13 +20,32 @@ from ..simulation import DEFAULTS
 from ..simulation.kernel import METHODS
 
 __all__ = ["add_scenario_options", "scenario_from_args", "params_from_file", "IMPERFECTION_FLAGS",
-           "parse_x0"]
+           "parse_x0", "add_out_options", "out_path"]
+
+
+def out_path(text: str) -> Path:
+    """argparse type of ``--out``: a non-empty path (``Path("")`` would be the current
+    directory)."""
+    if not str(text).strip():
+        raise argparse.ArgumentTypeError("the output directory must not be empty ('')")
+    return Path(text)
+
+
+def add_out_options(p: argparse.ArgumentParser, help_: str, *, required: bool = True) -> None:
+    """``--out DIR`` and ``--force`` (the result set is written whole: :func:`pendubot.io.result_dir`)."""
+    p.add_argument("--out", required=required, type=out_path, default=None, metavar="DIR",
+                   help=f"{help_}; written all or nothing (a previous result set of the same "
+                        "command in DIR is replaced whole)")
+    p.add_argument("--force", action="store_true",
+                   help="replace DIR even if it holds another command's results")
 
 
 def _floats(text: str, n_max: int, what: str) -> float | tuple[float, ...]:
     parts = [p.strip() for p in str(text).split(",")]
     try:
         vals = tuple(float(p) for p in parts)
+        if any(math.isnan(v) for v in vals):
+            raise ValueError
     except ValueError:
         raise PendubotError(f"{what} must be a number or {n_max} comma-separated numbers, "
                             f"got {text!r}") from None
@@ -86,7 +105,7 @@ def parse_x0(text: str) -> tuple[float, float, float, float]:
     try:
         values = tuple(float(p) for p in parts)
     except ValueError:
-        raise PendubotError(f"--x0 must be 4 comma-separated numbers q1,q2,dq1,dq2, "
+        raise PendubotError(f"--x0 must be 4 comma-separated real numbers q1,q2,dq1,dq2, "
                             f"got {text!r}") from None
     if not all(math.isfinite(v) for v in values):
         raise PendubotError(f"--x0 must be finite, got {text!r}")
@@ -122,8 +141,12 @@ def add_scenario_options(p: argparse.ArgumentParser, *, seed: bool = True) -> No
                         help="seed of the measurement and torque noise (default 0)")
 
 
-def scenario_from_args(args: argparse.Namespace) -> Scenario:
-    """The :class:`Scenario` of the file (if any) with the command-line flags applied."""
+def scenario_from_args(args: argparse.Namespace, *, seed: bool = True) -> Scenario:
+    """The :class:`Scenario` of the file (if any) with the command-line flags applied.
+
+    ``seed=False`` for commands whose ``--seed`` is their own (a campaign's), not the noise
+    seed of the scenario.
+    """
     base = Scenario() if args.scenario is None else Scenario.from_toml(args.scenario)
     changes: dict[str, Any] = {}
     for name in ("duration", "dt", "method", "disturbance", "amplitude", "omega"):
@@ -137,7 +160,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         v = getattr(args, flag.lstrip("-").replace("-", "_"), None)
         if v is not None:
             imp[field_] = parse(v)
-    if getattr(args, "seed", None) is not None:
+    if seed and getattr(args, "seed", None) is not None:
         imp["seed"] = args.seed
     if imp:
         changes["imperfections"] = imp

@@ -82,6 +82,7 @@ Law parameter array ``theta`` (flat float64)::
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -91,10 +92,11 @@ import scipy.optimize
 import control as ct
 
 from .._jit import kernel
-from ..errors import PendubotError, require_positive
+from ..errors import PendubotError, array, require_positive
 from ..model import Pendubot, PendubotParams
 from ..model.kernels import inverse_dynamics, mass_matrix_terms
 from ..reference import Exosystem
+from ._inputs import checked_options, design_inputs, finite_law
 from .base import LAW_EXACT, ControllerDesign
 
 __all__ = [
@@ -114,6 +116,53 @@ DEFAULT_LQR_R = 1.0
 
 _HARMONICS = (16, 32, 64)  # adaptive Fourier sizes of the orbit
 _K_SAMPLES = 128  # first number of samples of K(psi) per period for its FFT
+#: Time bound of each ODE sweep of the design (Riccati, monodromy) [s] and of its right-hand
+#: side evaluations: beyond them the design gives up with a PendubotError.
+TIME_LIMIT = 60.0
+MAX_RHS_EVALS = 400_000
+#: Largest condition number of the controllability matrix [B, AB, A^2 B, A^3 B] of the
+#: linearisation along the orbit (scaled to unit columns): beyond it the periodic Riccati
+#: equation is too ill-conditioned to solve (Table 1 gives 46; m2 = 1e-3 kg 1.7e5; m2 = 1e-8 kg
+#: with Table 1's I2 gives 1.4e11 and a Riccati sweep that ran for minutes).
+MAX_CTRB_COND = 1e7
+
+
+class _GiveUp(Exception):
+    """An ODE sweep of the design ran past its bound or left the finite numbers."""
+
+
+def _bounded(rhs, what: str):
+    """``rhs`` that raises :class:`_GiveUp` after :data:`TIME_LIMIT` seconds or
+    :data:`MAX_RHS_EVALS` calls, or on a non-finite value."""
+    start = time.monotonic()
+    calls = [0]
+
+    def wrapped(s, y):
+        calls[0] += 1
+        if calls[0] > MAX_RHS_EVALS or time.monotonic() - start > TIME_LIMIT:
+            raise _GiveUp(f"{what}: gave up after {time.monotonic() - start:.0f} s and "
+                          f"{calls[0] - 1} evaluations (limits {TIME_LIMIT:g} s, "
+                          f"{MAX_RHS_EVALS}); the plant's linearisation is too stiff or "
+                          "ill-conditioned")
+        with np.errstate(all="ignore"):
+            out = rhs(s, y)
+        if not np.all(np.isfinite(out)):
+            raise _GiveUp(f"{what}: the solution left the finite numbers (it diverges)")
+        return out
+
+    return wrapped
+
+
+def _controllability_condition(A: np.ndarray, B: np.ndarray) -> float:
+    """Condition number of ``[B, AB, A^2 B, A^3 B]`` with each column scaled to unit norm."""
+    cols = [B.ravel()]
+    for _ in range(A.shape[0] - 1):
+        cols.append(A @ cols[-1])
+    M = np.stack(cols, axis=1)
+    norms = np.linalg.norm(M, axis=0)
+    if not np.all(np.isfinite(M)) or np.any(norms == 0):
+        return math.inf
+    return float(np.linalg.cond(M / norms))
 _HDR = 14  # start of Q in theta
 
 
@@ -586,6 +635,14 @@ def _periodic_lqr(plant, orbit, Qw, R):
         PB = P @ B
         return -(A.T @ P + P @ A - Rinv * (PB @ PB.T) + Qw).ravel()
 
+    worst = max(_controllability_condition(*_linearisation_along(plant, orbit, ps))
+                for ps in np.linspace(0.0, 2 * math.pi, 16, endpoint=False))
+    if not worst <= MAX_CTRB_COND:
+        raise PendubotError(
+            f"periodic LQR: the linearisation along the orbit is nearly uncontrollable "
+            f"(controllability condition number {worst:.3g} > {MAX_CTRB_COND:g}; a link "
+            "far lighter or heavier than the other?): the design is refused rather than "
+            "left to run for minutes")
     A0, B0 = _linearisation_along(plant, orbit, 0.0)
     try:
         _, P_end, _ = ct.lqr(A0, B0, Qw, np.array([[R]]))
@@ -593,8 +650,12 @@ def _periodic_lqr(plant, orbit, Qw, R):
         P_end = np.zeros((4, 4))
     P_end = np.asarray(P_end, dtype=float)
     for _ in range(6):
-        sol = scipy.integrate.solve_ivp(rhs, (2 * T, 0.0), P_end.ravel(), method="LSODA",
-                                        rtol=1e-8, atol=1e-10, dense_output=True)
+        try:
+            sol = scipy.integrate.solve_ivp(_bounded(rhs, "periodic LQR"), (2 * T, 0.0),
+                                            P_end.ravel(), method="LSODA", rtol=1e-8,
+                                            atol=1e-10, dense_output=True)
+        except _GiveUp as exc:
+            raise PendubotError(str(exc)) from None
         if not sol.success or not np.all(np.isfinite(sol.y)):
             raise PendubotError("periodic LQR: the Riccati equation along the orbit could not "
                                 "be integrated")
@@ -637,8 +698,12 @@ def _floquet(plant, orbit, K_coeffs) -> np.ndarray:
         K = _gain_at(K_coeffs, np.array(psi))[None, :]
         return ((A - B @ K) @ X.reshape(4, 4)).ravel()
 
-    sol = scipy.integrate.solve_ivp(rhs, (0.0, 2 * math.pi / a), np.eye(4).ravel(),
-                                    method="LSODA", rtol=1e-9, atol=1e-14)
+    try:
+        sol = scipy.integrate.solve_ivp(_bounded(rhs, "periodic LQR, closed-loop monodromy"),
+                                        (0.0, 2 * math.pi / a), np.eye(4).ravel(),
+                                        method="LSODA", rtol=1e-9, atol=1e-14)
+    except _GiveUp as exc:
+        raise PendubotError(str(exc)) from None
     if not sol.success:
         raise PendubotError("periodic LQR: the closed-loop monodromy could not be integrated")
     return np.linalg.eigvals(sol.y[:, -1].reshape(4, 4))
@@ -683,6 +748,7 @@ class ExactRegulator(ControllerDesign):
     _theta: np.ndarray = field(default=None, repr=False)
 
     @classmethod
+    @checked_options
     def paper(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
               Q=DEFAULT_LQR_Q, R: float = DEFAULT_LQR_R, tol: float = 1e-9) -> "ExactRegulator":
         """Design for ``plant`` (Table 1) and ``reference`` (``Exosystem.sine()``).
@@ -707,14 +773,8 @@ class ExactRegulator(ControllerDesign):
             closed loop is not exponentially stable (a Floquet multiplier outside the unit
             circle).
         """
-        plant = Pendubot() if plant is None else plant
-        reference = Exosystem.sine() if reference is None else reference
-        if not isinstance(plant, Pendubot):
-            raise PendubotError(f"plant must be a Pendubot, got {type(plant).__name__}")
-        try:
-            Qw = np.asarray(Q, dtype=float)
-        except (TypeError, ValueError):
-            raise PendubotError("LQR weight Q must be numeric") from None
+        plant, reference = design_inputs(plant, reference)
+        Qw = array("LQR weight Q", Q)
         Qw = np.diag(Qw) if Qw.ndim == 1 else Qw
         if Qw.shape != (4, 4) or not np.all(np.isfinite(Qw)):
             raise PendubotError(f"LQR weight Q must be a finite (4, 4) matrix or 4 diagonal "
@@ -744,6 +804,7 @@ class ExactRegulator(ControllerDesign):
             self.params.as_array(),
             [self.reference.nw, i_s, i_c, a, n, n],
             Q, Q @ S, Q @ S @ S, _pad(self.orbit.coeffs, n), Kc.ravel()])
+        finite_law("exact regulator", theta)
         theta.setflags(write=False)
         object.__setattr__(self, "_theta", theta)
 

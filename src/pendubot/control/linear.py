@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import control as ct
 
-from ..errors import PendubotError
+from ..errors import PendubotError, array, show
 
 __all__ = [
     "solve_francis",
@@ -113,8 +113,8 @@ def state_feedback_gain(A, B, method: str = "lqr", *, Q=None, R=None, poles=None
     if method == "lqr":
         if Q is None or R is None:
             raise PendubotError("LQR gains need both weights Q and R")
-        Qm = np.atleast_2d(np.asarray(Q, dtype=float))
-        Rm = np.atleast_2d(np.asarray(R, dtype=float))
+        Qm = np.atleast_2d(array("LQR weight Q", Q))
+        Rm = np.atleast_2d(array("LQR weight R", R))
         if Qm.shape != A.shape or Rm.shape != (B.shape[1], B.shape[1]):
             raise PendubotError(
                 f"LQR weights must have shapes {A.shape} and {(B.shape[1],) * 2}, "
@@ -123,16 +123,38 @@ def state_feedback_gain(A, B, method: str = "lqr", *, Q=None, R=None, poles=None
             raise PendubotError("LQR weight Q must be positive semi-definite")
         if np.any(np.linalg.eigvalsh((Rm + Rm.T) / 2) <= 0):
             raise PendubotError("LQR weight R must be positive definite")
-        K, _, _ = ct.lqr(A, B, Qm, Rm)
+        try:
+            K, _, _ = ct.lqr(A, B, Qm, Rm)
+        except (np.linalg.LinAlgError, ValueError, ct.ControlArgument) as exc:
+            raise PendubotError(f"LQR design failed: {' '.join(str(exc).split())}") from None
     elif method == "place":
         if poles is None:
             raise PendubotError("pole placement needs the desired poles")
-        pl = np.asarray(poles, dtype=complex).ravel()
+        try:
+            raw = np.asarray(poles)
+        except (TypeError, ValueError):
+            raw = np.asarray(None)
+        if raw.dtype.kind not in "iufc":
+            raise PendubotError(f"desired poles must be numbers (real or complex), got "
+                                f"{show(poles)}")
+        pl = raw.astype(complex).ravel()
         if pl.shape != (A.shape[0],):
             raise PendubotError(f"pole placement needs {A.shape[0]} poles, got {pl.size}")
+        if not np.all(np.isfinite(pl)):
+            raise PendubotError(f"desired poles must be finite, got {show(poles)}")
         if np.any(pl.real >= 0):
             raise PendubotError("desired poles must all have negative real parts")
-        K = ct.place(A, B, pl)
+        m = B.shape[1]
+        for p in pl:
+            if np.sum(np.isclose(pl, p, rtol=1e-12, atol=0.0)) > m:
+                raise PendubotError(f"desired pole {p:g} is repeated more than rank(B) = {m} "
+                                    "times; pole placement cannot assign it")
+        if np.any(pl.imag != 0) and not all(np.any(np.isclose(pl, np.conj(p))) for p in pl):
+            raise PendubotError("complex desired poles must come in conjugate pairs")
+        try:
+            K = ct.place(A, B, pl)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise PendubotError(f"pole placement failed: {' '.join(str(exc).split())}") from None
     else:
         raise PendubotError(f"unknown gain method {method!r}; use 'lqr' or 'place'")
     return np.asarray(K, dtype=float).reshape(B.shape[1], A.shape[0])

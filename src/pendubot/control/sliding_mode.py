@@ -58,10 +58,11 @@ from typing import ClassVar
 import numpy as np
 from .._jit import kernel
 
-from ..errors import PendubotError, require_positive
+from ..errors import PendubotError, choice, number, require_positive
 from ..model import Pendubot, PendubotParams
 from ..model.kernels import mass_matrix_terms, regular_form_terms, regular_form_terms_trig
 from ..reference import Exosystem
+from ._inputs import checked_options, design_inputs, finite_law
 from .base import LAW_SMC, ControllerDesign
 
 __all__ = ["SlidingModeController", "SWITCHING", "SUPER_TWISTING", "ST_RISE_TIME", "smc_law",
@@ -194,6 +195,7 @@ class SlidingModeController(ControllerDesign):
     _theta: np.ndarray = field(default=None, repr=False)
 
     @classmethod
+    @checked_options
     def paper(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
               c: float = 10.0, rho: float = -2.0, switching: str = "sign",
               phi: float = 0.05, st_L: float | None = None) -> "SlidingModeController":
@@ -202,17 +204,20 @@ class SlidingModeController(ControllerDesign):
         ``switching`` selects a chattering reduction (``sat``, ``tanh``, ``super-twisting``);
         ``st_L`` is the super-twisting perturbation-rate bound (module docstring).
         """
-        plant = Pendubot() if plant is None else plant
-        reference = Exosystem.sine() if reference is None else reference
+        plant, reference = design_inputs(plant, reference)
         return cls(params=plant.params, reference=reference, c=c, rho=rho,
                    switching=switching, phi=phi, st_L=st_L)
 
     def __post_init__(self) -> None:
         c = require_positive("sliding-surface slope c", self.c)
         phi = require_positive("boundary-layer width phi", self.phi)
-        if self.switching not in SWITCHING:
-            raise PendubotError(f"unknown switching function {self.switching!r}; "
-                                f"use one of {', '.join(SWITCHING)}")
+        choice("switching function", self.switching, tuple(SWITCHING))
+        if not isinstance(self.params, PendubotParams):
+            raise PendubotError(f"params must be a PendubotParams, got "
+                                f"{type(self.params).__name__}")
+        if not isinstance(self.reference, Exosystem):
+            raise PendubotError(f"reference must be an Exosystem, got "
+                                f"{type(self.reference).__name__}")
         p = self.params.as_array()
         # D12 over a full turn of q2: its sign is the sign of -g4 (Delta > 0 always).
         d12 = np.array([mass_matrix_terms(p, q2)[1] for q2 in np.linspace(-math.pi, math.pi, 361)])
@@ -220,8 +225,8 @@ class SlidingModeController(ControllerDesign):
             raise PendubotError("sliding-mode law (6) needs D12 != 0 for every q2, but D12 "
                                 "changes sign for these parameters (g4 and p4 are singular)")
         g4_sign = -math.copysign(1.0, d12[0])
-        rho = float(self.rho)
-        if not math.isfinite(rho) or rho * g4_sign <= 0:
+        rho = number("switching gain rho", self.rho)
+        if rho * g4_sign <= 0:
             raise PendubotError(f"switching gain rho must be finite with the sign of g4 "
                                 f"({'negative' if g4_sign < 0 else 'positive'}) for "
                                 f"s ds/dt < 0, got {self.rho!r}")
@@ -240,6 +245,7 @@ class SlidingModeController(ControllerDesign):
         object.__setattr__(self, "st_L", float(st_L))
         theta = np.concatenate([p, [self.reference.nw, c, rho, SWITCHING[self.switching], phi],
                                 Q @ S, Q @ S @ S, Q, [k1, k2]])
+        finite_law("sliding-mode", theta)
         theta.setflags(write=False)
         object.__setattr__(self, "_theta", theta)
 

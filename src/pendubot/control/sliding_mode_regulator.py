@@ -105,10 +105,11 @@ import numpy as np
 import control as ct
 
 from .._jit import kernel
-from ..errors import PendubotError, require_positive
+from ..errors import PendubotError, array, choice, require_positive
 from ..model import Pendubot, PendubotParams
 from ..model.kernels import accelerations, accelerations_trig, mass_matrix_terms, regular_form_terms
 from ..reference import Exosystem
+from ._inputs import checked_options, design_inputs, finite_law
 from .base import LAW_SMR, ControllerDesign
 from .exact import ZeroDynamicsOrbit, find_periodic_orbit, orbit_series, oscillator_modes
 from .sliding_mode import SUPER_TWISTING, SWITCHING, ST_RISE_TIME, super_twisting, \
@@ -448,6 +449,7 @@ class SlidingModeRegulator(ControllerDesign):
     _theta: np.ndarray = field(default=None, repr=False)
 
     @classmethod
+    @checked_options
     def paper(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
               poles=DEFAULT_SLIDING_POLES, kappa: float = 20.0, eta: float = 2.0,
               phi: float = 0.01, switching: str = "sat", st_L: float | None = None,
@@ -479,6 +481,7 @@ class SlidingModeRegulator(ControllerDesign):
                           st_L=st_L, steady_state=steady_state)
 
     @classmethod
+    @checked_options
     def design(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
                breakpoints, poles=DEFAULT_SLIDING_POLES, kappa: float = 20.0,
                eta: float = 2.0, phi: float = 0.01, switching: str = "sat",
@@ -487,11 +490,10 @@ class SlidingModeRegulator(ControllerDesign):
 
         Parameters are those of :meth:`paper`, plus ``breakpoints`` (nr + 2,) [rad].
         """
-        plant = Pendubot() if plant is None else plant
-        reference = Exosystem.sine() if reference is None else reference
-        if steady_state not in STEADY_STATES:
-            raise PendubotError(f"unknown steady state {steady_state!r}; use one of "
-                                f"{', '.join(STEADY_STATES)}")
+        plant, reference = design_inputs(plant, reference)
+        choice("steady state", steady_state, tuple(STEADY_STATES))
+        choice("switching function", switching, tuple(SWITCHING))
+        pl = array("sliding poles", poles, shape=(3,))
         orbit = None
         if steady_state == "orbit":
             try:
@@ -501,9 +503,6 @@ class SlidingModeRegulator(ControllerDesign):
                                     "(steady_state='francis' uses the blended Francis "
                                     "solutions instead)") from None
         ts = TSFuzzyRegulator.design(plant, reference, breakpoints=breakpoints)
-        pl = np.asarray(poles, dtype=float).ravel()
-        if pl.shape != (3,) or not np.all(np.isfinite(pl)):
-            raise PendubotError(f"the sliding motion needs 3 finite real poles, got {poles!r}")
         rules = []
         for r in ts.rules:
             try:
@@ -520,15 +519,11 @@ class SlidingModeRegulator(ControllerDesign):
         kappa = require_positive("reaching gain kappa", self.kappa)
         eta = require_positive("switching gain eta", self.eta)
         phi = require_positive("boundary-layer width phi", self.phi)
-        if self.switching not in SWITCHING:
-            raise PendubotError(f"unknown switching function {self.switching!r}; "
-                                f"use one of {', '.join(SWITCHING)}")
+        choice("switching function", self.switching, tuple(SWITCHING))
         st_L = eta / ST_RISE_TIME if self.st_L is None else require_positive(
             "super-twisting perturbation-rate bound st_L", self.st_L)
         k1, k2 = super_twisting_gains(st_L)
-        if self.steady_state not in STEADY_STATES:
-            raise PendubotError(f"unknown steady state {self.steady_state!r}; use one of "
-                                f"{', '.join(STEADY_STATES)}")
+        choice("steady state", self.steady_state, tuple(STEADY_STATES))
         if (self.steady_state == "orbit") != isinstance(self.orbit, ZeroDynamicsOrbit):
             raise PendubotError("steady_state='orbit' needs the orbit (and only it does); "
                                 "build the design with SlidingModeRegulator.paper or .design")
@@ -562,6 +557,7 @@ class SlidingModeRegulator(ControllerDesign):
             parts += [r.x0, r.k, r.Pi.ravel(), (r.Pi @ S).ravel()]
         parts += [Q, Q @ S, Q @ S @ S, coeffs]
         theta = np.concatenate([np.asarray(p, dtype=float) for p in parts])
+        finite_law("sliding-mode regulator", theta)
         theta.setflags(write=False)
         object.__setattr__(self, "_theta", theta)
 

@@ -37,10 +37,11 @@ from typing import ClassVar
 import numpy as np
 from .._jit import kernel
 
-from ..errors import PendubotError
+from ..errors import PendubotError, array, choice
 from ..model import Pendubot, PendubotParams
 from ..model.kernels import gravity_terms_trig
 from ..reference import Exosystem
+from ._inputs import checked_options, design_inputs, finite_law
 from .base import LAW_TS, ControllerDesign
 from .linear import is_stabilizable, solve_francis, state_feedback_gain, transmission_zeros
 
@@ -262,6 +263,7 @@ class TSFuzzyRegulator(ControllerDesign):
 
     # -- construction ---------------------------------------------------------------------
     @classmethod
+    @checked_options
     def paper(cls, plant: Pendubot | None = None, reference: Exosystem | None = None,
               **options) -> "TSFuzzyRegulator":
         """The paper's design: five rules on ``q1 + q2 = pi/2``, breakpoints ``a`` of step 2.
@@ -272,6 +274,7 @@ class TSFuzzyRegulator(ControllerDesign):
         return cls.design(plant, reference, breakpoints=a, **options)
 
     @classmethod
+    @checked_options
     def design(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
                breakpoints, method: str = "lqr", Q=DEFAULT_LQR_Q, R=DEFAULT_LQR_R,
                poles=None) -> "TSFuzzyRegulator":
@@ -298,15 +301,29 @@ class TSFuzzyRegulator(ControllerDesign):
             If a rule fails A1 or A2, or its Francis equations cannot be solved; the message
             names the rule.
         """
-        plant = Pendubot() if plant is None else plant
-        reference = Exosystem.sine() if reference is None else reference
-        a = np.asarray(breakpoints, dtype=float).ravel()
-        if a.size < 3 or not np.all(np.isfinite(a)) or np.any(np.diff(a) <= 0):
+        plant, reference = design_inputs(plant, reference)
+        a = array("membership breakpoints", breakpoints, shape=(None,))
+        if a.size < 3 or np.any(np.diff(a) <= 0):
             raise PendubotError("membership breakpoints must be >= 3 finite, increasing angles")
+        choice("gain method", method, ("lqr", "place"))
         Qm = None
         if method == "lqr":
-            Qm = np.asarray(Q, dtype=float)
+            Qm = array("LQR weight Q", Q)
             Qm = np.diag(Qm) if Qm.ndim == 1 else Qm
+        try:
+            rules = cls._rules(plant, reference, a, method, Qm, R, poles)
+        except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+            if isinstance(exc, PendubotError):
+                raise
+            raise PendubotError(f"TS design failed for these parameters ({type(exc).__name__}: "
+                                f"{' '.join(str(exc).split())[:120]})") from None
+        return cls(params=plant.params, reference=reference, breakpoints=a, rules=tuple(rules),
+                   gain_method=method, lqr_Q=Qm, lqr_R=None if method != "lqr" else float(R))
+
+    @staticmethod
+    def _rules(plant: Pendubot, reference: Exosystem, a: np.ndarray, method: str, Qm, R,
+               poles) -> list["TSRule"]:
+        """The rules of :meth:`design` (steps 1-5 of the module docstring) on breakpoints ``a``."""
         S = reference.S
         nw = reference.nw
         C = np.array([[0.0, 1.0, 0.0, 0.0]])
@@ -316,6 +333,9 @@ class TSFuzzyRegulator(ControllerDesign):
             idx = i + 1
             x0 = np.array([q1_0, math.pi / 2 - q1_0, 0.0, 0.0])
             A, B = plant.linearize_with_gravity_feedforward(x0)
+            if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+                raise PendubotError(f"TS rule {idx}: the linearisation (A_{idx}, B_{idx}) is not "
+                                    "finite for these parameters")
             stab = is_stabilizable(A, B)
             if not stab:
                 raise PendubotError(f"TS rule {idx}: (A_{idx}, B_{idx}) is not stabilizable "
@@ -350,8 +370,7 @@ class TSFuzzyRegulator(ControllerDesign):
                 raise PendubotError(f"TS rule {idx}: the gain does not stabilise A - B K")
             rules.append(TSRule(idx, x0, A, B, C, Qi, K, Pi, Gamma, L, poles_cl, zeros,
                                 stab, a2, res))
-        return cls(params=plant.params, reference=reference, breakpoints=a, rules=tuple(rules),
-                   gain_method=method, lqr_Q=Qm, lqr_R=None if method != "lqr" else float(R))
+        return rules
 
     def __post_init__(self) -> None:
         nw = self.reference.nw
@@ -359,6 +378,7 @@ class TSFuzzyRegulator(ControllerDesign):
         for r in self.rules:
             parts += [r.x0, r.K.ravel(), r.L.ravel()]
         theta = np.concatenate([np.asarray(p, dtype=float) for p in parts])
+        finite_law("TS fuzzy", theta)
         theta.setflags(write=False)
         object.__setattr__(self, "_theta", theta)
 

@@ -16,7 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..errors import PendubotError
+from ..errors import PendubotError, array, number, show
 from ..io import read_toml
 
 __all__ = ["PendubotParams", "PARAM_FIELDS", "N_PARAMS"]
@@ -61,17 +61,21 @@ class PendubotParams:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            raw = getattr(self, f.name)
-            if isinstance(raw, bool) or not isinstance(raw, (int, float, np.floating, np.integer)):
-                raise PendubotError(f"parameter {f.name} must be a number, got {raw!r}")
-            v = float(raw)
-            if not math.isfinite(v) or v <= 0.0:
-                raise PendubotError(f"parameter {f.name} must be finite and > 0, got {raw!r}")
-            object.__setattr__(self, f.name, v)
+            object.__setattr__(self, f.name, number(f"parameter {f.name}", getattr(self, f.name),
+                                                    positive=True))
         if self.lc1 > self.l1:
             raise PendubotError(
                 f"parameter lc1 must lie in (0, l1] = (0, {self.l1}], got {self.lc1}"
             )
+        # The inertia terms of eq. (1) and their products (the determinant of D) must be
+        # finite floats, else every design and the simulator compute with inf and NaN.
+        d11 = self.m1 * self.lc1 ** 2 + self.m2 * (self.l1 ** 2 + self.lc2 ** 2) + self.I1 + self.I2
+        d22 = self.m2 * self.lc2 ** 2 + self.I2
+        grav = (self.m1 * self.lc1 + self.m2 * (self.l1 + self.lc2)) * self.g
+        if not all(math.isfinite(v) and v < 1e150 for v in (d11, d22, grav, d11 * d22)):
+            raise PendubotError(
+                "parameters too large: the inertia and gravity terms of eq. (1) overflow "
+                f"(D11 = {d11:.3g}, D22 = {d22:.3g}, gravity {grav:.3g}); use SI units")
 
     def as_array(self) -> np.ndarray:
         """Return the parameters as a float64 array of shape (8,) in ``PARAM_FIELDS`` order."""
@@ -80,21 +84,28 @@ class PendubotParams:
     @classmethod
     def from_array(cls, p: np.ndarray) -> "PendubotParams":
         """Inverse of :meth:`as_array`."""
-        p = np.asarray(p, dtype=float)
-        if p.shape != (N_PARAMS,):
-            raise PendubotError(f"parameter array must have shape ({N_PARAMS},), got {p.shape}")
+        p = array("parameter array", p, shape=(N_PARAMS,))
         return cls(**dict(zip(PARAM_FIELDS, p.tolist())))
 
     def replace(self, **changes: float) -> "PendubotParams":
         """Return a copy with some fields changed (validated again)."""
-        unknown = set(changes) - set(PARAM_FIELDS)
+        unknown = sorted(show(k) for k in changes if k not in PARAM_FIELDS)
         if unknown:
-            raise PendubotError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+            raise PendubotError(f"unknown parameter(s): {', '.join(unknown)}")
         return dataclasses.replace(self, **changes)
 
     def scaled(self, factors: Mapping[str, float]) -> "PendubotParams":
-        """Return a copy with each named field multiplied by its factor."""
-        return self.replace(**{k: getattr(self, k) * float(v) for k, v in factors.items()})
+        """Return a copy with each named field multiplied by its factor (a number > 0)."""
+        if not isinstance(factors, Mapping):
+            raise PendubotError(f"scale factors must be a mapping of parameter names to "
+                                f"numbers, got {show(factors)}")
+        unknown = sorted(show(k) for k in factors if k not in PARAM_FIELDS)
+        if unknown:
+            raise PendubotError(f"unknown parameter(s) to scale: {', '.join(unknown)}; "
+                                f"expected some of {', '.join(PARAM_FIELDS)}")
+        return self.replace(**{k: getattr(self, k) * number(f"scale factor of {k}", v,
+                                                            positive=True)
+                               for k, v in factors.items()})
 
     def to_dict(self) -> dict[str, float]:
         """Plain ``{field: value}`` mapping (JSON/TOML friendly)."""
@@ -103,10 +114,12 @@ class PendubotParams:
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], *, source: str = "mapping") -> "PendubotParams":
         """Build from a mapping of field names; unknown keys are an error naming ``source``."""
-        unknown = set(data) - set(PARAM_FIELDS)
+        if not isinstance(data, Mapping):
+            raise PendubotError(f"{source}: parameters must be a mapping, got {show(data)}")
+        unknown = sorted(show(k) for k in data if k not in PARAM_FIELDS)
         if unknown:
             raise PendubotError(
-                f"{source}: unknown parameter(s) {', '.join(sorted(unknown))}; "
+                f"{source}: unknown parameter(s) {', '.join(unknown)}; "
                 f"expected some of {', '.join(PARAM_FIELDS)}"
             )
         return cls(**dict(data))

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import PendubotError
+from ..errors import PendubotError, array
 from . import kernels as _k
 from .params import PendubotParams
 
@@ -22,16 +22,9 @@ UPRIGHT = np.array([math.pi / 2, 0.0, 0.0, 0.0])
 
 
 def as_state(x, name: str = "state") -> np.ndarray:
-    """Validate a state ``[q1, q2, dq1, dq2]`` [rad, rad, rad/s, rad/s]: shape (4,), finite."""
-    try:
-        arr = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise PendubotError(f"{name} must be 4 numbers q1,q2,dq1,dq2, got {x!r}") from None
-    if arr.shape != (4,):
-        raise PendubotError(f"{name} must have 4 entries q1,q2,dq1,dq2, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise PendubotError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
+    """Validate a state ``[q1, q2, dq1, dq2]`` [rad, rad, rad/s, rad/s]: 4 finite real numbers
+    (:func:`pendubot.errors.array`: no strings, bools or complex values)."""
+    return array(f"{name} (q1, q2, dq1, dq2)", x, shape=(4,))
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ import os
 
 from ..analysis.internal import analyze_internal_dynamics
 from ..control.registry import make_controller
-from ..io import atomic_write_text, result_dir, write_json
+from ..io import atomic_write_text, check_out_dir, result_dir, write_json
 from ..model import Pendubot, PendubotParams
 from ..plots.compare import internal_dynamics_figure
 from ..plots.figures import save_figure
@@ -37,15 +37,18 @@ def analysis_section(params: PendubotParams | None = None, *, controller: str = 
 
 
 def analyze(controller: str = "smc", *, params: PendubotParams | None = None,
-            duration: float = 20.0, dt: float = 5e-5, out: str | os.PathLike | None = None) -> str:
+            duration: float = 20.0, dt: float = 5e-5, out: str | os.PathLike | None = None,
+            force: bool = False) -> str:
     """The analysis text (and, with ``out``, ``analysis.md``, ``analysis.json`` and
     ``internal_dynamics.png`` written atomically); also the chosen design's own description."""
     params = PendubotParams() if params is None else params
+    if out is not None:
+        check_out_dir(out, "analyze", force=force)  # before the run
     an = analyze_internal_dynamics(Pendubot(params))
     design, res = _run(controller, params, duration, dt)
     text = an.summary(res) + "\n\n" + design.describe()
     if out is not None:
-        with result_dir(out) as stage:
+        with result_dir(out, "analyze", force=force) as stage:
             atomic_write_text(stage / "analysis.md", "# Internal dynamics\n\n" + text + "\n")
             write_json(stage / "analysis.json", {
                 "points": [{k: (v if not isinstance(v, list) else

@@ -18,7 +18,7 @@ import numpy as np
 from ..analysis.campaign import RUN_COLUMNS, MonteCarloSpec, run_montecarlo
 from ..analysis.robustness import RobustnessResult, run_robustness
 from ..analysis.scenario import Scenario, SuccessCriteria
-from ..io import atomic_write_text, result_dir, write_json
+from ..io import atomic_write_text, check_out_dir, result_dir, write_json
 from ..plots.campaign import save_histograms
 from ..plots.figures import save_figure
 from ..plots.robustness import robustness_figure, scores_figure
@@ -59,17 +59,19 @@ def robustness_markdown(results: Sequence[RobustnessResult]) -> str:
 
 def robustness(controllers: Sequence[str], out: str | os.PathLike, *,
                scenario: Scenario | None = None, criteria: SuccessCriteria | None = None,
-               seed: int = 0, **options: Any) -> list[RobustnessResult]:
+               seed: int = 0, force: bool = False, **options: Any) -> list[RobustnessResult]:
     """Run the benchmark for each controller and write, atomically, into ``out``:
     ``robustness.csv`` (every run), ``robustness.json`` (scores and settings),
     ``robustness.md`` (the score table), ``robustness_<name>.png`` per controller and, for more
-    than one, ``robustness_scores.png``."""
+    than one, ``robustness_scores.png``; the whole set replaces an earlier one (``force``:
+    even another command's results)."""
+    check_out_dir(out, "robustness", force=force)  # before the runs
     scenario = Scenario() if scenario is None else scenario
     criteria = SuccessCriteria() if criteria is None else criteria
     results = [run_robustness(c, scenario=scenario, criteria=criteria, seed=seed, **options)
                for c in controllers]
     rows = [{"controller": r.controller, **row} for r in results for row in r.table()]
-    with result_dir(out) as stage:
+    with result_dir(out, "robustness", force=force) as stage:
         atomic_write_text(stage / "robustness.csv", _csv(rows))
         write_json(stage / "robustness.json", {
             "scores": {r.controller: r.scores for r in results},

@@ -8,7 +8,7 @@ from typing import Any
 from ..analysis.compare import (MISMATCH_FACTOR, TORQUE_LIMIT, Comparison,
                                 compare_controllers)
 from ..analysis.scenario import SuccessCriteria
-from ..io import atomic_write_text, result_dir, write_json
+from ..io import atomic_write_text, check_out_dir, result_dir, write_json
 from ..plots.compare import comparison_figure
 from ..plots.figures import save_figure
 from .reproduce import ReportSection, format_metric
@@ -78,18 +78,21 @@ def comparison_section(cmp: Comparison) -> ReportSection:
     return ReportSection("Controller comparison", body, figs)
 
 
-def write_comparison(cmp: Comparison, out: str | os.PathLike) -> None:
-    """``compare.md``, ``compare.json`` and one ``compare_<scenario>.png`` each, atomically."""
+def write_comparison(cmp: Comparison, out: str | os.PathLike, *, force: bool = False) -> None:
+    """``compare.md``, ``compare.json`` and one ``compare_<scenario>.png`` each, as one result
+    set (:func:`pendubot.io.result_dir`; ``force`` replaces another command's results)."""
     sec = comparison_section(cmp)
-    with result_dir(out) as stage:
+    with result_dir(out, "compare", force=force) as stage:
         atomic_write_text(stage / "compare.md", f"# {sec.title}\n\n{sec.body}\n")
         write_json(stage / "compare.json", {"rows": cmp.table(), "errors": dict(cmp.errors)})
         for name, fig in sec.figures:
             save_figure(fig, stage / name)
 
 
-def compare(out: str | os.PathLike, **options: Any) -> Comparison:
-    """:func:`pendubot.analysis.compare.compare_controllers` then :func:`write_comparison`."""
+def compare(out: str | os.PathLike, *, force: bool = False, **options: Any) -> Comparison:
+    """:func:`pendubot.analysis.compare.compare_controllers` then :func:`write_comparison`
+    (``out`` is checked first, before the runs)."""
+    check_out_dir(out, "compare", force=force)
     cmp = compare_controllers(**options)
-    write_comparison(cmp, out)
+    write_comparison(cmp, out, force=force)
     return cmp

@@ -33,7 +33,7 @@ from matplotlib.figure import Figure
 
 from ..control import SlidingModeController, TSFuzzyRegulator
 from ..errors import PendubotError
-from ..io import atomic_write_text, result_dir, write_json
+from ..io import atomic_write_text, check_out_dir, result_dir, write_json
 from ..model import Pendubot
 from ..plots import figures as _fig
 from ..simulation import DEFAULTS, Disturbance, Result, simulate
@@ -535,7 +535,8 @@ def _metrics_document(runs: Mapping[str, Run]) -> dict:
 def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float = 5e-5,
               method: str = "euler", record_every: int = 1,
               max_speed: float = DEFAULTS["max_speed"], disturbance: Disturbance | None = None,
-              extra_sections: Sequence[SectionSource] = (), beyond: bool = True) -> Path:
+              extra_sections: Sequence[SectionSource] = (), beyond: bool = True,
+              force: bool = False) -> Path:
     """Run section IV and write its figures, ``metrics.json`` and ``report.md`` into ``out_dir``.
 
     Parameters
@@ -557,6 +558,9 @@ def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float =
     extra_sections : sequence
         :class:`ReportSection` values or callables ``runs -> ReportSection`` appended to the
         report (see :func:`render_report`).
+    force : bool
+        Replace ``out_dir`` even if it holds another command's results
+        (:func:`pendubot.io.check_out_dir`; a previous report there is replaced whole anyway).
     beyond : bool
         Append what the paper does not show (:func:`pendubot.report.beyond.beyond_sections`:
         internal dynamics, every controller compared, robustness scores, which to pick), on
@@ -567,8 +571,7 @@ def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float =
     Path
         ``out_dir / "report.md"``.
     """
-    if Path(out_dir).exists() and not Path(out_dir).is_dir():  # fail before the runs
-        raise PendubotError(f"output path {out_dir} exists and is not a directory")
+    check_out_dir(out_dir, "reproduce", force=force)  # fail before the runs
     runs, ts, smc = run_section_iv(duration=duration, dt=dt, method=method,
                                    record_every=record_every, max_speed=max_speed,
                                    disturbance=disturbance)
@@ -578,7 +581,7 @@ def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float =
         extra_sections = tuple(extra_sections) + tuple(beyond_sections(duration=duration, dt=dt))
     text, sections = render_report(runs, ts, smc, extra_sections)
     figures = build_figures(runs, ts)
-    with result_dir(out_dir) as stage:
+    with result_dir(out_dir, "reproduce", force=force) as stage:
         for name, fig in figures.items():
             _fig.save_figure(fig, stage / name)
         for sec in sections:

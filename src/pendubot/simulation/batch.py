@@ -28,14 +28,19 @@ from numba import prange
 
 from .._jit import parallel_kernel
 from ..control.base import ControllerDesign
-from ..errors import PendubotError
+from ..errors import PendubotError, integer, require_memory
 from ..model import Pendubot
 from . import kernel as _k
 from .disturbance import Disturbance
 from .imperfections import Imperfections
 from .pack import LANES, pack_eligible, run_pack
 from .result import METRIC_NAMES, Result, metrics_from_accumulators
-from .simulate import DEFAULTS, _record_every, prepare_run, result_from_arrays
+from .simulate import DEFAULTS, ROW_BYTES, _record_every, prepare_run, result_from_arrays, step_count
+
+#: Memory one run of a batch takes besides its trajectory (its validated setup, its
+#: configuration record and its rows of the packed arrays), measured with tracemalloc:
+#: about 6 kB; twice that for margin.
+BATCH_RUN_BYTES = 12_000
 
 __all__ = ["simulate_batch", "BatchResult"]
 
@@ -253,9 +258,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                                              ("imperfections", imp_list), ("seeds", seed_list),
                                              ("x0", x0_list)) if v is not None}
     if runs is not None:
-        if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)):
-            raise PendubotError(f"runs must be a whole number, got {runs!r}")
-        lengths["runs"] = int(runs)
+        lengths["runs"] = integer("runs", runs, minimum=1)
     if len(set(lengths.values())) > 1:
         raise PendubotError("per-run arguments have different lengths: "
                             + ", ".join(f"{k} {v}" for k, v in lengths.items()))
@@ -263,6 +266,13 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     if n_runs < 1:
         raise PendubotError("a batch needs at least one run")
     r = None if record_every is None else _record_every(record_every)
+    # Refuse a batch that cannot fit before building any of it (each run's validated setup
+    # and arrays take about BATCH_RUN_BYTES; trajectories come on top).
+    n_steps = step_count(duration, dt)
+    rows = 0 if r is None else n_steps // r + 1
+    require_memory(f"a batch of {n_runs} runs", n_runs * (BATCH_RUN_BYTES + rows * ROW_BYTES),
+                   "split it into smaller batches" + ("" if r is None else
+                                                      " or record fewer rows (record_every)"))
     if threads is not None:
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not (
                 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
@@ -317,6 +327,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     Imp = np.stack([s.imp for s in setups])
     Rng = np.stack([s.rng for s in setups])
     nrec = 0 if r is None else n // r + 1
+    r_loop = 1 if r is None else min(r, n + 1)  # the same rows; a count the loop can hold
     Rec = np.empty((n_runs, nrec, _k.N_REC))
     Acc = np.zeros((n_runs, _k.N_ACC))
     Out = np.zeros((n_runs, 3), dtype=np.int64)
@@ -346,7 +357,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
         else:
             _k.run_closed_loop(P[0], first.LAW_ID, theta_c[0], z0_c[0], w0, Phi, ref.Q.copy(),
                                X0[0], dt_f, 0, s0.method, Pulses[0], s0.max_speed, Imp[0],
-                               Rng[0].copy(), 1 if r is None else r, Rec[0].copy(),
+                               Rng[0].copy(), r_loop, Rec[0].copy(),
                                Acc[0].copy())
         with numba.parallel_chunksize(1):
             if packed:
@@ -354,7 +365,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                            Pulses, s0.max_speed, Imp, Acc, Out)
             else:
                 _run_batch(P, first.LAW_ID, theta_c, z0_c, w0, Phi, ref.Q.copy(), X0, dt_f, n,
-                           s0.method, Pulses, s0.max_speed, Imp, Rng, 1 if r is None else r,
+                           s0.method, Pulses, s0.max_speed, Imp, Rng, r_loop,
                            Rec, Acc, Out)
     finally:
         numba.set_num_threads(old_threads)

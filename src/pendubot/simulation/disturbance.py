@@ -25,12 +25,11 @@ the paper's pictures):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import PendubotError
+from ..errors import PendubotError, number, show
 
 __all__ = ["Disturbance", "TorquePulse"]
 
@@ -55,9 +54,7 @@ class TorquePulse:
 
     def __post_init__(self) -> None:
         for name in ("start", "duration", "amplitude"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise PendubotError(f"torque pulse {name} must be a finite number, got {v!r}")
+            object.__setattr__(self, name, number(f"torque pulse {name}", getattr(self, name)))
         if self.start < 0 or self.duration <= 0:
             raise PendubotError("torque pulse needs start >= 0 s and duration > 0 s")
 
@@ -67,6 +64,17 @@ class Disturbance:
     """A sum of shoulder-torque pulses ``d(t)``, applied as ``tau = u + d(t)``."""
 
     pulses: tuple[TorquePulse, ...] = ()
+
+    def __post_init__(self) -> None:
+        if isinstance(self.pulses, (str, bytes)) or not hasattr(self.pulses, "__iter__"):
+            raise PendubotError(f"disturbance pulses must be a sequence of TorquePulse, got "
+                                f"{show(self.pulses)}")
+        pulses = tuple(self.pulses)
+        for i, p in enumerate(pulses):
+            if not isinstance(p, TorquePulse):
+                raise PendubotError(f"disturbance pulse {i} must be a TorquePulse, got "
+                                    f"{show(p)}")
+        object.__setattr__(self, "pulses", pulses)
 
     @classmethod
     def paper(cls, amplitude: float = 1.5, duration: float = 0.2) -> "Disturbance":

@@ -72,7 +72,7 @@ from typing import Any
 import numpy as np
 
 from .._jit import kernel
-from ..errors import PendubotError, require_number
+from ..errors import MAX_STEPS, PendubotError, integer, require_number, show
 
 __all__ = [
     "Imperfections",
@@ -124,6 +124,9 @@ N_IMP = 17
 #: Rows of the per-run generator state array of shape (2, 4), uint64.
 STREAM_MEASUREMENT = 0
 STREAM_TORQUE = 1
+
+#: Largest actuator lag in steps: beyond it ``1 - exp(-dt / T)`` keeps fewer than 4 digits.
+MAX_LAG_STEPS = 1e12
 
 
 # -- random numbers: xoshiro256** + Box-Muller -----------------------------------------------
@@ -181,33 +184,39 @@ def _number(name: str, value: Any, *, allow_inf: bool = False, positive: bool = 
 
 
 def _pair(name: str, value: Any) -> tuple[float, float]:
-    if np.ndim(value) == 0:
+    if isinstance(value, (str, bytes, dict)) or np.ndim(value) == 0:
         v = _number(name, value)
         return (v, v)
     vals = list(np.asarray(value, dtype=object).ravel())
-    if len(vals) != 2:
+    if len(vals) != 2 or np.ndim(value) != 1:
         raise PendubotError(f"{name} needs one value or two (joint 1, joint 2), got {value!r}")
     return (_number(f"{name} of joint 1", vals[0]), _number(f"{name} of joint 2", vals[1]))
 
 
 def _counts(value: Any) -> tuple[int, int]:
-    vals = [value, value] if np.ndim(value) == 0 else list(np.asarray(value, dtype=object).ravel())
-    if len(vals) != 2:
+    scalar = isinstance(value, (str, bytes, dict)) or np.ndim(value) == 0
+    vals = [value, value] if scalar else list(np.asarray(value, dtype=object).ravel())
+    if len(vals) != 2 or (not scalar and np.ndim(value) != 1):
         raise PendubotError(f"encoder_counts needs one value or two (joint 1, joint 2), got {value!r}")
     out = []
     for v in vals:
         if v is None:
             v = 0
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
-            raise PendubotError(f"encoder counts per revolution must be whole numbers >= 0 "
-                                f"(0: no quantization), got {value!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v <= 2 ** 52:
+            raise PendubotError(f"encoder counts per revolution must be whole numbers from 0 "
+                                f"(no quantization) to 2**52, got {show(value)}")
         out.append(int(v))
     return (out[0], out[1])
 
 
 def whole_steps(name: str, seconds: float, dt: float) -> int:
-    """``seconds / dt`` as a whole number of steps; refuses a non-multiple with ``name``."""
-    n = int(round(seconds / dt))
+    """``seconds / dt`` as a whole number of steps; refuses a non-multiple with ``name`` and a
+    count beyond :data:`pendubot.errors.MAX_STEPS` (it would overflow the loop's counters)."""
+    ratio = seconds / dt
+    if not ratio <= MAX_STEPS:
+        raise PendubotError(f"{name} {seconds:g} s is {ratio:.3g} steps of dt = {dt:g} s, more "
+                            f"than the {MAX_STEPS:.3g} (2**53) a run can count")
+    n = int(round(ratio))
     if abs(n * dt - seconds) > 1e-9 * max(seconds, dt):
         raise PendubotError(f"{name} {seconds:g} s is not a whole number of steps dt = {dt:g} s")
     return n
@@ -283,10 +292,7 @@ class Imperfections:
         set_("torque_noise", _number("torque_noise", self.torque_noise))
         set_("friction_smoothing", _number("friction_smoothing", self.friction_smoothing,
                                            positive=True))
-        s = self.seed
-        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
-            raise PendubotError(f"seed must be a whole number >= 0, got {s!r}")
-        set_("seed", int(s))
+        set_("seed", integer("seed", self.seed, minimum=0))
 
     @classmethod
     def none(cls) -> "Imperfections":
@@ -295,13 +301,28 @@ class Imperfections:
 
     @classmethod
     def from_dict(cls, data: dict) -> "Imperfections":
-        """Build from a mapping of field names (as written by :meth:`to_dict`)."""
+        """Build from a mapping of field names (as written by :meth:`to_dict`: ``"inf"`` is
+        read back as infinity for ``torque_limit`` and ``velocity_cutoff``).
+
+        The one reader of user-given imperfections (scenario files, campaign settings):
+        unknown keys, a value that is a table, and every bad value are a
+        :class:`PendubotError` naming the key.
+        """
+        if not isinstance(data, dict):
+            raise PendubotError(f"imperfections must be a table of fields, got {show(data)}")
         known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
+        unknown = sorted(show(k) for k in data if k not in known)
         if unknown:
             raise PendubotError(f"unknown imperfection(s) {', '.join(unknown)}; "
                                 f"known: {', '.join(sorted(known))}")
-        return cls(**dict(data))
+        kw = {}
+        for k, v in data.items():
+            if isinstance(v, dict):
+                raise PendubotError(f"imperfection {k} must be a value, got a table {show(v)}")
+            if isinstance(v, str) and v == "inf" and k in ("torque_limit", "velocity_cutoff"):
+                v = math.inf
+            kw[k] = v
+        return cls(**kw)
 
     @property
     def ideal(self) -> bool:
@@ -339,7 +360,16 @@ class Imperfections:
         a = np.zeros(N_IMP)
         a[IMP_TORQUE_LIMIT] = self.torque_limit
         a[IMP_LAG] = self.actuator_lag
-        a[IMP_DELAY_STEPS] = whole_steps("input_delay", self.input_delay, dt)
+        if self.actuator_lag > MAX_LAG_STEPS * dt:
+            raise PendubotError(f"actuator_lag {self.actuator_lag:g} s is more than "
+                                f"{MAX_LAG_STEPS:g} steps dt = {dt:g} s: the exact lag update "
+                                "(module docstring) loses all precision there; use a lag "
+                                "below that (a lag this long passes no torque at all)")
+        nd = whole_steps("input_delay", self.input_delay, dt)
+        if n_steps is not None and nd > n_steps:
+            raise PendubotError(f"input_delay {self.input_delay:g} s is longer than the run "
+                                f"({n_steps * dt:g} s): no command would reach the plant")
+        a[IMP_DELAY_STEPS] = nd
         m = self.controller_steps(dt)
         if n_steps is not None and m > n_steps:
             raise PendubotError(f"controller period 1 / ({self.controller_rate:g} Hz) = "

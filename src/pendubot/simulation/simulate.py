@@ -8,14 +8,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.base import ControllerDesign
-from ..errors import PendubotError, require_positive
+from ..errors import (MAX_STEPS, PendubotError, array, choice, integer, number, require_memory,
+                      require_positive)
 from ..model import Pendubot, as_state
 from . import kernel as _k
 from .disturbance import Disturbance
-from .imperfections import IMP_CTRL_STEPS, Imperfections
+from .imperfections import IMP_CTRL_STEPS, IMP_DELAY_STEPS, Imperfections
 from .result import Result, metrics_from_accumulators
 
-__all__ = ["simulate", "DEFAULTS", "step_count", "prepare_run", "RunSetup", "result_from_arrays"]
+__all__ = ["simulate", "DEFAULTS", "step_count", "prepare_run", "RunSetup", "result_from_arrays",
+           "check_trajectory_memory"]
 
 #: Defaults of :func:`simulate`, in one place (the CLI reads them too).
 DEFAULTS = {
@@ -29,21 +31,36 @@ DEFAULTS = {
 
 
 def step_count(duration: float, dt: float) -> int:
-    """Number of steps ``duration / dt``; refuses a non-positive value or a non-multiple."""
+    """Number of steps ``duration / dt``; refuses a non-positive value, a non-multiple and a
+    count beyond :data:`pendubot.errors.MAX_STEPS` (2**53: step indices and times ``k dt`` stay
+    exact in float64, and no loop counter can overflow)."""
     duration = require_positive("duration", duration)
     dt = require_positive("dt", dt)
     if dt > duration:
         raise PendubotError(f"dt = {dt:g} s is longer than the duration {duration:g} s")
-    n = int(round(duration / dt))
+    ratio = duration / dt
+    if not ratio <= MAX_STEPS:
+        raise PendubotError(f"duration {duration:g} s at dt = {dt:g} s would need {ratio:.3g} "
+                            f"steps, more than the {MAX_STEPS:.3g} (2**53) a run can count")
+    n = int(round(ratio))
     if abs(n * dt - duration) > 1e-9 * max(duration, 1.0) + 1e-12 * n:
         raise PendubotError(f"duration {duration:g} s is not a whole number of steps dt = {dt:g} s")
     return n
 
 
 def _record_every(value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise PendubotError(f"record_every must be a whole number >= 1, got {value!r}")
-    return int(value)
+    return integer("record_every", value, minimum=1)
+
+
+#: Bytes per recorded row (``N_REC`` float64 columns).
+ROW_BYTES = 8 * _k.N_REC
+
+
+def check_trajectory_memory(rows: int, runs: int = 1) -> None:
+    """Refuse, before allocating, ``rows`` recorded rows per run that do not fit in memory."""
+    require_memory(f"the trajectory ({rows * runs:.4g} rows of {_k.N_REC} columns)",
+                   float(rows) * runs * ROW_BYTES,
+                   "record fewer rows (a larger record_every, --record-every) or shorten the run")
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,21 +111,27 @@ def prepare_run(plant: Pendubot, controller: ControllerDesign, duration: float, 
         raise PendubotError(f"controller must be a controller design, got {type(controller).__name__}")
     n = step_count(duration, dt)
     dt = float(dt)
-    if method not in _k.METHODS:
-        raise PendubotError(f"unknown method {method!r}; use one of {', '.join(_k.METHODS)}")
+    choice("method", method, tuple(_k.METHODS))
     x0 = as_state(x0, "initial state x0")
     if max(abs(x0[0]), abs(x0[1])) > _k.MAX_ANGLE:
         raise PendubotError(f"initial angles must lie within +-{_k.MAX_ANGLE:g} rad, got "
                             f"{x0[0]:g}, {x0[1]:g}")
     max_speed = require_positive("max_speed", max_speed)
+    if max(abs(x0[2]), abs(x0[3])) > max_speed:
+        raise PendubotError(f"initial speeds {x0[2]:g}, {x0[3]:g} rad/s exceed the divergence "
+                            f"threshold max_speed = {max_speed:g} rad/s: the run would be "
+                            "diverged at t = 0")
     disturbance = Disturbance.none() if disturbance is None else disturbance
     if not isinstance(disturbance, Disturbance):
-        raise PendubotError("disturbance must be a Disturbance")
+        raise PendubotError(f"disturbance must be a Disturbance, got "
+                            f"{type(disturbance).__name__}")
     imperfections = Imperfections() if imperfections is None else imperfections
     if not isinstance(imperfections, Imperfections):
         raise PendubotError(f"imperfections must be an Imperfections, got "
                             f"{type(imperfections).__name__}")
     imp = imperfections.as_array(dt, n)
+    require_memory(f"the input delay line ({int(imp[IMP_DELAY_STEPS])} steps)",
+                   8.0 * imp[IMP_DELAY_STEPS], "shorten input_delay or use a larger dt")
     ref = controller.reference
     config = {
         "controller": controller.NAME,
@@ -172,6 +195,8 @@ def simulate(plant: Pendubot, controller: ControllerDesign, duration: float = DE
                         max_speed, r)
     ref = controller.reference
     n = setup.n_steps
+    check_trajectory_memory(n // r + 1)
+    r = min(r, n + 1)  # the same rows (k = 0 only) with a count the compiled loop can hold
     rec = np.empty((n // r + 1, _k.N_REC))
     acc = np.zeros(_k.N_ACC)
     n_rec, status, k_div = _k.run_closed_loop(
