@@ -113,19 +113,24 @@ def array(name: str, value: Any, *, shape: Sequence[int | None] | None = None,
 
     Refused: strings, bools, complex numbers, None entries, ragged nesting.
     """
-    try:
-        raw = np.asarray(value)
-    except (TypeError, ValueError):
-        raise PendubotError(f"{name} must be an array of numbers, got {show(value)}") from None
+    if isinstance(value, np.ndarray):
+        raw = value
+    else:  # element by element: np.asarray([0.0, False]) would turn the bool into 0.0
+        try:
+            raw = np.asarray(value, dtype=object)
+        except (TypeError, ValueError):
+            raise PendubotError(f"{name} must be an array of numbers, got {show(value)}") from None
     kind = raw.dtype.kind
     if kind == "O":
         flat = raw.ravel()
-        if not all(_is_real_scalar(v) for v in flat):
-            bad = next(v for v in flat if not _is_real_scalar(v))
-            raise PendubotError(f"{name} must hold numbers only, got {show(bad)} in "
-                                f"{show(value)}")
+        bad = next((v for v in flat if not _is_real_scalar(v)), None)
+        if bad is not None or (flat.size == 0 and raw.ndim == 0):
+            what = {bool: "a bool", complex: "a complex number", str: "text"}.get(
+                type(bad), f"a {type(bad).__name__}")
+            raise PendubotError(f"{name} must hold real numbers only, got {what} "
+                                f"({show(bad)}) in {show(value)}")
         try:
-            arr = raw.astype(np.float64)
+            arr = np.array([float(v) for v in flat], dtype=np.float64).reshape(raw.shape)
         except (OverflowError, TypeError, ValueError):
             raise PendubotError(f"{name} must hold finite numbers, got {show(value)}") from None
     elif kind in "iuf":

@@ -38,6 +38,7 @@ import shutil
 import signal
 import sys
 import threading
+import warnings
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
@@ -397,6 +398,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         command, 130 interrupted (SIGINT), 143 terminated (SIGTERM).
     """
     argv = list(sys.argv[1:] if argv is None else argv)
+    # Warnings (NumPy overflow on the way to a refused design, ...) are held back: after a
+    # success they are shown, after an error only its one line is.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        code = _run(argv)
+    if code == EXIT_OK:
+        for w in caught:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    return code
+
+
+def _run(argv: list[str]) -> int:
+    """:func:`main` without the handling of warnings."""
     args = None
     try:
         with _sigterm_raises():

@@ -69,10 +69,14 @@ class PendubotParams:
             )
         # The inertia terms of eq. (1) and their products (the determinant of D) must be
         # finite floats, else every design and the simulator compute with inf and NaN.
-        d11 = self.m1 * self.lc1 ** 2 + self.m2 * (self.l1 ** 2 + self.lc2 ** 2) + self.I1 + self.I2
-        d22 = self.m2 * self.lc2 ** 2 + self.I2
-        grav = (self.m1 * self.lc1 + self.m2 * (self.l1 + self.lc2)) * self.g
-        if not all(math.isfinite(v) and v < 1e150 for v in (d11, d22, grav, d11 * d22)):
+        m1, m2, l1, lc1, lc2, I1, I2, g = (np.float64(getattr(self, n)) for n in
+                                           ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2", "g"))
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow gives inf, refused below
+            d11 = m1 * lc1 ** 2 + m2 * (l1 ** 2 + lc2 ** 2) + I1 + I2
+            d22 = m2 * lc2 ** 2 + I2
+            grav = (m1 * lc1 + m2 * (l1 + lc2)) * g
+            prod = d11 * d22
+        if not all(math.isfinite(v) and v < 1e150 for v in (d11, d22, grav, prod)):
             raise PendubotError(
                 "parameters too large: the inertia and gravity terms of eq. (1) overflow "
                 f"(D11 = {d11:.3g}, D22 = {d22:.3g}, gravity {grav:.3g}); use SI units")

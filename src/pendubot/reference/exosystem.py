@@ -20,20 +20,14 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ..errors import PendubotError
+from ..errors import PendubotError, array, number
+from ..model.trig import SINCOS_EXACT_BELOW
 
 __all__ = ["Exosystem"]
 
 
 def _matrix(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise PendubotError(f"exosystem {name} must be numeric") from None
-    if arr.shape != shape:
-        raise PendubotError(f"exosystem {name} must have shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise PendubotError(f"exosystem {name} must be finite")
+    arr = array(f"exosystem {name}", value, shape=shape)
     arr.setflags(write=False)
     return arr
 
@@ -57,13 +51,15 @@ class Exosystem:
     w0: np.ndarray
 
     def __post_init__(self) -> None:
-        S = np.asarray(self.S)
+        S = array("exosystem S", self.S, finite=False)
         nw = S.shape[0] if S.ndim == 2 else -1
         if S.ndim != 2 or S.shape[0] != S.shape[1] or nw < 1:
             raise PendubotError(f"exosystem S must be square, got shape {S.shape}")
         object.__setattr__(self, "S", _matrix("S", self.S, (nw, nw)))
-        object.__setattr__(self, "Q", _matrix("Q", np.ravel(self.Q), (nw,)))
-        object.__setattr__(self, "w0", _matrix("w0", np.ravel(self.w0), (nw,)))
+        object.__setattr__(self, "Q", _matrix("Q", np.ravel(array("exosystem Q", self.Q)),
+                                              (nw,)))
+        object.__setattr__(self, "w0", _matrix("w0", np.ravel(array("exosystem w0", self.w0)),
+                                               (nw,)))
 
     @classmethod
     def sine(cls, amplitude: float = 1.0, omega: float = 2 * math.pi / 5) -> "Exosystem":
@@ -76,16 +72,14 @@ class Exosystem:
         omega : float
             ``a`` [rad/s], > 0; the paper uses ``2 pi / 5``.
         """
-        for name, v in (("amplitude", amplitude), ("omega", omega)):
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-                raise PendubotError(f"reference {name} must be a number, got {v!r}")
-            if not math.isfinite(float(v)):
-                raise PendubotError(f"reference {name} must be finite, got {v!r}")
-        if omega <= 0:
-            raise PendubotError(f"reference omega must be > 0 rad/s, got {omega!r}")
-        a = float(omega)
+        amplitude = number("reference amplitude", amplitude)
+        if abs(amplitude) > SINCOS_EXACT_BELOW:
+            raise PendubotError(f"reference amplitude {amplitude:g} rad is beyond the "
+                                f"+-{SINCOS_EXACT_BELOW:g} rad the plant's angles may reach "
+                                "(pendubot.model.trig): no run could track it")
+        a = number("reference omega", omega, positive=True)
         S = [[0.0, 0.0, 0.0], [0.0, 0.0, a], [0.0, -a, 0.0]]
-        return cls(S=S, Q=[0.0, float(amplitude), 0.0], w0=[1.0, 0.0, 1.0])
+        return cls(S=S, Q=[0.0, amplitude, 0.0], w0=[1.0, 0.0, 1.0])
 
     @property
     def nw(self) -> int:
