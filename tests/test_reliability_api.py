@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -75,6 +76,11 @@ def test_exact_weights_are_read_by_the_same_reader():
         pb.ExactRegulator.paper(R="1")
 
 
+#: A sine of amplitude 1e308 built directly (Exosystem.sine refuses it).
+HUGE_REFERENCE = pb.Exosystem(S=[[0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]], Q=[0, 1e308, 0],
+                              w0=[1, 0, 1])
+
+
 @pytest.mark.parametrize("call, match", [
     (lambda: pb.PendubotParams(m1=10 ** 400), "parameter m1 must be a finite number"),
     (lambda: pb.PendubotParams(m1=1e300), "parameters too large"),
@@ -97,9 +103,9 @@ def test_exact_weights_are_read_by_the_same_reader():
     (lambda: pb.SlidingModeController.paper(switching=["sat"]), "switching function"),
     (lambda: pb.SlidingModeRegulator.paper(poles=[-1, "a", -3]), "sliding poles"),
     (lambda: pb.SlidingModeRegulator.paper(steady_state=["orbit"]), "steady state"),
-    (lambda: pb.Exosystem.sine(1e308) and pb.TSFuzzyRegulator.paper(
-        reference=pb.Exosystem.sine(1e308)), "not finite"),
-    (lambda: pb.SlidingModeController.paper(reference=pb.Exosystem.sine(1e308)), "not finite"),
+    (lambda: pb.Exosystem.sine(1e308), "amplitude 1e\\+308 rad is beyond"),
+    (lambda: pb.Exosystem.sine(-2e6), "beyond"),
+    (lambda: pb.TSFuzzyRegulator.paper(reference=HUGE_REFERENCE), "TS fuzzy design is not finite"),
 ])
 def test_bad_api_values_are_one_pendubot_error(call, match):
     with pytest.raises(PendubotError, match=match):
@@ -159,7 +165,7 @@ def test_a_bad_scenario_file_is_one_line(tmp_path, capsys, text, match):
     code, _, err = run_cli(capsys, "simulate", "--controller", "smc", "--scenario", f,
                            "--out", tmp_path / "o")
     assert code == 2 and err.count("\n") == 1, err
-    assert pytest.importorskip("re").search(match, err), err
+    assert re.search(match, err), err
     assert not (tmp_path / "o").exists()
 
 
@@ -177,8 +183,8 @@ SIM = ["simulate", "--duration", "0.01", "--dt", "1e-3"]
 
 
 @pytest.mark.parametrize("argv, match", [
-    (["--controller", "ts", "--amplitude", "1e308"], "not finite"),
-    (["--controller", "smc", "--amplitude", "1e308"], "not finite"),
+    (["--controller", "ts", "--amplitude", "1e308"], "amplitude 1e\\+308 rad is beyond"),
+    (["--controller", "smc", "--amplitude", "1e308"], "amplitude 1e\\+308 rad is beyond"),
     (["--controller", "smc", "--x0", "1.5,0,0,5000"], "diverged at t = 0"),
     (["--controller", "smc", "--phi", "0.1"], "--phi.*'sign'"),
     (["--controller", "smc", "--switching", "sign", "--phi", "0.1"], "--phi"),
@@ -189,7 +195,7 @@ SIM = ["simulate", "--duration", "0.01", "--dt", "1e-3"]
 def test_smaller_cli_cases_are_refused(tmp_path, capsys, argv, match):
     code, _, err = run_cli(capsys, *SIM, *argv, "--out", tmp_path / "o")
     assert code == 2 and err.count("\n") == 1, err
-    assert pytest.importorskip("re").search(match, err), err
+    assert re.search(match, err), err
     assert not (tmp_path / "o").exists()
 
 

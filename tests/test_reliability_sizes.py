@@ -103,9 +103,11 @@ def test_a_campaign_of_10_9_runs_is_refused_at_once_and_writes_nothing(capsys, t
 
 
 def test_a_campaign_whose_design_fails_writes_nothing_and_can_be_rerun(tmp_path):
-    bad = MonteCarloSpec(controller="exact", runs=3, chunk_size=2,
-                         scenario=Scenario(duration=0.01, dt=1e-3, amplitude=3.0))
-    with pytest.raises(PendubotError):
+    # D12 = m2 lc2^2 + I2 + m2 l1 lc2 cos q2 changes sign: law (6) cannot be designed
+    singular = pb.PendubotParams(l1=1.0, lc1=0.5, lc2=0.1, I2=1e-4)
+    bad = MonteCarloSpec(controller="smc", runs=3, chunk_size=2, nominal=singular,
+                         scenario=Scenario(duration=0.01, dt=1e-3))
+    with pytest.raises(PendubotError, match="D12"):
         run_montecarlo(bad, tmp_path / "mc", progress=False)
     assert list(tmp_path.iterdir()) == []
     good = MonteCarloSpec(controller="smc", runs=3, chunk_size=2,

@@ -192,10 +192,14 @@ def check_out_dir(out: str | os.PathLike | None, kind: str, *, force: bool = Fal
                     else "other result files")
             raise PendubotError(f"output directory {raw} holds {what}; pass --force to replace "
                                 "them whole or choose another directory")
+    if exists and not os.access(path, os.W_OK | os.X_OK):
+        raise PendubotError(f"output directory {raw} is not writable")
     base = path.parent
     while not base.exists():
         base = base.parent
-    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
+    if not base.is_dir():
+        raise PendubotError(f"cannot create output directory {raw}: {base} is a file")
+    if not os.access(base, os.W_OK | os.X_OK):
         raise PendubotError(f"cannot create output directory {raw}: {base} is not writable")
     return path
 

@@ -38,6 +38,7 @@ import shutil
 import signal
 import sys
 import threading
+import time
 import warnings
 from pathlib import Path
 from typing import Any, Iterator, Sequence
@@ -47,7 +48,7 @@ import numpy as np
 from .. import __version__
 from ..control import CONTROLLERS, SWITCHING, ControllerDesign, make_controller
 from ..errors import PendubotError, require_memory, require_positive
-from ..io import check_out_dir, result_dir, write_csv, write_json
+from ..io import RESULT_KINDS, check_out_dir, result_dir, write_csv, write_json
 from ..model import Pendubot
 from ..reference import Exosystem
 from ..simulation import DEFAULTS, Result, simulate, step_count
@@ -343,7 +344,9 @@ def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str]) -> int:
         bound.apply_defaults()
         step_count(bound.arguments["duration"], bound.arguments["dt"])
     check_out_dir(args.out, "reproduce", force=args.force)
-    path = reproduce(args.out, force=args.force, **options)
+    if args.force:
+        options["force"] = True
+    path = reproduce(args.out, **options)
     args.published = True
     print(f"wrote {path}")
     return EXIT_OK
@@ -366,7 +369,12 @@ def _kept(args: argparse.Namespace | None) -> str:
     out = None if args is None else getattr(args, "out", None)
     if out is None:
         return "nothing was written"
-    if getattr(args, "published", False):
+    marker = Path(out) / RESULT_KINDS.get(getattr(args, "command", ""), "-")
+    try:  # published by this command (the signal may come just after the last rename)
+        fresh = marker.stat().st_mtime >= getattr(args, "started", float("inf"))
+    except OSError:
+        fresh = False
+    if getattr(args, "published", False) or (fresh and args.command != "montecarlo"):
         return f"the results in {out} are complete"
     chunks = Path(out) / "chunks"
     if getattr(args, "command", None) == "montecarlo" and (Path(out) / "campaign.json").is_file():
@@ -419,6 +427,7 @@ def _run(argv: list[str]) -> int:
                 args = parser.parse_args(argv)
             except SystemExit as exc:  # --help, --version
                 return _exit_code(exc)
+            args.started = time.time() - 1.0  # file times may be rounded down
             return args.run(args, argv)
     except (_UsageError, PendubotError) as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
