@@ -37,9 +37,9 @@ from .pack import LANES, pack_eligible, run_pack
 from .result import METRIC_NAMES, Result, metrics_from_accumulators
 from .simulate import DEFAULTS, ROW_BYTES, _record_every, prepare_run, result_from_arrays, step_count
 
-#: Memory one run of a batch takes besides its trajectory (its validated setup, its
-#: configuration record and its rows of the packed arrays), measured with tracemalloc:
-#: about 6 kB; twice that for margin.
+#: Memory one run of a batch takes besides its trajectory: its validated setup with its
+#: configuration record (4.3 kB, measured with tracemalloc), its rows of the packed arrays and
+#: its metrics dict (under 2 kB); about twice that for margin.
 BATCH_RUN_BYTES = 12_000
 
 __all__ = ["simulate_batch", "BatchResult"]
