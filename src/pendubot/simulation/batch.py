@@ -258,7 +258,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                                              ("imperfections", imp_list), ("seeds", seed_list),
                                              ("x0", x0_list)) if v is not None}
     if runs is not None:
-        lengths["runs"] = integer("runs", runs, minimum=1)
+        lengths["runs"] = integer("runs", runs)
     if len(set(lengths.values())) > 1:
         raise PendubotError("per-run arguments have different lengths: "
                             + ", ".join(f"{k} {v}" for k, v in lengths.items()))
