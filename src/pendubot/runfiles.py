@@ -34,8 +34,11 @@ def design_settings(design: Any) -> dict[str, Any]:
         v = getattr(design, f.name)
         if isinstance(v, (bool, int, float, str)) or v is None:
             out[f.name] = v
-        elif isinstance(v, np.ndarray) and v.size <= 64:
+        elif isinstance(v, np.ndarray) and v.size <= 64 and v.dtype.kind in "biuf":
             out[f.name] = v.tolist()
+        elif isinstance(v, np.ndarray) and v.size <= 64 and v.dtype.kind == "c":
+            # complex values (the exact design's Floquet multipliers) as [re, im] pairs
+            out[f.name] = np.stack([v.real, v.imag], axis=-1).tolist()
     return out
 
 

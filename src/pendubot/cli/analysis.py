@@ -25,6 +25,7 @@ def add_commands(sub) -> None:
 
 def _add_analyze(an: argparse.ArgumentParser) -> None:
     from ..control import CONTROLLERS
+    from .options import add_out_options
 
     an.add_argument("--controller", choices=list(CONTROLLERS), default="smc",
                     help="controller whose closed loop is simulated to show q1 and q1 + q2 "
@@ -35,21 +36,21 @@ def _add_analyze(an: argparse.ArgumentParser) -> None:
                     help="length of the illustrating run [s] (default %(default)g)")
     an.add_argument("--dt", type=float, default=5e-5, metavar="S",
                     help="step of the illustrating run [s] (default %(default)g)")
-    an.add_argument("--out", type=Path, default=None, metavar="DIR",
-                    help="also write analysis.md, analysis.json and internal_dynamics.png")
+    add_out_options(an, "also write analysis.md, analysis.json and internal_dynamics.png",
+                    required=False)
     an.set_defaults(run=_cmd_analyze)
 
 
 def _add_compare(cp: argparse.ArgumentParser) -> None:
     from ..control import CONTROLLERS
-    from .options import add_scenario_options
+    from .options import add_out_options, add_scenario_options
 
     cp.add_argument("--controllers", default=",".join(CONTROLLERS), metavar="NAMES",
                     help="comma-separated controller names (default %(default)s)")
     cp.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
                     help="nominal parameters (Table 1 by default)")
     add_scenario_options(cp)
-    cp.add_argument("--out", required=True, type=Path, metavar="DIR")
+    add_out_options(cp, "output directory for compare.md, compare.json and figures")
     g = cp.add_argument_group("animation")
     g.add_argument("--animate", nargs="?", const="compare.gif", default=None,
                    metavar="FILE.gif|FILE.mp4",
@@ -62,14 +63,15 @@ def _add_compare(cp: argparse.ArgumentParser) -> None:
 
 
 def _cmd_analyze(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
-    from ..io import prepare_out_dir
+    from ..io import check_out_dir
     from ..report.analysis import analyze
     from .options import params_from_file
 
     if args.out is not None:
-        prepare_out_dir(args.out)
+        check_out_dir(args.out, "analyze", force=args.force)
     text = analyze(args.controller, params=params_from_file(args.params),
-                   duration=args.duration, dt=args.dt, out=args.out)
+                   duration=args.duration, dt=args.dt, out=args.out, force=args.force)
+    args.published = args.out is not None
     print(text)
     return 0
 
@@ -77,7 +79,7 @@ def _cmd_analyze(args: argparse.Namespace, argv: Sequence[str], progress: Progre
 def _cmd_compare(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
     from ..control import CONTROLLERS
     from ..errors import PendubotError
-    from ..io import prepare_out_dir
+    from ..io import check_out_dir
     from ..report.compare import check_animation, compare, comparison_markdown
     from .options import params_from_file, scenario_from_args
 
@@ -86,11 +88,15 @@ def _cmd_compare(args: argparse.Namespace, argv: Sequence[str], progress: Progre
     if bad or not names:
         raise PendubotError(f"unknown controller(s) {', '.join(bad) or '(none given)'}; known: "
                             f"{', '.join(CONTROLLERS)}")
+    if len(set(names)) != len(names):
+        raise PendubotError(f"--controllers names a controller twice: {args.controllers!r}")
     base = scenario_from_args(args)
     check_animation(args.animate, args.fps, args.speed)
-    prepare_out_dir(args.out)
+    check_out_dir(args.out, "compare", force=args.force)
     cmp = compare(args.out, controllers=names, base=base, nominal=params_from_file(args.params),
-                  animate=args.animate, fps=args.fps, speed=args.speed, progress=progress)
+                  animate=args.animate, fps=args.fps, speed=args.speed, progress=progress,
+                  force=args.force)
+    args.published = True
     print(comparison_markdown(cmp))
     print(f"wrote {Path(args.out) / 'compare.md'}, compare.json and figures"
           + (f" and {Path(args.out) / args.animate}" if args.animate else ""))

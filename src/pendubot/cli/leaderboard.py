@@ -108,7 +108,7 @@ def _cmd_leaderboard(args: argparse.Namespace, argv: Sequence[str], progress: An
         "pendubot_version": __version__,
     }
     try:
-        with result_dir(args.out) as stage:
+        with result_dir(args.out, "leaderboard") as stage:
             lb.write_trajectory(stage / TRAJECTORY_FILE, run.T, run.X, run.U)
             write_json(stage / SCORE_FILE, record)
     except OSError as exc:

@@ -31,16 +31,22 @@ Exit status: 0 success (a run that diverged is a result, not an error: see ``sta
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import inspect
 import re
 import shlex
+import shutil
+import signal
 import sys
+import threading
+import time
+import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Sequence
 
 from .. import __version__
-from ..errors import PendubotError, require_positive
+from ..errors import PendubotError, require_memory, require_positive
 from ..progress import Progress
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -49,16 +55,29 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..reference import Exosystem
     from ..simulation import Result
 
-__all__ = ["main", "build_parser", "add_command", "EXIT_OK", "EXIT_USAGE", "EXIT_UNAVAILABLE", "EXIT_INTERRUPTED"]
+__all__ = ["main", "build_parser", "add_command", "EXIT_OK", "EXIT_USAGE", "EXIT_UNAVAILABLE",
+           "EXIT_INTERRUPTED", "EXIT_TERMINATED", "Terminated"]
 
 EXIT_OK = 0
 EXIT_UNAVAILABLE = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+
 
 PROG = "pendubot"
 
-from ..formats import METRICS_FILE, TRAJECTORY_FILE  # noqa: E402
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like SIGINT's ``KeyboardInterrupt`` (so that every
+    ``finally`` and context manager cleans up)."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated()
+
+
+from ..formats import METRICS_FILE, TRAJECTORY_COLUMNS, TRAJECTORY_FILE  # noqa: E402
 
 
 class _UsageError(Exception):
@@ -170,7 +189,7 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
 
 def _add_simulate(sim: argparse.ArgumentParser) -> None:
     from ..simulation import DEFAULTS
-    from .options import add_scenario_options
+    from .options import add_out_options, add_scenario_options
 
     _add_model_options(sim)
     add_scenario_options(sim)
@@ -178,8 +197,7 @@ def _add_simulate(sim: argparse.ArgumentParser) -> None:
     g.add_argument("--record-every", type=_positive_int, default=DEFAULTS["record_every"],
                    metavar="N", help="write every N-th step to trajectory.csv (metrics use "
                                      "every step; default: %(default)s)")
-    g.add_argument("--out", required=True, type=Path, metavar="DIR",
-                   help=f"output directory for {TRAJECTORY_FILE} and {METRICS_FILE}")
+    add_out_options(g, f"output directory for {TRAJECTORY_FILE} and {METRICS_FILE}")
     sim.set_defaults(run=_cmd_simulate)
 
 
@@ -224,7 +242,9 @@ def _cmd_serve(args: argparse.Namespace, argv: Sequence[str], progress: Progress
 
 
 def _add_reproduce(rep: argparse.ArgumentParser) -> None:
-    rep.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory")
+    from .options import add_out_options
+
+    add_out_options(rep, "output directory")
     rep.add_argument("--duration", type=float, default=None, metavar="S",
                      help="length of each run [s] (default: reproduce's)")
     rep.add_argument("--dt", type=float, default=None, metavar="S",
@@ -306,7 +326,22 @@ def _reference(args: argparse.Namespace) -> tuple[Exosystem, dict[str, Any]]:
 
 
 def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
-    return {k: v for k, v in (("switching", args.switching), ("phi", args.phi)) if v is not None}
+    from ..control import CONTROLLERS
+
+    options = {k: v for k, v in (("switching", args.switching), ("phi", args.phi))
+               if v is not None}
+    if args.phi is not None:
+        spec = CONTROLLERS.get(args.controller)
+        param = None if spec is None else inspect.signature(spec.build).parameters.get(
+            "switching")
+        switching = args.switching if args.switching is not None else (
+            None if param is None else param.default)
+        if switching is not None and switching not in ("sat", "tanh"):
+            raise PendubotError(f"--phi sets the boundary layer of sat or tanh switching; "
+                                f"{args.controller} switches with {switching!r} "
+                                f"({'given' if args.switching else 'its default'}): add "
+                                "--switching sat or tanh, or drop --phi")
+    return options
 
 
 def _design(args: argparse.Namespace, plant: Pendubot, reference: Exosystem) -> ControllerDesign:
@@ -317,8 +352,31 @@ def _design(args: argparse.Namespace, plant: Pendubot, reference: Exosystem) -> 
 
 # -- commands ---------------------------------------------------------------------------------
 
+#: Bytes of trajectory.csv per value written (``%.17g`` and a separator).
+_CSV_BYTES_PER_VALUE = 25
+
+
+def _check_output_size(args: argparse.Namespace, scenario) -> None:
+    """Refuse a trajectory whose arrays or file cannot fit, before the run starts."""
+    from ..simulation import step_count
+
+    rows = step_count(scenario.duration, scenario.dt) // args.record_every + 1
+    cols = len(TRAJECTORY_COLUMNS)
+    require_memory(f"the trajectory ({rows:.4g} rows)", 8.0 * rows * (cols + 12),
+                   "record fewer rows (--record-every) or shorten --duration")
+    need = float(rows) * cols * _CSV_BYTES_PER_VALUE
+    base = Path(args.out).absolute()
+    while not base.exists():
+        base = base.parent
+    free = shutil.disk_usage(base).free
+    if need > free:
+        raise PendubotError(f"{TRAJECTORY_FILE} would take about {need / 1e9:.3g} GB ({rows:.4g} "
+                            f"rows), more than the {free / 1e9:.3g} GB free on {base}; record "
+                            "fewer rows (--record-every) or shorten --duration")
+
+
 def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
-    from ..io import atomic_write_text, prepare_out_dir, result_dir
+    from ..io import atomic_write_text, check_out_dir, result_dir
     from ..model import Pendubot
     from ..runfiles import design_settings, metrics_json, run_record, trajectory_csv
     from .options import params_from_file, scenario_from_args
@@ -330,7 +388,8 @@ def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str], progress: Progr
     scenario = scenario_from_args(args)
     reference, ref_settings = _reference(args)
     design = _design(args, design_plant, reference)
-    prepare_out_dir(args.out)
+    check_out_dir(args.out, "simulate", force=args.force)
+    _check_output_size(args, scenario)
 
     res = _lazy("simulate")(plant, design, record_every=args.record_every,
                             **scenario.simulate_kwargs())
@@ -344,13 +403,10 @@ def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str], progress: Progr
         plant_params=plant.params.to_dict(),
         plant_params_file=None if args.plant_params is None else str(args.plant_params),
         reference=ref_settings, rows=res.t.size)
-    try:
-        with result_dir(args.out) as stage:
-            atomic_write_text(stage / TRAJECTORY_FILE, trajectory_csv(res.table()))
-            atomic_write_text(stage / METRICS_FILE, metrics_json(record))
-    except OSError as exc:
-        raise PendubotError(f"cannot write results into {args.out}: "
-                            f"{exc.strerror or exc}") from None
+    with result_dir(args.out, "simulate", force=args.force) as stage:
+        atomic_write_text(stage / TRAJECTORY_FILE, trajectory_csv(res.table()))
+        atomic_write_text(stage / METRICS_FILE, metrics_json(record))
+    args.published = True
     print(_summary(args, res))
     return EXIT_OK
 
@@ -382,7 +438,7 @@ def _cmd_design(args: argparse.Namespace, argv: Sequence[str], progress: Progres
 
 
 def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
-    from ..io import prepare_out_dir
+    from ..io import check_out_dir
     from ..simulation import step_count
 
     options = {k: v for k, v in (("duration", args.duration), ("dt", args.dt)) if v is not None}
@@ -399,10 +455,13 @@ def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str], progress: Prog
         bound = inspect.signature(reproduce).bind_partial(**options)
         bound.apply_defaults()
         step_count(bound.arguments["duration"], bound.arguments["dt"])
-    prepare_out_dir(args.out)
+    check_out_dir(args.out, "reproduce", force=args.force)
+    if args.force:
+        options["force"] = True
     # A report layer without progress reporting (a substitute one) still runs.
     extra = {"progress": progress} if "progress" in inspect.signature(reproduce).parameters else {}
     path = reproduce(args.out, **options, **extra)
+    args.published = True
     print(f"wrote {path}")
     return EXIT_OK
 
@@ -419,6 +478,40 @@ def _exit_code(exc: SystemExit) -> int:
     return exc.code if isinstance(exc.code, int) else EXIT_UNAVAILABLE
 
 
+def _kept(args: argparse.Namespace | None) -> str:
+    """What an interrupted command leaves behind, in a few words."""
+    out = None if args is None else getattr(args, "out", None)
+    if out is None:
+        return "nothing was written"
+    from ..io import RESULT_KINDS
+
+    marker = Path(out) / RESULT_KINDS.get(getattr(args, "command", ""), "-")
+    try:  # published by this command (the signal may come just after the last rename)
+        fresh = marker.stat().st_mtime >= getattr(args, "started", float("inf"))
+    except OSError:
+        fresh = False
+    if getattr(args, "published", False) or (fresh and args.command != "montecarlo"):
+        return f"the results in {out} are complete"
+    chunks = Path(out) / "chunks"
+    if getattr(args, "command", None) == "montecarlo" and (Path(out) / "campaign.json").is_file():
+        done = len(list(chunks.glob("chunk-*.csv"))) if chunks.is_dir() else 0
+        return (f"{out} keeps the campaign's {done} finished chunk(s); --resume continues it")
+    return f"nothing was written ({out} is as it was)"
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """SIGTERM raises :class:`Terminated` in the main thread while the block runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``pendubot`` command with ``argv`` (``sys.argv[1:]`` when None).
 
@@ -426,18 +519,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     -------
     int
         The exit status: 0 success, 2 bad input (one line on stderr), 1 unavailable
-        command, 130 interrupted.
+        command, 130 interrupted (SIGINT), 143 terminated (SIGTERM).
     """
     argv = list(sys.argv[1:] if argv is None else argv)
+    # Warnings (NumPy overflow on the way to a refused design, ...) are held back: after a
+    # success they are shown, after an error only its one line is.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        code = _run(argv)
+    if code == EXIT_OK:
+        for w in caught:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    return code
+
+
+def _run(argv: list[str]) -> int:
+    """:func:`main` without the handling of warnings."""
+    args = None
     try:
-        parser = build_parser()
-        try:
-            args = parser.parse_args(argv)
-        except SystemExit as exc:  # --help, --version
-            return _exit_code(exc)
-        progress = _progress(args)
-        with progress.compiles():
-            return args.run(args, argv, progress)
+        with _sigterm_raises():
+            parser = build_parser()
+            try:
+                args = parser.parse_args(argv)
+            except SystemExit as exc:  # --help, --version
+                return _exit_code(exc)
+            args.started = time.time() - 1.0  # file times may be rounded down
+            progress = _progress(args)
+            with progress.compiles():
+                return args.run(args, argv, progress)
     except (_UsageError, PendubotError) as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
@@ -446,11 +555,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_UNAVAILABLE
     except MemoryError:
         print(f"{PROG}: error: not enough memory for this run; record fewer rows "
-              "(--record-every) or shorten --duration", file=sys.stderr)
+              "(--record-every), shorten --duration or use fewer runs", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:
+        term = isinstance(exc, Terminated)
+        print(f"{PROG}: {'terminated (SIGTERM)' if term else 'interrupted (SIGINT)'}; "
+              f"{_kept(args)}", file=sys.stderr)
+        return EXIT_TERMINATED if term else EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

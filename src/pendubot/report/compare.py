@@ -8,7 +8,7 @@ from typing import Any
 from ..analysis.compare import (MISMATCH_FACTOR, TORQUE_LIMIT, Comparison,
                                 compare_controllers)
 from ..analysis.scenario import SuccessCriteria
-from ..io import atomic_write_text, result_dir, write_json
+from ..io import atomic_write_text, check_out_dir, result_dir, write_json
 from ..plots.compare import comparison_figure
 from ..plots.figures import save_figure
 from ..progress import as_progress
@@ -96,8 +96,9 @@ def check_animation(animate: str | None, fps: float, speed: float) -> None:
 
 def write_comparison(cmp: Comparison, out: str | os.PathLike, *, animate: str | None = None,
                      animate_scenario: str = "nominal", fps: float = 15.0,
-                     speed: float = 1.0) -> None:
-    """``compare.md``, ``compare.json`` and one ``compare_<scenario>.png`` each, atomically.
+                     speed: float = 1.0, force: bool = False) -> None:
+    """``compare.md``, ``compare.json`` and one ``compare_<scenario>.png`` each, as one result
+    set (:func:`pendubot.io.result_dir`; ``force`` replaces another command's results).
 
     With ``animate`` (a file name ending in ``.gif`` or ``.mp4``), also one animation of every
     controller side by side on ``animate_scenario`` (:func:`pendubot.animation.animate`, at
@@ -105,7 +106,7 @@ def write_comparison(cmp: Comparison, out: str | os.PathLike, *, animate: str | 
     """
     check_animation(animate, fps, speed)
     sec = comparison_section(cmp)
-    with result_dir(out) as stage:
+    with result_dir(out, "compare", force=force) as stage:
         atomic_write_text(stage / "compare.md", f"# {sec.title}\n\n{sec.body}\n")
         write_json(stage / "compare.json", {"rows": cmp.table(), "errors": dict(cmp.errors)})
         for name, fig in sec.figures:
@@ -119,12 +120,13 @@ def write_comparison(cmp: Comparison, out: str | os.PathLike, *, animate: str | 
 
 
 def compare(out: str | os.PathLike, *, animate: str | None = None, fps: float = 15.0,
-            speed: float = 1.0, **options: Any) -> Comparison:
+            speed: float = 1.0, force: bool = False, **options: Any) -> Comparison:
     """:func:`pendubot.analysis.compare.compare_controllers` (``progress`` too) then
     :func:`write_comparison` (``animate``, ``fps``, ``speed``: the side-by-side animation of
-    the nominal scenario)."""
+    the nominal scenario); ``out`` is checked first, before the runs."""
     check_animation(animate, fps, speed)  # before the runs
+    check_out_dir(out, "compare", force=force)
     cmp = compare_controllers(**options)
     as_progress(options.get("progress")).note("compare: drawing the figures")
-    write_comparison(cmp, out, animate=animate, fps=fps, speed=speed)
+    write_comparison(cmp, out, animate=animate, fps=fps, speed=speed, force=force)
     return cmp

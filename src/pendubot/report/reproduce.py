@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 
 from ..control import SlidingModeController, TSFuzzyRegulator
 from ..errors import PendubotError
-from ..io import atomic_write_text, result_dir, write_json
+from ..io import atomic_write_text, check_out_dir, result_dir, write_json
 from ..model import Pendubot
 from ..plots import figures as _fig
 from ..progress import Progress, as_progress
@@ -542,7 +542,7 @@ def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float =
               method: str = "euler", record_every: int = 1,
               max_speed: float = DEFAULTS["max_speed"], disturbance: Disturbance | None = None,
               extra_sections: Sequence[SectionSource] = (), beyond: bool = True,
-              progress: Progress | bool | None = None) -> Path:
+              progress: Progress | bool | None = None, force: bool = False) -> Path:
     """Run section IV and write its figures, ``metrics.json`` and ``report.md`` into ``out_dir``.
 
     Parameters
@@ -564,6 +564,9 @@ def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float =
     extra_sections : sequence
         :class:`ReportSection` values or callables ``runs -> ReportSection`` appended to the
         report (see :func:`render_report`).
+    force : bool
+        Replace ``out_dir`` even if it holds another command's results
+        (:func:`pendubot.io.check_out_dir`; a previous report there is replaced whole anyway).
     beyond : bool
         Append what the paper does not show (:func:`pendubot.report.beyond.beyond_sections`:
         internal dynamics, every controller compared, robustness scores, which to pick), on
@@ -577,8 +580,7 @@ def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float =
     Path
         ``out_dir / "report.md"``.
     """
-    if Path(out_dir).exists() and not Path(out_dir).is_dir():  # fail before the runs
-        raise PendubotError(f"output path {out_dir} exists and is not a directory")
+    check_out_dir(out_dir, "reproduce", force=force)  # fail before the runs
     progress = as_progress(progress)
     progress.note(f"reproduce: section IV of the paper, 4 runs of {duration:g} s at dt = {dt:g} s"
                   + (", then what the paper leaves unshown" if beyond else ""))
@@ -593,7 +595,7 @@ def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float =
     text, sections = render_report(runs, ts, smc, extra_sections)
     figures = list(build_figures(runs, ts).items())
     figures += [item for sec in sections for item in sec.figures]
-    with result_dir(out_dir) as stage, progress.bar(len(figures), "figures",
+    with result_dir(out_dir, "reproduce", force=force) as stage, progress.bar(len(figures), "figures",
                                                     unit="figure") as bar:
         for name, fig in figures:
             bar.set_postfix_str(name)

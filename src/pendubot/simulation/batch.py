@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from ..control.protocol import LawBinding, bind
-from ..errors import PendubotError
+from ..errors import PendubotError, integer, require_memory
 from ..model import Pendubot
 from . import kernel as _k
 from .disturbance import Disturbance
@@ -34,7 +34,12 @@ from . import imperfections as _imp
 from .loops import loops_for
 from .pack import LANES, pack_eligible
 from .result import METRIC_NAMES, Result, metrics_from_accumulators
-from .simulate import DEFAULTS, _record_every, prepare_run, result_from_arrays, step_count
+from .simulate import DEFAULTS, ROW_BYTES, _record_every, prepare_run, result_from_arrays, step_count
+
+#: Memory one run of a batch takes besides its trajectory: its validated setup with its
+#: configuration record (4.3 kB, measured with tracemalloc), its rows of the packed arrays and
+#: its metrics dict (under 2 kB); about twice that for margin.
+BATCH_RUN_BYTES = 12_000
 
 __all__ = ["simulate_batch", "BatchResult"]
 
@@ -236,9 +241,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                                              ("imperfections", imp_list), ("seeds", seed_list),
                                              ("x0", x0_list)) if v is not None}
     if runs is not None:
-        if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)):
-            raise PendubotError(f"runs must be a whole number, got {runs!r}")
-        lengths["runs"] = int(runs)
+        lengths["runs"] = integer("runs", runs)
     if len(set(lengths.values())) > 1:
         raise PendubotError("per-run arguments have different lengths: "
                             + ", ".join(f"{k} {v}" for k, v in lengths.items()))
@@ -246,6 +249,13 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     if n_runs < 1:
         raise PendubotError("a batch needs at least one run")
     r = None if record_every is None else _record_every(record_every)
+    # Refuse a batch that cannot fit before building any of it (each run's validated setup
+    # and arrays take about BATCH_RUN_BYTES; trajectories come on top).
+    n_steps = step_count(duration, dt)
+    rows = 0 if r is None else n_steps // r + 1
+    require_memory(f"a batch of {n_runs} runs", n_runs * (BATCH_RUN_BYTES + rows * ROW_BYTES),
+                   "split it into smaller batches" + ("" if r is None else
+                                                      " or record fewer rows (record_every)"))
     if threads is not None:
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not (
                 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
@@ -255,9 +265,6 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     pick = lambda lst, one, i: one if lst is None else lst[i]  # noqa: E731
     designs = [pick(ctrl_list, controller, i) for i in range(n_runs)]
     n_steps = step_count(duration, dt)
-    if n_steps > _k.MAX_STEPS:
-        raise PendubotError(f"a run of {n_steps} steps is more than the loop counts "
-                            f"({_k.MAX_STEPS})")
     bound: dict[int, LawBinding] = {}
     setups = []
     for i in range(n_runs):
@@ -311,8 +318,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
         Pulses[i, : s.pulses.shape[0]] = s.pulses
     Imp = np.stack([s.imp for s in setups])
     nrec = 0 if r is None else n // r + 1
-    if r is not None:
-        _k.check_trajectory_size(n_runs * nrec)
+    r_loop = 1 if r is None else min(r, n + 1)  # the same rows; a count the loop can hold
     Rec = np.empty((n_runs, nrec, _k.N_REC))
     Acc = np.zeros((n_runs, _k.N_ACC))
     packable = pack_eligible(Imp, s0.method, r is not None)
@@ -353,7 +359,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
             st = _batch_state(setups, first, theta_c, z0_c, w0)
             one = [a[0].copy() for a in st]
             loops.advance(P[0], theta_c[0], Phi, Q, dt_f, s0.method, Pulses[0], s0.max_speed,
-                          Imp[0], 1 if r is None else r, n // 2, 0, False, False,
+                          Imp[0], r_loop, n // 2, 0, False, False,
                           Rec[0].copy(), *one[:4], np.empty_like(w0), *one[4:], Acc[0].copy())
             S, I, XM, W, Z, RING, RNG = st
             WN = np.empty_like(W)
@@ -366,7 +372,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                 k_end = min(n, k + chunk)
                 with numba.parallel_chunksize(1):
                     loops.advance_batch(P, theta_c, Phi, Q, dt_f, s0.method, Pulses,
-                                        s0.max_speed, Imp, 1 if r is None else r, n // 2, k_end,
+                                        s0.max_speed, Imp, r_loop, n // 2, k_end,
                                         r is not None and k_end == n, Rec, S, I, XM, W, WN, Z,
                                         RING, RNG, Acc)
                 if k_end == n or not np.any(I[:, _k.I_STATUS] == _k.STATUS_OK):

@@ -30,7 +30,6 @@ the controller last used, ``q1_m, q2_m, dq1_m, dq2_m`` (``REC_COLUMNS``).
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 from .._jit import borrowed, kernel
@@ -516,31 +515,12 @@ def external_law(theta, t, x, trig, w, z, h):
     return 0.0
 
 
-#: The most steps one run may take (the loop's step counter and ``k dt`` stay exact below).
-MAX_STEPS = 1 << 53
-
-
 def initial_accumulators(x0: np.ndarray) -> np.ndarray:
     """Accumulators (slots ``ACC_*``) of a run that starts at state ``x0`` (4,)."""
     acc = np.zeros(N_ACC)
     acc[list(STEP_SLOTS)] = ACC_STEP_ZERO
     acc[list(STATE_SLOTS)] = (x0[0], x0[0], abs(x0[2]))
     return acc
-
-
-def check_trajectory_size(rows: int) -> None:
-    """Refuse a trajectory of ``rows`` rows that would not fit in memory."""
-    from ..errors import PendubotError
-
-    need = rows * N_REC * 8
-    try:
-        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        avail = None
-    if avail is not None and need > avail // 2:
-        raise PendubotError(f"the trajectory would need {need / 2**30:.3g} GiB ({rows} rows), "
-                            f"more than half the free memory ({avail / 2**30:.3g} GiB); "
-                            f"record fewer rows (a larger record_every)")
 
 
 def second_half_from_rows(acc: np.ndarray, rows: np.ndarray, n_steps: int, dt: float) -> None:

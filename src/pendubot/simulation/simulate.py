@@ -8,14 +8,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.protocol import LawBinding, bind
-from ..errors import PendubotError, require_positive
+from ..errors import (MAX_STEPS, PendubotError, choice, integer, require_memory,
+                      require_positive)
 from ..model import Pendubot, as_state
 from . import kernel as _k
 from .disturbance import Disturbance
-from .imperfections import IMP_CTRL_STEPS, Imperfections
+from .imperfections import IMP_CTRL_STEPS, IMP_DELAY_STEPS, Imperfections
 from .result import Result, metrics_from_accumulators
 
-__all__ = ["simulate", "DEFAULTS", "step_count", "prepare_run", "RunSetup", "result_from_arrays"]
+__all__ = ["simulate", "DEFAULTS", "step_count", "prepare_run", "RunSetup", "result_from_arrays",
+           "check_trajectory_memory"]
 
 #: Defaults of :func:`simulate`, in one place (the CLI reads them too).
 DEFAULTS = {
@@ -29,21 +31,36 @@ DEFAULTS = {
 
 
 def step_count(duration: float, dt: float) -> int:
-    """Number of steps ``duration / dt``; refuses a non-positive value or a non-multiple."""
+    """Number of steps ``duration / dt``; refuses a non-positive value, a non-multiple and a
+    count beyond :data:`pendubot.errors.MAX_STEPS` (2**53: step indices and times ``k dt`` stay
+    exact in float64, and no loop counter can overflow)."""
     duration = require_positive("duration", duration)
     dt = require_positive("dt", dt)
     if dt > duration:
         raise PendubotError(f"dt = {dt:g} s is longer than the duration {duration:g} s")
-    n = int(round(duration / dt))
+    ratio = duration / dt
+    if not ratio <= MAX_STEPS:
+        raise PendubotError(f"duration {duration:g} s at dt = {dt:g} s would need {ratio:.3g} "
+                            f"steps, more than the {MAX_STEPS:.3g} (2**53) a run can count")
+    n = int(round(ratio))
     if abs(n * dt - duration) > 1e-9 * max(duration, 1.0) + 1e-12 * n:
         raise PendubotError(f"duration {duration:g} s is not a whole number of steps dt = {dt:g} s")
     return n
 
 
 def _record_every(value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise PendubotError(f"record_every must be a whole number >= 1, got {value!r}")
-    return int(value)
+    return integer("record_every", value, minimum=1)
+
+
+#: Bytes per recorded row (``N_REC`` float64 columns).
+ROW_BYTES = 8 * _k.N_REC
+
+
+def check_trajectory_memory(rows: int, runs: int = 1) -> None:
+    """Refuse, before allocating, ``rows`` recorded rows per run that do not fit in memory."""
+    require_memory(f"the trajectory ({rows * runs:.4g} rows of {_k.N_REC} columns)",
+                   float(rows) * runs * ROW_BYTES,
+                   "record fewer rows (a larger record_every, --record-every) or shorten the run")
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,20 +120,26 @@ def prepare_run(plant: Pendubot, controller, n_steps: int | None, dt: float, met
         raise PendubotError(f"plant must be a Pendubot, got {type(plant).__name__}")
     binding = controller if isinstance(controller, LawBinding) else bind(controller)
     dt = require_positive("dt", dt)
-    if not isinstance(method, str) or method not in _k.METHODS:
-        raise PendubotError(f"unknown method {method!r}; use one of {', '.join(_k.METHODS)}")
+    choice("method", method, tuple(_k.METHODS))
     x0 = as_state(_named_state(x0), "initial state x0")
     _check_angles(x0)
     max_speed = require_positive("max_speed", max_speed)
+    if max(abs(x0[2]), abs(x0[3])) > max_speed:
+        raise PendubotError(f"initial speeds {x0[2]:g}, {x0[3]:g} rad/s exceed the divergence "
+                            f"threshold max_speed = {max_speed:g} rad/s: the run would be "
+                            "diverged at t = 0")
     r = None if record_every is None else _record_every(record_every)
     disturbance = Disturbance.none() if disturbance is None else disturbance
     if not isinstance(disturbance, Disturbance):
-        raise PendubotError("disturbance must be a Disturbance")
+        raise PendubotError(f"disturbance must be a Disturbance, got "
+                            f"{type(disturbance).__name__}")
     imp_obj = Imperfections() if imperfections is None else imperfections
     if not isinstance(imp_obj, Imperfections):
         raise PendubotError(f"imperfections must be an Imperfections, got "
                             f"{type(imperfections).__name__}")
     imp = imp_obj.as_array(dt, n_steps)
+    require_memory(f"the input delay line ({int(imp[IMP_DELAY_STEPS])} steps)",
+                   8.0 * imp[IMP_DELAY_STEPS], "shorten input_delay or use a larger dt")
     ref = binding.reference
     config = {
         "controller": binding.name,
@@ -188,9 +211,8 @@ def simulate(plant: Pendubot, controller, duration: float = DEFAULTS["duration"]
 
     n = step_count(duration, dt)
     r = _record_every(record_every)
-    if n > _k.MAX_STEPS:
-        raise PendubotError(f"a run of {n} steps is more than the loop counts ({_k.MAX_STEPS})")
-    _k.check_trajectory_size(n // r + 1)
+    check_trajectory_memory(n // r + 1)
+    r = min(r, n + 1)  # the same rows (k = 0 only) with a count the compiled loop can hold
     setup = prepare_run(plant, controller, n, dt, method, x0, disturbance, imperfections,
                         max_speed, r)
     sim = Simulator._from_setup(plant, setup)

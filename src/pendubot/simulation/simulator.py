@@ -7,14 +7,15 @@ import math
 import numpy as np
 
 from ..control.protocol import LawBinding
-from ..errors import PendubotError, require_finite
+from ..errors import MAX_STEPS, PendubotError, require_finite
 from ..model import Pendubot
 from . import kernel as _k
 from .disturbance import Disturbance
 from .imperfections import Imperfections
 from .loops import loops_for
 from .result import Result
-from .simulate import DEFAULTS, RunSetup, prepare_run, result_from_arrays, step_count
+from .simulate import (DEFAULTS, RunSetup, check_trajectory_memory, prepare_run,
+                       result_from_arrays, step_count)
 
 __all__ = ["Simulator"]
 
@@ -180,9 +181,9 @@ class Simulator:
         return self
 
     def _advance(self, k_end: int, command: float | None = None) -> None:
-        if k_end > _k.MAX_STEPS:
-            raise PendubotError(f"a run of {k_end} steps is more than the loop counts "
-                                f"({_k.MAX_STEPS})")
+        if k_end > MAX_STEPS:
+            raise PendubotError(f"a run of {k_end} steps is more than the {MAX_STEPS:.3g} "
+                                f"(2**53) a run can count")
         external = command is not None or self._b.python is not None
         while self.status == "ok" and self.steps < k_end:
             stop = min(k_end, self.steps + CHUNK)
@@ -234,7 +235,7 @@ class Simulator:
         need = k_end // r + 1
         if need > self._rec.shape[0]:
             rows = max(need, 2 * self._rec.shape[0])
-            _k.check_trajectory_size(rows)
+            check_trajectory_memory(rows)
             rec = np.empty((rows, _k.N_REC))
             n = int(self._I[_k.I_NREC])
             rec[:n] = self._rec[:n]
