@@ -265,7 +265,7 @@ def test_linearize_as_statespace(plant):
 
 # -- the resumable simulator -----------------------------------------------------------------
 
-@pytest.mark.parametrize("pieces", [[1, 2, 997, 1000, 3000], [4500, 500, 1, 1, 2998]])
+@pytest.mark.parametrize("pieces", [[1, 2, 997, 1000, 6000], [4500, 500, 1, 1, 2998]])
 def test_pieces_give_the_bits_of_one_run_with_every_imperfection(plant, ts, pieces):
     real = pb.Pendubot(plant.params.scaled({"m2": 1.05}))
     whole = pb.simulate(real, ts, duration=0.8, dt=DT, imperfections=EVERY,
