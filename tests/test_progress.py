@@ -70,7 +70,8 @@ def test_lazy_names_are_the_real_ones_and_listed():
 def test_a_subcommand_help_still_lists_its_options(capsys):
     assert main(["montecarlo", "--help"]) == 0
     out = capsys.readouterr().out
-    assert "--controller {ts,smc,smr,exact}" in out and "--quiet" in out and "--spread" in out
+    assert "--controller NAME" in out and "ts, smc, smr, exact" in " ".join(out.split())
+    assert "--quiet" in out and "--spread" in out
 
 
 # -- progress -------------------------------------------------------------------------------------

@@ -53,7 +53,7 @@ def _batch_state(setups, first: LawBinding, theta, z0, w0) -> list[np.ndarray]:
     X0 = np.stack([s.x0 for s in setups])
     S[:, :4] = X0
     W = np.tile(w0, (n, 1))
-    Z = np.ascontiguousarray(np.broadcast_to(z0, (n, z0.shape[1])))
+    Z = np.array(np.broadcast_to(z0, (n, z0.shape[1])))  # a writable copy per run
     nd = max(int(s.imp[_imp.IMP_DELAY_STEPS]) for s in setups)
     RING = np.zeros((n, max(nd, 1)))
     RNG = np.stack([s.rng for s in setups])
