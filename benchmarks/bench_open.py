@@ -11,25 +11,16 @@ the same wrapped angles).
 from __future__ import annotations
 
 import math
-import time
 
 import numba
 import numpy as np
 
 import pendubot as pb
+from bench_steps import best_of
 from pendubot.control.state_feedback import wrap_angle
 
 N = 400_000
 DUR = 20.0
-
-
-def best_of(fn, repeats: int = 5) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 @numba.njit
