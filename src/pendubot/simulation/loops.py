@@ -130,18 +130,23 @@ def _address(fn: Any, role: str, holder: types.ModuleType | None) -> tuple[str, 
     mod = sys.modules.get(py.__module__)
     name = py.__name__
     if mod is not None and getattr(mod, name, None) is fn and py.__qualname__ == name:
-        try:
-            has_file = inspect.getsourcefile(py) is not None
-        except TypeError:
-            has_file = False
-        return py.__module__, name, has_file
+        return py.__module__, name, _source_path(fn) is not None
     assert holder is not None
     setattr(holder, role, fn)
     return holder.__name__, role, False
 
 
+def _source_path(fn: Any) -> str | None:
+    """The file of ``fn``'s source, or None (a notebook, ``python -c``, stdin)."""
+    try:
+        path = inspect.getsourcefile(fn.py_func)
+    except TypeError:
+        return None
+    return path if path and os.path.isfile(path) else None
+
+
 def _source_key(fn: Any) -> bytes:
-    path = inspect.getsourcefile(fn.py_func)
+    path = _source_path(fn)
     return Path(path).read_bytes() if path else b""
 
 
