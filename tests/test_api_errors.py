@@ -29,7 +29,7 @@ def _run(plant, design, **kwargs):
     ({"x0": (0, 0, math.inf, 0)}, "x0.*finite"),
     ({"x0": (0, 0, 0)}, "x0.*4"),
     ({"x0": (0, 0, 0, 0, 0)}, "x0.*4"),
-    ({"x0": "upright"}, "x0"),
+    ({"x0": "sideways"}, "x0"),
     ({"method": "rk45"}, "method"),
     ({"method": None}, "method"),
     ({"record_every": 0}, "record_every"),

@@ -293,7 +293,7 @@ def _named_state(x0):
 
     if isinstance(x0, str):
         if x0 not in NAMED_STATES:
-            raise PendubotError(f"unknown initial state {x0!r}; use numbers or one of "
+            raise PendubotError(f"unknown initial state x0 = {x0!r}; use 4 numbers or one of "
                                 f"{', '.join(NAMED_STATES)}")
         return NAMED_STATES[x0]
     return x0
