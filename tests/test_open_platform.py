@@ -117,7 +117,7 @@ def test_a_controller_that_raises_names_itself_the_time_and_keeps_a_marked_parti
                                                r"t = 0.005 s: no gain") as info:
         pb.simulate(plant, Boom(), duration=0.01, dt=1e-3)
     part = info.value.partial
-    assert len(part.t) == 5 and part.config["duration"] == pytest.approx(5e-3)
+    assert len(part.t) == 5 and part.t[-1] == pytest.approx(4e-3)
 
 
 def test_reference_sample_has_y_and_its_derivatives(plant):

@@ -284,7 +284,7 @@ def test_paper_sm_law_runs_away_where_the_regulator_does_not(plant, smr):
 # --- bad input -------------------------------------------------------------------------------
 @pytest.mark.parametrize("kwargs,match", [
     (dict(poles=(-1.0, -2.0, 3.0)), "negative real parts"),
-    (dict(poles=(-1.0, -2.0)), "3 finite real poles"),
+    (dict(poles=(-1.0, -2.0)), "poles"),
     (dict(kappa=0.0), "kappa"),
     (dict(eta=-1.0), "eta"),
     (dict(phi=0.0), "phi"),

@@ -267,7 +267,9 @@ class Simulator:
                 S[_k.S_U] = self._b.python(self.t, xm.copy(), w.copy())
                 self._call(self.steps, True, ext, S, I, xm, w, z, ring, rng, acc, rec)
         n_rec = int(I[_k.I_NREC])
-        config = dict(s.config, duration=self.steps * s.dt)
+        # the planned duration (a diverged run keeps it: its figures span it); an open-ended
+        # run's is how far it went
+        config = s.config if s.n_steps is not None else dict(s.config, duration=self.steps * s.dt)
         if self._half == _NO_HALF:
             _k.second_half_from_rows(acc, rec[:n_rec], self.steps, s.dt)
         return result_from_arrays(rec[:n_rec] if in_place else rec[:n_rec].copy(), acc,
