@@ -41,7 +41,7 @@ test: $(VENV)/.installed-test
 		|| echo "could not install chromium: the browser tests will be skipped"; \
 	fi
 	$(MAKE) docs
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/bench_steps.py
@@ -51,6 +51,7 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/bench_envs.py
 	$(BIN)/python benchmarks/bench_startup.py
 	$(BIN)/python benchmarks/bench_serve.py
+	$(BIN)/python benchmarks/bench_signals.py
 
 clean:
 	rm -rf $(VENV) results build src/*.egg-info .pytest_cache

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
-import pytest
+import os
 
-import pendubot as pb
+# The suite compiles without numba's IR inlining (about ten times faster to build, the same
+# bits: tests/test_jit_inline.py compares both); PENDUBOT_INLINE=always runs it on the default.
+os.environ.setdefault("PENDUBOT_INLINE", "never")
+
+import pytest  # noqa: E402
+
+import pendubot as pb  # noqa: E402
 from reference_impl import SymbolicPendubot, derive_symbolic_pendubot
 
 

@@ -259,6 +259,19 @@ def test_lockstep_is_chosen_only_where_it_applies(plant, ts):
         pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=2, lockstep="yes")
 
 
+def test_a_run_longer_than_a_pack_may_take_goes_in_resumable_pieces(plant, ts):
+    """Auto lockstep stops at PACK_MAX_STEPS (a pack is not cut, so Ctrl-C would wait for it);
+    with dt = 0.1 s every run diverges at once, so the long batch costs nothing."""
+    from pendubot.simulation.batch import PACK_MAX_STEPS
+
+    dt = 0.1
+    at_limit = pb.simulate_batch(plant, ts, duration=PACK_MAX_STEPS * dt, dt=dt, runs=32)
+    over = pb.simulate_batch(plant, ts, duration=(PACK_MAX_STEPS + 1) * dt, dt=dt, runs=32)
+    assert at_limit.lockstep and not over.lockstep
+    assert pb.simulate_batch(plant, ts, duration=(PACK_MAX_STEPS + 1) * dt, dt=dt, runs=32,
+                             lockstep=True).lockstep
+
+
 def test_lockstep_result_does_not_depend_on_pack_or_threads(plant, ts):
     plants, x0, dist, imps = _pack_scenario(plant, 40)
     kwargs = dict(duration=0.1, dt=DT, lockstep=True)

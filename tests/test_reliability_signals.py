@@ -1,8 +1,9 @@
 """SIGINT and SIGTERM: exit 130 / 143 with one line saying what was kept, no staging left.
 
 The command runs in-process in the main thread (where Python delivers signals); a timer
-thread sends the signal to this process while it runs.  (Stopping a long compiled loop
-within 1 s is the simulator's part, not tested here.)
+thread sends the signal to this process while it runs.  The run is long (3e8 compiled steps,
+15 s or more), so a command that returns soon after the signal was stopped by it, in the
+middle of the compiled loop.  (How soon, against the 1 s target: ``benchmarks/bench_signals.py``.)
 """
 
 from __future__ import annotations
@@ -19,43 +20,64 @@ import pytest
 
 from pendubot.cli.main import EXIT_INTERRUPTED, EXIT_TERMINATED, main
 
-#: About 1-3 s: long enough for the signal to arrive in the middle.
-LONG = ["simulate", "--controller", "smc", "--duration", "400", "--dt", "1e-5",
-        "--record-every", "100000"]
+#: 3e8 steps of the TS loop (it stays on the reference): 15 s and more, so the signal always
+#: arrives in the middle of it.
+LONG = ["simulate", "--controller", "ts", "--duration", "3000", "--dt", "1e-5",
+        "--record-every", "1000000"]
+WARM = ["simulate", "--controller", "ts", "--duration", "0.01", "--dt", "1e-3"]
+
+#: A bound far below the run's length and far above the time between two checks of the flag.
+STOPPED_SOON = 5.0
 
 
 def send_later(sig: int, delay: float) -> threading.Timer:
-    t = threading.Timer(delay, os.kill, (os.getpid(), sig))
+    """Send ``sig`` to this process after ``delay`` s; the timer's ``sent`` is when it did."""
+    def send() -> None:
+        t.sent = time.monotonic()
+        os.kill(os.getpid(), sig)
+
+    t = threading.Timer(delay, send)
+    t.sent = float("inf")
     t.start()
     return t
 
 
+@pytest.fixture
+def sigint_raises():
+    """Python's own SIGINT handler while the test runs (a pytest-xdist worker ignores SIGINT,
+    and a command keeps an ignored signal ignored, as a background job should)."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+@pytest.mark.usefixtures("sigint_raises")
 @pytest.mark.parametrize("sig, code, word", [(signal.SIGTERM, EXIT_TERMINATED, "SIGTERM"),
                                              (signal.SIGINT, EXIT_INTERRUPTED, "SIGINT")])
 def test_a_signal_during_a_run_exits_with_its_code_and_one_line(tmp_path, capsys, sig, code,
                                                                   word):
-    main(["simulate", "--controller", "smc", "--duration", "0.01", "--dt", "1e-3",
-          "--out", str(tmp_path / "warm")])  # compiled code loaded before timing
+    main([*WARM, "--out", str(tmp_path / "warm")])  # compiled code loaded before timing
     capsys.readouterr()
     out = tmp_path / "deep" / "run"
-    timer = send_later(sig, 0.2)
+    timer = send_later(sig, 0.5)
     try:
         status = main([*LONG, "--out", str(out)])
+        returned = time.monotonic()
     finally:
         timer.cancel()
     _, err = capsys.readouterr()
     assert status == code
+    assert returned - timer.sent < STOPPED_SOON
     assert err.count("\n") == 1 and word in err and "nothing was written" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["warm"]  # no staging, no folder
 
 
 def test_sigterm_keeps_the_previous_results_whole(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["simulate", "--controller", "smc", "--duration", "0.01", "--dt", "1e-3",
-                 "--out", str(out)]) == 0
+    assert main([*WARM, "--out", str(out)]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     capsys.readouterr()
-    timer = send_later(signal.SIGTERM, 0.2)
+    timer = send_later(signal.SIGTERM, 0.5)
     try:
         status = main([*LONG, "--out", str(out)])
     finally:
@@ -88,3 +110,21 @@ def test_an_installed_command_terminated_by_sigterm_exits_143(tmp_path):
     assert proc.returncode == EXIT_TERMINATED, err
     assert err.strip().count("\n") == 0 and "SIGTERM" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_signal_during_a_publication_is_raised_after_it():
+    """The publication's renames are never cut: the signal waits for the block's end, even when
+    another thread (the timer's, here) could receive it."""
+    from pendubot.cli.main import Terminated, _sigterm_raises
+    from pendubot.io import signals_deferred
+
+    steps = []
+    with pytest.raises(Terminated), _sigterm_raises():
+        with signals_deferred():
+            timer = send_later(signal.SIGTERM, 0.0)
+            timer.join()
+            for i in range(10**6):  # bytecodes in which a handler would run
+                pass
+            steps.append("renamed")
+        steps.append("after")  # not reached: the held signal is raised as the block ends
+    assert steps == ["renamed"]

@@ -2,8 +2,8 @@
 
 The cache directory is named after a hash of the modules of ``model``, ``control`` and
 ``simulation`` that hold compiled code (:func:`_compiles`; under ``$NUMBA_CACHE_DIR`` or
-``~/.cache/pendubot/numba``), so an edit there compiles afresh and an edit elsewhere keeps
-the cache.  Why these options and this cache: ``docs/design/infrastructure.md``.
+``~/.cache/pendubot/numba``) and of :data:`INLINE`, so an edit there compiles afresh and an edit
+elsewhere keeps the cache.  Why these options and this cache: ``docs/design/infrastructure.md``.
 """
 
 from __future__ import annotations
@@ -18,7 +18,21 @@ from numba import config, njit
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["kernel", "loop_kernel", "parallel_kernel", "borrowed", "CACHE_DIR"]
+__all__ = ["kernel", "body_kernel", "loop_kernel", "parallel_kernel", "borrowed", "CACHE_DIR",
+           "INLINE"]
+
+
+def _inline_mode() -> str:
+    mode = os.environ.get("PENDUBOT_INLINE", "always").strip().lower() or "always"
+    return mode if mode in ("always", "never") else "always"
+
+
+#: How the equation kernels reach the loops that call them: ``"always"`` (the default) inlines
+#: them in numba's IR, so the law and the plant become one function (the fastest machine code);
+#: ``"never"`` leaves them to LLVM's own inlining, which builds about ten times faster and runs
+#: 1.4-2 times slower (measured: ``docs/design/infrastructure.md``), with the same bits.  Set
+#: with ``$PENDUBOT_INLINE``; the test suite uses ``never``.
+INLINE = _inline_mode()
 
 
 #: Sub-packages whose sources can reach compiled code (kernels, and the constants they read at
@@ -26,7 +40,7 @@ __all__ = ["kernel", "loop_kernel", "parallel_kernel", "borrowed", "CACHE_DIR"]
 _COMPILED_PACKAGES = ("model", "control", "simulation")
 
 
-_COMPILED = re.compile(r"^\s*@(kernel|loop_kernel|parallel_kernel|njit|numba\.njit)\b|njit\(",
+_COMPILED = re.compile(r"^\s*@(kernel|body_kernel|loop_kernel|parallel_kernel|njit|numba\.njit)\b|njit\(",
                        re.M)
 
 
@@ -46,6 +60,7 @@ def _cache_dir() -> str:
     for path in sorted(sources):
         h.update(path.relative_to(pkg).as_posix().encode())
         h.update(path.read_bytes())
+    h.update(f"inline={INLINE}".encode())
     base = config.CACHE_DIR or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
         "pendubot", "numba")
@@ -61,7 +76,13 @@ def _cache_dir() -> str:
 CACHE_DIR = _cache_dir()
 config.CACHE_DIR = CACHE_DIR
 
-kernel = njit(cache=True, error_model="numpy", inline="always")
+kernel = njit(cache=True, error_model="numpy", inline=INLINE)
+
+#: The decorator of a loop body that takes its law (and other kernels) as arguments: always
+#: inlined into the small loop generated for each law (:mod:`pendubot.simulation.loops`), where
+#: the law is a global, so that the law is a direct call (a function passed as a value is a
+#: first-class function, which numba does not cache).
+body_kernel = njit(cache=True, error_model="numpy", inline="always")
 
 #: The decorator of the closed loop itself (one call per run): the same options, but not
 #: inlined into its callers, so that the batch loop compiles it as one ordinary function call.

@@ -83,16 +83,29 @@ def _umask() -> int:
 
 @contextlib.contextmanager
 def signals_deferred() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM until the block ends (a publication is never cut in two)."""
+    """Hold SIGINT and SIGTERM until the block ends (a publication is never cut in two).
+
+    The handlers are swapped for ones that only note the signal, which is raised again once the
+    old handlers are back.  (A thread's signal mask would not do: a signal sent to the process
+    goes to any thread that does not block it, and Python then runs the handler in the main
+    thread anyway.)
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    held = {signal.SIGINT, signal.SIGTERM}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    noted: list[int] = []
+
+    def note(signum: int, _frame: object) -> None:
+        noted.append(signum)
+
+    old = {s: signal.signal(s, note) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for s, handler in old.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+        if noted:
+            signal.raise_signal(noted[0])
 
 
 @contextlib.contextmanager
@@ -291,10 +304,10 @@ class StagedDir:
             with signals_deferred():
                 check_out_dir(self.dest, self.kind, force=self.force)  # still ours to replace?
                 _publish(self.path, self.dest)
+                self.published = True  # before a held signal is raised again
         except OSError as exc:
             raise PendubotError(f"cannot write results into {os.fspath(self.out)}: "
                                 f"{exc.strerror or exc}") from None
-        self.published = True
         return self.dest
 
     def discard(self) -> None:

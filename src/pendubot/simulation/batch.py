@@ -31,6 +31,7 @@ from . import kernel as _k
 from .disturbance import Disturbance
 from .imperfections import Imperfections
 from . import imperfections as _imp
+from .chunks import Chunks
 from .loops import loops_for
 from .pack import LANES, pack_eligible
 from .result import METRIC_NAMES, Result, metrics_from_accumulators
@@ -42,6 +43,10 @@ from .simulate import DEFAULTS, ROW_BYTES, _record_every, prepare_run, result_fr
 BATCH_RUN_BYTES = 12_000
 
 __all__ = ["simulate_batch", "BatchResult"]
+
+#: Longest run (steps) packed when ``lockstep`` is None: one pack per thread per call then
+#: takes a fraction of a second (32 runs x 5e5 steps x ~20 ns), so Ctrl-C is seen promptly.
+PACK_MAX_STEPS = 500_000
 
 
 def _batch_state(setups, first: LawBinding, theta, z0, w0) -> list[np.ndarray]:
@@ -222,8 +227,10 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
         Run the batch in packs of ``LANES`` = 32 runs stepped together, the plant vectorized
         across them (:mod:`pendubot.simulation.pack`): about twice the throughput, the same
         bits.  Possible for Euler runs without trajectories whose only imperfection is the
-        torque limit.  None (default) packs such batches of at least ``LANES`` runs; True
-        packs a smaller one too (and refuses a batch that cannot be packed); False never packs.
+        torque limit.  None (default) packs such batches of at least ``LANES`` runs and at most
+        ``PACK_MAX_STEPS`` steps (a pack runs to its end before Ctrl-C is seen; a longer run
+        goes in resumable pieces); True packs a smaller or longer one too (and refuses a batch
+        that cannot be packed); False never packs.
 
     Returns
     -------
@@ -323,7 +330,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     Acc = np.zeros((n_runs, _k.N_ACC))
     packable = pack_eligible(Imp, s0.method, r is not None)
     if lockstep is None:
-        packed = packable and n_runs >= LANES
+        packed = packable and n_runs >= LANES and n <= PACK_MAX_STEPS
     elif lockstep is True or lockstep is False:
         if lockstep and not packable:
             raise PendubotError("lockstep packs need the Euler method, no record_every and no "
@@ -346,8 +353,9 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
             Out = np.zeros((n_runs, 3), dtype=np.int64)
             loops.run_pack(np.zeros(LANES, dtype=np.int64), 0, P, theta_c, z0_c, w0, Phi, Q, X0,
                            dt_f, 0, Pulses, s0.max_speed, Imp, Acc, Out)
-            # a few packs per thread per call, so that Ctrl-C is seen within about a second
-            step = LANES * 2 * numba.get_num_threads()
+            # one pack per thread per call, so that Ctrl-C is seen between packs (a pack runs
+            # to its end: PACK_MAX_STEPS keeps that under a second when lockstep is automatic)
+            step = LANES * numba.get_num_threads()
             for a in range(0, n_runs, step):
                 b = min(n_runs, a + step)
                 th = theta_c if theta_c.shape[0] == 1 else theta_c[a:b]
@@ -364,17 +372,19 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
             S, I, XM, W, Z, RING, RNG = st
             WN = np.empty_like(W)
             Acc[:] = np.stack([_k.initial_accumulators(x) for x in X0])
-            # the steps in chunks of about 2e7 steps of the whole batch (a second or less),
-            # resumed where they stopped (the same bits), so that Ctrl-C is seen in between
-            chunk = max(1000, 20_000_000 // n_runs)
+            # the steps in pieces of about Chunks.period seconds, resumed where they stopped
+            # (the same bits), so that Ctrl-C is seen in between
+            chunks = Chunks(max(100, 2_000_000 // n_runs), least=100)
             k = 0
             while True:
-                k_end = min(n, k + chunk)
+                k_end = min(n, k + chunks.size)
+                chunks.start()
                 with numba.parallel_chunksize(1):
                     loops.advance_batch(P, theta_c, Phi, Q, dt_f, s0.method, Pulses,
                                         s0.max_speed, Imp, r_loop, n // 2, k_end,
                                         r is not None and k_end == n, Rec, S, I, XM, W, WN, Z,
                                         RING, RNG, Acc)
+                chunks.done(k_end - k)
                 if k_end == n or not np.any(I[:, _k.I_STATUS] == _k.STATUS_OK):
                     break
                 k = k_end

@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from .._jit import borrowed, kernel
+from .._jit import body_kernel, borrowed, kernel
 
 from ..model.kernels import (accelerations, accelerations_trig, angle_trig, angle_trig_bounded,
                              friction_torques)
@@ -243,7 +243,7 @@ def _load_step_sums(acc):
             acc[STEP_SLOTS[8]])
 
 
-@kernel
+@body_kernel
 def loop_body(law, p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_every, half,
               k_end, final, external, rec, S, I, xm, w, wn, z, ring, rng, acc):
     """Advance one closed loop from its state to step ``k_end`` (the steps of the module

@@ -39,7 +39,7 @@ import math
 
 import numpy as np
 
-from .._jit import borrowed, kernel
+from .._jit import body_kernel, borrowed, kernel
 from ..model.kernels import angle_trig_bounded
 from . import imperfections as _imp
 from .kernel import (ACC_STEP_ZERO, METHOD_EULER, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
@@ -101,7 +101,7 @@ def no_lane_law(theta, w, W, L, row_q1, row_s1, row_u, row_scratch):
     return
 
 
-@kernel
+@body_kernel
 def run_pack_body(pack_loop, runs, count, P, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses,
                   max_speed, Imp, Acc, Out):
     """Run the runs ``runs[:count]`` of a batch as one pack of ``LANES`` lanes.
@@ -157,7 +157,7 @@ def run_pack_body(pack_loop, runs, count, P, Theta, Z0, w0, Phi, Q, X0, dt, n_st
         Out[i, 2] = k_div
 
 
-@kernel
+@body_kernel
 def pack_loop_body(law, lane_law, has_lanes, runs, W, PT, Z, xm, w, wn, Theta, shared_theta, Phi,
                    Q, dt, n_steps, Pulses, max_speed, imp):
     """The lockstep loop of :func:`run_pack_body` on borrowed views (inlined into a function of

@@ -10,6 +10,7 @@ from ..control.protocol import LawBinding
 from ..errors import MAX_STEPS, PendubotError, require_finite
 from ..model import Pendubot
 from . import kernel as _k
+from .chunks import Chunks
 from .disturbance import Disturbance
 from .imperfections import Imperfections
 from .loops import loops_for
@@ -19,9 +20,9 @@ from .simulate import (DEFAULTS, RunSetup, check_trajectory_memory, prepare_run,
 
 __all__ = ["Simulator"]
 
-#: Steps per call of the compiled loop: a run returns to Python this often (about 50 ms), so
-#: that Ctrl-C (SIGINT) stops it promptly.
-CHUNK = 1 << 20
+#: Steps of the first call of the compiled loop; later calls are sized from the measured speed
+#: (:class:`~pendubot.simulation.chunks.Chunks`), so that Ctrl-C (SIGINT) stops a run promptly.
+FIRST_CHUNK = 1 << 16
 #: "No second half" for an open-ended run (its accumulators stay zero).
 _NO_HALF = 1 << 62
 
@@ -185,11 +186,15 @@ class Simulator:
             raise PendubotError(f"a run of {k_end} steps is more than the {MAX_STEPS:.3g} "
                                 f"(2**53) a run can count")
         external = command is not None or self._b.python is not None
+        chunks = Chunks(FIRST_CHUNK)
         while self.status == "ok" and self.steps < k_end:
-            stop = min(k_end, self.steps + CHUNK)
+            stop = min(k_end, self.steps + chunks.size)
             self._ensure_rows(stop)
+            before = self.steps
+            chunks.start()
             code = self._call(stop, False, external, self._S, self._I, self._xm, self._w,
                               self._z, self._ring, self._rng, self._acc, self._rec)
+            chunks.done(self.steps - before)
             if code == _k.CODE_NEED_U:
                 self._S[_k.S_U] = command if command is not None else self._python_command(
                     self._xm, self._w)

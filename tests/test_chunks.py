@@ -1,0 +1,48 @@
+"""The pieces a long compiled run is cut into: sized from the measured speed, within bounds."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+import pendubot as pb
+from pendubot.simulation.chunks import Chunks
+
+
+def test_the_next_piece_is_sized_to_the_period_from_the_measured_speed():
+    c = Chunks(1000, least=10, most=10**9, period=0.05)
+    c.start()
+    time.sleep(0.1)  # 1000 steps took 0.1 s: 0.05 s is 500 steps
+    c.done(1000)
+    assert 400 <= c.size <= 500
+
+
+def test_a_piece_grows_at_most_fourfold_and_stays_within_its_bounds():
+    c = Chunks(1000, least=10, most=3000, period=1.0)
+    c.start()
+    c.done(1000)  # near-instant: grows, by 4 at most, then the upper bound
+    assert c.size == 3000
+    c = Chunks(5, least=10, most=100)
+    assert c.size == 10
+
+
+def test_a_run_in_many_pieces_has_the_bits_of_one_call(plant, ts, monkeypatch):
+    """Pieces of 7 steps and the default pieces (one, here) agree exactly."""
+    import pendubot.simulation.simulator as sim
+
+    whole = pb.Simulator(plant, ts, dt=1e-4).run(0.05).result()
+    pieces = []
+
+    class Tiny(Chunks):
+        def __init__(self, first: int) -> None:
+            super().__init__(first)
+            self.size = 7
+
+        def done(self, steps: int) -> None:
+            pieces.append(steps)
+
+    monkeypatch.setattr(sim, "Chunks", Tiny)
+    run = pb.Simulator(plant, ts, dt=1e-4).run(0.05).result()
+    assert len(pieces) > 70 and set(pieces[:-1]) == {7}
+    assert np.array_equal(run.x, whole.x) and run.metrics() == whole.metrics()
