@@ -27,6 +27,8 @@ COMMANDS = {
                                 "--dt", "1e-5", "--record-every", "1000000"],
     "montecarlo ts, 2000 x 200 s": ["montecarlo", "--controller", "ts", "--runs", "2000",
                                     "--duration", "200", "--no-progress"],
+    "montecarlo ts, 20000 x 20 s (packs)": ["montecarlo", "--controller", "ts", "--runs",
+                                            "20000", "--duration", "20", "--no-progress"],
 }
 
 
