@@ -259,17 +259,31 @@ def test_lockstep_is_chosen_only_where_it_applies(plant, ts):
         pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=2, lockstep="yes")
 
 
-def test_a_run_longer_than_a_pack_may_take_goes_in_resumable_pieces(plant, ts):
-    """Auto lockstep stops at PACK_MAX_STEPS (a pack is not cut, so Ctrl-C would wait for it);
-    with dt = 0.1 s every run diverges at once, so the long batch costs nothing."""
-    from pendubot.simulation.batch import PACK_MAX_STEPS
+def test_lockstep_packs_in_many_pieces_give_the_bits_of_one(plant, ts, monkeypatch):
+    """The packs are resumable: pieces of 7 steps give the bits of the default pieces."""
+    import pendubot.simulation.batch as batch_module
+    from pendubot.simulation.chunks import Chunks
 
-    dt = 0.1
-    at_limit = pb.simulate_batch(plant, ts, duration=PACK_MAX_STEPS * dt, dt=dt, runs=32)
-    over = pb.simulate_batch(plant, ts, duration=(PACK_MAX_STEPS + 1) * dt, dt=dt, runs=32)
-    assert at_limit.lockstep and not over.lockstep
-    assert pb.simulate_batch(plant, ts, duration=(PACK_MAX_STEPS + 1) * dt, dt=dt, runs=32,
-                             lockstep=True).lockstep
+    plants = [plant, pb.Pendubot(pb.PendubotParams().scaled({"m2": 1.2}))] * 20
+    whole = pb.simulate_batch(plants, ts, duration=0.05, dt=DT,
+                              disturbance=pb.Disturbance.paper())
+    pieces = []
+
+    class Tiny(Chunks):
+        def __init__(self, first: int, **kw) -> None:
+            super().__init__(first, **kw)
+            self.size = 7
+
+        def done(self, steps: int) -> None:
+            pieces.append(steps)
+
+    monkeypatch.setattr(batch_module, "Chunks", Tiny)
+    cut = pb.simulate_batch(plants, ts, duration=0.05, dt=DT, disturbance=pb.Disturbance.paper())
+    assert whole.lockstep and cut.lockstep
+    assert len(pieces) > 70 and set(pieces[:-1]) == {7}
+    for k in whole.metrics:
+        np.testing.assert_array_equal(cut.metrics[k], whole.metrics[k])
+
 
 
 def test_lockstep_result_does_not_depend_on_pack_or_threads(plant, ts):

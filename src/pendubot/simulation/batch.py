@@ -33,7 +33,7 @@ from .imperfections import Imperfections
 from . import imperfections as _imp
 from .chunks import Chunks
 from .loops import loops_for
-from .pack import LANES, pack_eligible
+from .pack import LANES, N_ROWS, finish_pack, init_pack, pack_eligible
 from .result import METRIC_NAMES, Result, metrics_from_accumulators
 from .simulate import DEFAULTS, ROW_BYTES, _record_every, prepare_run, result_from_arrays, step_count
 
@@ -43,10 +43,6 @@ from .simulate import DEFAULTS, ROW_BYTES, _record_every, prepare_run, result_fr
 BATCH_RUN_BYTES = 12_000
 
 __all__ = ["simulate_batch", "BatchResult"]
-
-#: Longest run (steps) packed when ``lockstep`` is None: one pack per thread per call then
-#: takes a fraction of a second (32 runs x 5e5 steps x ~20 ns), so Ctrl-C is seen promptly.
-PACK_MAX_STEPS = 500_000
 
 
 def _batch_state(setups, first: LawBinding, theta, z0, w0) -> list[np.ndarray]:
@@ -227,10 +223,8 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
         Run the batch in packs of ``LANES`` = 32 runs stepped together, the plant vectorized
         across them (:mod:`pendubot.simulation.pack`): about twice the throughput, the same
         bits.  Possible for Euler runs without trajectories whose only imperfection is the
-        torque limit.  None (default) packs such batches of at least ``LANES`` runs and at most
-        ``PACK_MAX_STEPS`` steps (a pack runs to its end before Ctrl-C is seen; a longer run
-        goes in resumable pieces); True packs a smaller or longer one too (and refuses a batch
-        that cannot be packed); False never packs.
+        torque limit.  None (default) packs such batches of at least ``LANES`` runs; True
+        packs a smaller one too (and refuses a batch that cannot be packed); False never packs.
 
     Returns
     -------
@@ -330,7 +324,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     Acc = np.zeros((n_runs, _k.N_ACC))
     packable = pack_eligible(Imp, s0.method, r is not None)
     if lockstep is None:
-        packed = packable and n_runs >= LANES and n <= PACK_MAX_STEPS
+        packed = packable and n_runs >= LANES
     elif lockstep is True or lockstep is False:
         if lockstep and not packable:
             raise PendubotError("lockstep packs need the Euler method, no record_every and no "
@@ -351,18 +345,38 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
         # (measured: 132 s against 38 s).
         if packed:
             Out = np.zeros((n_runs, 3), dtype=np.int64)
-            loops.run_pack(np.zeros(LANES, dtype=np.int64), 0, P, theta_c, z0_c, w0, Phi, Q, X0,
-                           dt_f, 0, Pulses, s0.max_speed, Imp, Acc, Out)
-            # one pack per thread per call, so that Ctrl-C is seen between packs (a pack runs
-            # to its end: PACK_MAX_STEPS keeps that under a second when lockstep is automatic)
-            step = LANES * numba.get_num_threads()
-            for a in range(0, n_runs, step):
-                b = min(n_runs, a + step)
-                th = theta_c if theta_c.shape[0] == 1 else theta_c[a:b]
-                zz = z0_c if z0_c.shape[0] == 1 else z0_c[a:b]
+            n_packs = (n_runs + LANES - 1) // LANES
+            Runs = np.empty((n_packs, LANES), dtype=np.int64)
+            counts = np.empty(n_packs, dtype=np.int64)
+            for j in range(n_packs):
+                first_run, counts[j] = j * LANES, min(LANES, n_runs - j * LANES)
+                Runs[j] = first_run  # lanes beyond the pack's own runs repeat its first run
+                Runs[j, : counts[j]] += np.arange(counts[j])
+            W = np.empty((n_packs, N_ROWS * LANES))
+            PT = np.empty((n_packs, 8, LANES))
+            Zp = np.empty((n_packs, LANES, z0_c.shape[1]))
+            Wx = np.empty((n_packs, w0.shape[0]))
+            for j in range(n_packs):
+                init_pack(Runs[j], P, z0_c, w0, X0, Imp, W[j], PT[j], Zp[j], Wx[j])
+            Alive = np.full(n_packs, LANES, dtype=np.int64)
+            # no steps: compiles the pack loop from Python (see above)
+            loops.pack_loop(Runs[0], W[0].copy(), PT[0], Zp[0].copy(), np.empty(4),
+                            Wx[0].copy(), np.empty_like(w0), theta_c, theta_c.shape[0] == 1,
+                            Phi, Q, dt_f, 0, 0, n, Pulses, s0.max_speed, Imp[0])
+            # the steps in pieces of about Chunks.period seconds (the same bits), so that
+            # Ctrl-C is seen in between
+            chunks = Chunks(max(100, 2_000_000 // (n_packs * LANES)), least=100)
+            k = 0
+            while k < n and np.any(Alive > 0):
+                k_end = min(n, k + chunks.size)
+                chunks.start()
                 with numba.parallel_chunksize(1):
-                    loops.run_packs(P[a:b], th, zz, w0, Phi, Q, X0[a:b], dt_f, n, Pulses[a:b],
-                                    s0.max_speed, Imp[a:b], Acc[a:b], Out[a:b])
+                    loops.run_packs(Runs, W, PT, Zp, Wx, Alive, theta_c, Phi, Q, dt_f, k,
+                                    k_end, n, Pulses, s0.max_speed, Imp)
+                chunks.done(k_end - k)
+                k = k_end
+            for j in range(n_packs):
+                finish_pack(Runs[j], counts[j], W[j], Acc, Out)
         else:
             st = _batch_state(setups, first, theta_c, z0_c, w0)
             one = [a[0].copy() for a in st]

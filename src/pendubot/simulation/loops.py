@@ -64,31 +64,24 @@ def advance_batch(P, Theta, Phi, Q, dt, method, Pulses, max_speed, Imp, record_e
 
 
 @njit(cache={cache}, error_model="numpy")
-def pack_loop(runs, W, PT, Z, xm, w, wn, Theta, shared_theta, Phi, Q, dt, n_steps, Pulses,
-              max_speed, imp):
-    _pk.pack_loop_body(law, lane_law, HAS_LANES, runs, W, PT, Z, xm, w, wn, Theta,
-                       shared_theta, Phi, Q, dt, n_steps, Pulses, max_speed, imp)
-
-
-@njit(cache={cache}, error_model="numpy")
-def run_pack(runs, count, P, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses, max_speed, Imp,
-             Acc, Out):
-    _pk.run_pack_body(pack_loop, runs, count, P, Theta, Z0, w0, Phi, Q, X0, dt, n_steps,
-                      Pulses, max_speed, Imp, Acc, Out)
+def pack_loop(runs, W, PT, Z, xm, w, wn, Theta, shared_theta, Phi, Q, dt, k0, k1, n_steps,
+              Pulses, max_speed, imp):
+    return _pk.pack_loop_body(law, lane_law, HAS_LANES, runs, W, PT, Z, xm, w, wn, Theta,
+                              shared_theta, Phi, Q, dt, k0, k1, n_steps, Pulses, max_speed, imp)
 
 
 @njit(cache={cache}, error_model="numpy", parallel=True)
-def run_packs(P, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses, max_speed, Imp, Acc, Out):
-    n = P.shape[0]
-    L = _pk.LANES
-    for j in prange((n + L - 1) // L):
-        first = j * L
-        count = min(L, n - first)
-        runs = np.empty(L, dtype=np.int64)
-        for lane in range(L):
-            runs[lane] = first + lane if lane < count else first
-        run_pack(runs, count, P, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses, max_speed,
-                 Imp, Acc, Out)
+def run_packs(Runs, W, PT, Z, Wx, Alive, Theta, Phi, Q, dt, k0, k1, n_steps, Pulses, max_speed,
+              Imp):
+    shared_theta = Theta.shape[0] == 1
+    nw = Wx.shape[1]
+    for j in prange(Runs.shape[0]):
+        if Alive[j] > 0:
+            xm = np.empty(4)
+            wn = np.empty(nw)
+            Alive[j] = pack_loop(Runs[j], W[j], PT[j], Z[j], xm, Wx[j], wn, Theta,
+                                 shared_theta, Phi, Q, dt, k0, k1, n_steps, Pulses,
+                                 max_speed, Imp[Runs[j, 0]])
 '''
 
 
@@ -102,15 +95,16 @@ class LawLoops:
         One run from its state to a step (:func:`pendubot.simulation.kernel.loop_body`).
     advance_batch
         ``advance`` over the runs of a batch in parallel (``numba.prange``).
-    run_pack, run_packs
-        One lockstep pack, and the packs of a batch in parallel (:mod:`pendubot.simulation.pack`).
+    pack_loop, run_packs
+        Steps ``k0 .. k1 - 1`` of one lockstep pack, and of the packs of a batch in parallel
+        (:mod:`pendubot.simulation.pack`).
     cached : bool
         Whether the loops are kept in the compile cache between processes.
     """
 
     advance: Any
     advance_batch: Any
-    run_pack: Any
+    pack_loop: Any
     run_packs: Any
     cached: bool
 
@@ -227,7 +221,7 @@ def loops_for(law: Any, lane_law: Any = None, arity: int = 7) -> LawLoops:
     module = importlib.util.module_from_spec(spec)
     sys.modules[modname] = module
     spec.loader.exec_module(module)
-    loops = LawLoops(module.advance, module.advance_batch, module.run_pack, module.run_packs,
+    loops = LawLoops(module.advance, module.advance_batch, module.pack_loop, module.run_packs,
                      cache)
     _LOADED[key] = (law, lane_law, loops)
     return loops

@@ -1,9 +1,11 @@
 r"""Packs: ``LANES`` runs of a batch stepped in lockstep, so that the compiler vectorizes the
-plant across them (issue 3, "independent runs interleaved in the inner loop").
+plant across them (independent runs interleaved in the inner loop).
 
 One run's steps depend on each other: a single run is bound by the latency of one step's
-chain of operations.  Independent runs are not.  :func:`run_pack_body` advances ``LANES`` runs of
-a batch together, one step of all of them at a time, in three loops over the lanes:
+chain of operations.  Independent runs are not.  :func:`pack_loop_body` advances ``LANES`` runs
+of a batch together (state set by :func:`init_pack`, results read by :func:`finish_pack`), one
+step of all of them at a time, in three loops over the lanes, for a range of steps (a long run
+goes in pieces, so that Ctrl-C is seen in between):
 
 1. sines and cosines of the angles (:func:`pendubot.model.kernels.angle_trig_bounded`,
    plain arithmetic: the compiler turns the loop into SIMD instructions);
@@ -39,14 +41,15 @@ import math
 
 import numpy as np
 
-from .._jit import body_kernel, borrowed, kernel
+from .._jit import body_kernel, borrowed, kernel, loop_kernel
 from ..model.kernels import angle_trig_bounded
 from . import imperfections as _imp
 from .kernel import (ACC_STEP_ZERO, METHOD_EULER, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
                      _disturbance, _state_ok, _step, accumulate_state, accumulate_step,
                      saturate, store_accumulators)
 
-__all__ = ["LANES", "run_pack_body", "pack_loop_body", "pack_eligible", "no_lane_law"]
+__all__ = ["LANES", "N_ROWS", "init_pack", "finish_pack", "pack_loop_body", "pack_eligible",
+           "no_lane_law"]
 
 #: Runs per pack.  32 lanes: eight 256-bit vectors of four doubles per row, enough
 #: independent work per step to hide the latency of the scalar law loop.
@@ -101,35 +104,30 @@ def no_lane_law(theta, w, W, L, row_q1, row_s1, row_u, row_scratch):
     return
 
 
-@body_kernel
-def run_pack_body(pack_loop, runs, count, P, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses,
-                  max_speed, Imp, Acc, Out):
-    """Run the runs ``runs[:count]`` of a batch as one pack of ``LANES`` lanes.
+@loop_kernel
+def init_pack(runs, P, Z0, w0, X0, Imp, W, PT, Z, w):
+    """Set the state of a pack whose lanes carry the runs ``runs`` of a batch.
 
     Parameters
     ----------
-    pack_loop : numba dispatcher
-        The lockstep loop of the law (:func:`pack_loop_body` bound to it, in the law's
-        generated loop module, :mod:`pendubot.simulation.loops`).
     runs : (LANES,) int64
-        Run index of each lane; lanes ``count ..`` repeat a real run (their results are
-        discarded).
-    count : int
-        Lanes that carry a run of their own.
-    P, Theta, Z0, w0, Phi, Q, X0, dt, n_steps, Pulses, max_speed, Imp, Acc, Out
-        The arrays of the whole batch (:mod:`pendubot.simulation.loops`);
-        ``Imp`` rows must satisfy :func:`pack_eligible`.  Writes ``Acc`` and ``Out`` rows of
-        the real lanes.
+        Run index of each lane; lanes beyond the pack's own runs repeat a real run (their
+        results are discarded).
+    P, Z0, w0, X0, Imp
+        The batch's plant parameters (N, 8), law states (N or 1, nz), exosystem start (nw,),
+        initial states (N, 4) and imperfection rows (N, N_IMP; only the torque limit is read).
+    W : (N_ROWS * LANES,) float64
+        Written: the pack's working rows (states, accumulators, flags).
+    PT : (8, LANES) float64
+        Written: the plant parameters, one column per lane.
+    Z : (LANES, nz) float64
+        Written: the lanes' law states.
+    w : (nw,) float64
+        Written: the exosystem state (one for the pack).
     """
-    nw = w0.shape[0]
-    W = np.zeros(N_ROWS * LANES)
-    PT = np.empty((8, LANES))  # plant parameters, one column per lane
-    Z = np.empty((LANES, Z0.shape[1]))
-    xm = np.empty(4)
-    w = w0.copy()
-    wn = np.empty(nw)
-    shared_theta = Theta.shape[0] == 1
     shared_z = Z0.shape[0] == 1
+    W[:] = 0.0
+    w[:] = w0
     for l in range(LANES):
         i = runs[l]
         Z[l] = Z0[0] if shared_z else Z0[i]
@@ -146,8 +144,12 @@ def run_pack_body(pack_loop, runs, count, P, Theta, Z0, w0, Phi, Q, X0, dt, n_st
         W[_ALIVE * LANES + l] = 1.0
         W[_KDIV * LANES + l] = -1.0
         W[_LIM * LANES + l] = Imp[i, _imp.IMP_TORQUE_LIMIT]
-    pack_loop(runs, W, PT, Z, xm, w, wn, Theta, shared_theta, Phi, Q, dt, n_steps, Pulses,
-              max_speed, Imp[runs[0]])
+
+
+@loop_kernel
+def finish_pack(runs, count, W, Acc, Out):
+    """Write the results of the pack's first ``count`` lanes into the batch's ``Acc`` (N,
+    N_ACC) and ``Out`` (N, 3: rows kept, status, divergence step) rows."""
     for l in range(count):
         i = runs[l]
         store_accumulators(Acc[i], _step_sums(W, l), _state_extrema(W, l))
@@ -159,12 +161,15 @@ def run_pack_body(pack_loop, runs, count, P, Theta, Z0, w0, Phi, Q, X0, dt, n_st
 
 @body_kernel
 def pack_loop_body(law, lane_law, has_lanes, runs, W, PT, Z, xm, w, wn, Theta, shared_theta, Phi,
-                   Q, dt, n_steps, Pulses, max_speed, imp):
-    """The lockstep loop of :func:`run_pack_body` on borrowed views (inlined into a function of
-    its own that the caller of the pack calls, so that the views are valid, see
-    :func:`pendubot._jit.borrowed`); ``imp`` is any lane's imperfection row (only its friction
-    switch, off, is read).  ``law`` is the law's scalar kernel; ``lane_law`` its kernel across
-    the lanes if ``has_lanes`` (protocol in :mod:`pendubot.control.base`)."""
+                   Q, dt, k0, k1, n_steps, Pulses, max_speed, imp):
+    """Steps ``k0 .. k1 - 1`` of the lockstep loop of a pack (state from :func:`init_pack`,
+    results by :func:`finish_pack`), on borrowed views (inlined into a function of its own in
+    the law's generated module, so that the views are valid, see
+    :func:`pendubot._jit.borrowed`).  A run of ``n_steps`` steps in pieces gives the bits of one
+    piece.  ``imp`` is any lane's imperfection row (only its friction switch, off, is read).
+    ``law`` is the law's scalar kernel; ``lane_law`` its kernel across the lanes if
+    ``has_lanes`` (protocol in :mod:`pendubot.control.base`).  Returns the number of lanes
+    still running (0: the pack is done)."""
     nw = w.shape[0]
     W = borrowed(W)
     PT = borrowed(PT)
@@ -184,7 +189,12 @@ def pack_loop_body(law, lane_law, has_lanes, runs, W, PT, Z, xm, w, wn, Theta, s
     # a law across the lanes needs one design for all of them and (the TS law) finite
     # inactive-rule outputs (its zero memberships times them must be zeros: bounded speeds)
     lanes = has_lanes and shared_theta and max_speed <= 1e100
-    for k in range(n_steps):
+    alive = 0
+    for l in range(L):
+        alive += 1 if W[_ALIVE * L + l] > 0.0 else 0
+    if alive == 0:
+        return 0
+    for k in range(k0, k1):
         t = k * dt
         # 1. sines and cosines (vectorized)
         for l in range(L):
@@ -249,3 +259,4 @@ def pack_loop_body(law, lane_law, has_lanes, runs, W, PT, Z, xm, w, wn, Theta, s
         _advance_exosystem(Phi, w, wn, nw)
         if alive == 0:
             break
+    return alive
