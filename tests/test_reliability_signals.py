@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+import pendubot as pb
 from pendubot.cli.main import EXIT_INTERRUPTED, EXIT_TERMINATED, main
 
 #: 3e8 steps of the TS loop (it stays on the reference): 15 s and more, so the signal always
@@ -128,3 +129,19 @@ def test_a_signal_during_a_publication_is_raised_after_it():
             steps.append("renamed")
         steps.append("after")  # not reached: the held signal is raised as the block ends
     assert steps == ["renamed"]
+
+
+@pytest.mark.usefixtures("sigint_raises")
+@pytest.mark.parametrize("lockstep", [True, False])
+def test_ctrl_c_stops_a_long_batch_soon(plant, ts, lockstep):
+    """64 runs x 200 s (2.6e8 steps, far more than 5 s of work): Ctrl-C is seen between the
+    pieces of the compiled batch, packs and run-by-run alike."""
+    pb.simulate_batch(plant, ts, duration=0.01, runs=64, lockstep=lockstep)  # compiled first
+    timer = send_later(signal.SIGINT, 0.5)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            pb.simulate_batch(plant, ts, duration=200.0, runs=64, lockstep=lockstep)
+        returned = time.monotonic()
+    finally:
+        timer.cancel()
+    assert returned - timer.sent < STOPPED_SOON
