@@ -186,25 +186,32 @@ class Simulator:
             raise PendubotError(f"a run of {k_end} steps is more than the {MAX_STEPS:.3g} "
                                 f"(2**53) a run can count")
         external = command is not None or self._b.python is not None
-        chunks = Chunks(FIRST_CHUNK)
-        while self.status == "ok" and self.steps < k_end:
-            stop = min(k_end, self.steps + chunks.size)
+        # an external law returns at each controller sample anyway: no pieces to time then
+        chunks = None if external else Chunks(FIRST_CHUNK)
+        I, S = self._I, self._S
+        p = self._plant.p  # (a new array at each access)
+        python = command is None and self._b.python is not None
+        while I[_k.I_STATUS] == _k.STATUS_OK and I[_k.I_K] < k_end:
+            if chunks is None:
+                stop = k_end
+            else:
+                before = int(I[_k.I_K])
+                stop = min(k_end, before + chunks.size)
+                chunks.start()
             self._ensure_rows(stop)
-            before = self.steps
-            chunks.start()
-            code = self._call(stop, False, external, self._S, self._I, self._xm, self._w,
-                              self._z, self._ring, self._rng, self._acc, self._rec)
-            chunks.done(self.steps - before)
+            code = self._call(stop, False, external, S, I, self._xm, self._w, self._z,
+                              self._ring, self._rng, self._acc, self._rec, p)
+            if chunks is not None:
+                chunks.done(int(I[_k.I_K]) - before)
             if code == _k.CODE_NEED_U:
-                self._S[_k.S_U] = command if command is not None else self._python_command(
-                    self._xm, self._w)
+                S[_k.S_U] = self._python_command(self._xm, self._w) if python else command
         self._check_user_command()
 
-    def _call(self, k_end, final, external, S, I, xm, w, z, ring, rng, acc, rec):
+    def _call(self, k_end, final, external, S, I, xm, w, z, ring, rng, acc, rec, p=None):
         s = self._setup
         try:
             return self._loops.advance(
-                self._plant.p, self._b.theta, self._Phi, self._Q, s.dt, s.method, self._pulses,
+                self._plant.p if p is None else p, self._b.theta, self._Phi, self._Q, s.dt, s.method, self._pulses,
                 s.max_speed, s.imp, 1 if s.record_every is None else s.record_every,
                 self._half, k_end, final, external, rec, S, I, xm, w, self._wn, z, ring, rng,
                 acc)
@@ -219,7 +226,7 @@ class Simulator:
             raise
 
     def _python_command(self, xm: np.ndarray, w: np.ndarray) -> float:
-        t = self.t
+        t = int(self._I[_k.I_K]) * self._setup.dt
         try:
             return self._b.python(t, xm.copy(), w.copy())
         except PendubotError as exc:
