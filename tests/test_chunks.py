@@ -46,3 +46,9 @@ def test_a_run_in_many_pieces_has_the_bits_of_one_call(plant, ts, monkeypatch):
     run = pb.Simulator(plant, ts, dt=1e-4).run(0.05).result()
     assert len(pieces) > 70 and set(pieces[:-1]) == {7}
     assert np.array_equal(run.x, whole.x) and run.metrics() == whole.metrics()
+
+
+def test_pieces_cover_the_steps_once_and_an_empty_range_is_one_empty_piece():
+    c = Chunks(7, least=7, most=7)
+    assert list(c.pieces(20)) == [(0, 7), (7, 14), (14, 20)]
+    assert list(c.pieces(5, start=5)) == [(5, 5)]

@@ -366,15 +366,12 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
             # the steps in pieces of about Chunks.period seconds (the same bits), so that
             # Ctrl-C is seen in between
             chunks = Chunks(max(100, 2_000_000 // (n_packs * LANES)), least=100)
-            k = 0
-            while k < n and np.any(Alive > 0):
-                k_end = min(n, k + chunks.size)
-                chunks.start()
+            for k, k_end in chunks.pieces(n):
                 with numba.parallel_chunksize(1):
                     loops.run_packs(Runs, W, PT, Zp, Wx, Alive, theta_c, Phi, Q, dt_f, k,
                                     k_end, n, Pulses, s0.max_speed, Imp)
-                chunks.done(k_end - k)
-                k = k_end
+                if not np.any(Alive > 0):
+                    break
             for j in range(n_packs):
                 finish_pack(Runs[j], counts[j], W[j], Acc, Out)
         else:
@@ -389,19 +386,14 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
             # the steps in pieces of about Chunks.period seconds, resumed where they stopped
             # (the same bits), so that Ctrl-C is seen in between
             chunks = Chunks(max(100, 2_000_000 // n_runs), least=100)
-            k = 0
-            while True:
-                k_end = min(n, k + chunks.size)
-                chunks.start()
+            for _, k_end in chunks.pieces(n):
                 with numba.parallel_chunksize(1):
                     loops.advance_batch(P, theta_c, Phi, Q, dt_f, s0.method, Pulses,
                                         s0.max_speed, Imp, r_loop, n // 2, k_end,
                                         r is not None and k_end == n, Rec, S, I, XM, W, WN, Z,
                                         RING, RNG, Acc)
-                chunks.done(k_end - k)
-                if k_end == n or not np.any(I[:, _k.I_STATUS] == _k.STATUS_OK):
+                if not np.any(I[:, _k.I_STATUS] == _k.STATUS_OK):
                     break
-                k = k_end
             Out = np.stack([I[:, _k.I_NREC], I[:, _k.I_STATUS], I[:, _k.I_KDIV]], axis=1)
     finally:
         numba.set_num_threads(old_threads)

@@ -9,6 +9,7 @@ load.  The loops are resumable, so the pieces give the bits of one uninterrupted
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 
 __all__ = ["PERIOD", "Chunks"]
 
@@ -50,3 +51,16 @@ class Chunks:
             grown = int(steps * self.period / elapsed)
         # at most 4 times larger per piece (a first piece spent loading caches is slow)
         self.size = int(min(self.most, max(self.least, min(grown, 4 * self.size))))
+
+    def pieces(self, end: int, start: int = 0) -> Iterator[tuple[int, int]]:
+        """The pieces ``(k, k_end)`` of steps ``start .. end``, timed around each (at least one
+        piece, which may be empty); the caller makes its call in the loop's body."""
+        k = start
+        while True:
+            k_end = min(end, k + self.size)
+            self.start()
+            yield k, k_end
+            self.done(k_end - k)
+            if k_end >= end:
+                return
+            k = k_end
