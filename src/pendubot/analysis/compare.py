@@ -1,4 +1,4 @@
-"""One comparison of every controller of the package on the same scenarios (issue 4, item 6).
+"""One comparison of every controller of the package on the same scenarios.
 
 The scenarios (``COMPARISON_SCENARIOS``: ``nominal``, ``disturbed``, ``mismatch``,
 ``torque_limit``) are described in ``docs/design/analysis.md``.

@@ -1,4 +1,4 @@
-r"""Internal (zero) dynamics of the Pendubot for the output ``q2`` (issue 4, item 1).
+r"""Internal (zero) dynamics of the Pendubot for the output ``q2``.
 
 At each operating point of section III-A: the linearisation with the ``G1`` feed-forward of
 eq. (5), controllability, the transmission zeros from the shoulder torque to ``q2`` and the

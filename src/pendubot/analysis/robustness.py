@@ -1,4 +1,4 @@
-"""Robustness benchmark for tracking controllers (issue 3, item 5).
+"""Robustness benchmark for tracking controllers.
 
 The categories of the robustness benchmark of the ``double_pendulum`` project (DFKI
 underactuated lab), adapted to tracking: every run is the base scenario with one imperfection

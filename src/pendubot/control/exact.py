@@ -1,5 +1,5 @@
 r"""Exact nonlinear output regulator: the periodic orbit of the zero dynamics, tracked by a
-periodic LQR (issue 4, item 3; beyond the paper).
+periodic LQR (beyond the paper).
 
 **Steady state.**  Exact tracking ``q2(t) = y_ref(t)`` leaves ``q1`` to the second row of
 eq. (1), which carries no input (the zero dynamics of the output ``q2``)::

@@ -163,7 +163,7 @@ def friction_torques(b1, b2, fc1, fc2, eps, dq1, dq2):
     """Smooth joint friction ``tau_f,i = -b_i dq_i - F_c,i tanh(dq_i / eps)`` [N m].
 
     Viscous coefficients ``b1, b2`` [N m s/rad], Coulomb levels ``fc1, fc2`` [N m], smoothing
-    velocity ``eps`` [rad/s] > 0.  Not in the paper (an imperfection of issue 3, see
+    velocity ``eps`` [rad/s] > 0.  Not in the paper (one of the imperfections, see
     :mod:`pendubot.simulation.imperfections`); it enters eq. (2) as ``tau_j``, in the plant only.
     """
     return (-b1 * dq1 - fc1 * math.tanh(dq1 / eps), -b2 * dq2 - fc2 * math.tanh(dq2 / eps))

@@ -1,4 +1,4 @@
-"""A report section with a short animated GIF of each controller's run (issue 11, part 5)."""
+"""A report section with a short animated GIF of each controller's run."""
 
 from __future__ import annotations
 

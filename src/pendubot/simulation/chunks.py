@@ -13,7 +13,7 @@ from collections.abc import Iterator
 
 __all__ = ["PERIOD", "Chunks"]
 
-#: Target seconds of one call (issue 12: a signal stops any command within 1 s).
+#: Target seconds of one call (a signal is to stop any command within 1 s).
 PERIOD = 0.1
 
 

@@ -1,4 +1,4 @@
-r"""Imperfections of a real Pendubot, simulated inside the one compiled loop (issue 3).
+r"""Imperfections of a real Pendubot, simulated inside the one compiled loop.
 
 Every imperfection is off by default; :class:`Imperfections` with no arguments leaves the
 paper's ideal loop bit for bit as it is.  Per integration step ``k`` (``t_k = k dt``) the loop
