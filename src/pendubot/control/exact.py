@@ -346,11 +346,6 @@ class ZeroDynamicsOrbit:
         """``2 pi / a`` [s]."""
         return 2.0 * math.pi / self.omega
 
-    def q1_range(self, samples: int = 721) -> tuple[float, float]:
-        """``(min, max)`` of ``q1*`` over one period [rad] (on ``samples`` phases)."""
-        q = self.q1(np.linspace(0.0, 2.0 * math.pi, samples))
-        return float(q.min()), float(q.max())
-
     def phase(self, t) -> np.ndarray:
         """``psi(t) = psi0 + a t`` [rad] for ``t`` [s] (scalar or array)."""
         return self.psi0 + self.omega * np.asarray(t, dtype=float)
