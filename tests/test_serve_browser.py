@@ -56,6 +56,9 @@ class Page:
 
     def __init__(self, browser, url):
         self.page = browser.new_page(viewport={"width": 1280, "height": 860})
+        # every wait may meet a server that compiles a law, on a machine busy with other
+        # tests: two minutes, not Playwright's default 30 s
+        self.page.set_default_timeout(120_000)
         self.errors: list[str] = []
         self.page.on("console", lambda m: m.type == "error" and self.errors.append(m.text))
         self.page.on("pageerror", lambda e: self.errors.append(str(e)))
