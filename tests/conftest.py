@@ -42,3 +42,26 @@ def smc_paper(plant) -> pb.SlidingModeController:
 def sym() -> SymbolicPendubot:
     """The from-first-principles sympy model (derived once per session, ~1.5 s)."""
     return derive_symbolic_pendubot()
+
+
+@pytest.fixture
+def seven_step_pieces(monkeypatch):
+    """``install(module)``: that module's compiled loops go in pieces of 7 steps; returns the
+    list into which the steps of each piece are appended as it ends."""
+    from pendubot.simulation.chunks import Chunks
+
+    def install(module) -> list[int]:
+        pieces: list[int] = []
+
+        class Seven(Chunks):
+            def __init__(self, first: int, **kw) -> None:
+                super().__init__(first, **kw)
+                self.size = 7
+
+            def done(self, steps: int) -> None:
+                pieces.append(steps)
+
+        monkeypatch.setattr(module, "Chunks", Seven)
+        return pieces
+
+    return install

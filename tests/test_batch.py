@@ -259,25 +259,14 @@ def test_lockstep_is_chosen_only_where_it_applies(plant, ts):
         pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=2, lockstep="yes")
 
 
-def test_lockstep_packs_in_many_pieces_give_the_bits_of_one(plant, ts, monkeypatch):
+def test_lockstep_packs_in_many_pieces_give_the_bits_of_one(plant, ts, seven_step_pieces):
     """The packs are resumable: pieces of 7 steps give the bits of the default pieces."""
     import pendubot.simulation.batch as batch_module
-    from pendubot.simulation.chunks import Chunks
 
     plants = [plant, pb.Pendubot(pb.PendubotParams().scaled({"m2": 1.2}))] * 20
     whole = pb.simulate_batch(plants, ts, duration=0.05, dt=DT,
                               disturbance=pb.Disturbance.paper())
-    pieces = []
-
-    class Tiny(Chunks):
-        def __init__(self, first: int, **kw) -> None:
-            super().__init__(first, **kw)
-            self.size = 7
-
-        def done(self, steps: int) -> None:
-            pieces.append(steps)
-
-    monkeypatch.setattr(batch_module, "Chunks", Tiny)
+    pieces = seven_step_pieces(batch_module)
     cut = pb.simulate_batch(plants, ts, duration=0.05, dt=DT, disturbance=pb.Disturbance.paper())
     assert whole.lockstep and cut.lockstep
     assert len(pieces) > 70 and set(pieces[:-1]) == {7}

@@ -27,22 +27,12 @@ def test_a_piece_grows_at_most_fourfold_and_stays_within_its_bounds():
     assert c.size == 10
 
 
-def test_a_run_in_many_pieces_has_the_bits_of_one_call(plant, ts, monkeypatch):
+def test_a_run_in_many_pieces_has_the_bits_of_one_call(plant, ts, seven_step_pieces):
     """Pieces of 7 steps and the default pieces (one, here) agree exactly."""
     import pendubot.simulation.simulator as sim
 
     whole = pb.Simulator(plant, ts, dt=1e-4).run(0.05).result()
-    pieces = []
-
-    class Tiny(Chunks):
-        def __init__(self, first: int) -> None:
-            super().__init__(first)
-            self.size = 7
-
-        def done(self, steps: int) -> None:
-            pieces.append(steps)
-
-    monkeypatch.setattr(sim, "Chunks", Tiny)
+    pieces = seven_step_pieces(sim)
     run = pb.Simulator(plant, ts, dt=1e-4).run(0.05).result()
     assert len(pieces) > 70 and set(pieces[:-1]) == {7}
     assert np.array_equal(run.x, whole.x) and run.metrics() == whole.metrics()

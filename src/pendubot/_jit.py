@@ -40,8 +40,8 @@ INLINE = _inline_mode()
 _COMPILED_PACKAGES = ("model", "control", "simulation")
 
 
-_COMPILED = re.compile(r"^\s*@(kernel|body_kernel|loop_kernel|parallel_kernel|njit|numba\.njit)\b|njit\(",
-                       re.M)
+_COMPILED = re.compile(
+    r"^\s*@(kernel|body_kernel|loop_kernel|parallel_kernel|njit|numba\.njit)\b|njit\(", re.M)
 
 
 def _compiles(path: Path) -> bool:

@@ -89,6 +89,7 @@ class Simulator:
     def _init(self, plant: Pendubot, setup: RunSetup) -> None:
         b: LawBinding = setup.binding
         self._plant = plant
+        self._p = plant.p  # the parameter array (``Pendubot.p`` builds a new one at each access)
         self._setup = setup
         self._b = b
         law = b.law if b.law is not None else _k.external_law
@@ -189,7 +190,6 @@ class Simulator:
         # an external law returns at each controller sample anyway: no pieces to time then
         chunks = None if external else Chunks(FIRST_CHUNK)
         I, S = self._I, self._S
-        p = self._plant.p  # (a new array at each access)
         python = command is None and self._b.python is not None
         while I[_k.I_STATUS] == _k.STATUS_OK and I[_k.I_K] < k_end:
             if chunks is None:
@@ -200,18 +200,18 @@ class Simulator:
                 chunks.start()
             self._ensure_rows(stop)
             code = self._call(stop, False, external, S, I, self._xm, self._w, self._z,
-                              self._ring, self._rng, self._acc, self._rec, p)
+                              self._ring, self._rng, self._acc, self._rec)
             if chunks is not None:
                 chunks.done(int(I[_k.I_K]) - before)
             if code == _k.CODE_NEED_U:
                 S[_k.S_U] = self._python_command(self._xm, self._w) if python else command
         self._check_user_command()
 
-    def _call(self, k_end, final, external, S, I, xm, w, z, ring, rng, acc, rec, p=None):
+    def _call(self, k_end, final, external, S, I, xm, w, z, ring, rng, acc, rec):
         s = self._setup
         try:
             return self._loops.advance(
-                self._plant.p if p is None else p, self._b.theta, self._Phi, self._Q, s.dt, s.method, self._pulses,
+                self._p, self._b.theta, self._Phi, self._Q, s.dt, s.method, self._pulses,
                 s.max_speed, s.imp, 1 if s.record_every is None else s.record_every,
                 self._half, k_end, final, external, rec, S, I, xm, w, self._wn, z, ring, rng,
                 acc)
