@@ -138,7 +138,7 @@ def _params_file(tmp_path: Path) -> Path:
     return path
 
 
-@pytest.mark.parametrize("case", ["rk4-x0", "reference", "params", "smc-sat"])
+@pytest.mark.parametrize("case", ["rk4-x0", "hanging", "reference", "params", "smc-sat"])
 def test_options_reach_plant_design_and_run(case, tmp_path, capsys):
     """Each option changes the run exactly as the same settings passed to simulate()."""
     params = pb.PendubotParams()
@@ -148,6 +148,9 @@ def test_options_reach_plant_design_and_run(case, tmp_path, capsys):
     if case == "rk4-x0":
         extra = ["--method", "rk4", "--x0=1.5,0.05,-0.1,0.2"]
         sim_opts = {"method": "rk4", "x0": [1.5, 0.05, -0.1, 0.2]}
+    elif case == "hanging":  # a named state: at rest, both links down (q1 = -pi/2)
+        extra = ["--x0", "hanging"]
+        sim_opts = {"x0": [-math.pi / 2, 0.0, 0.0, 0.0]}
     elif case == "reference":
         extra = ["--amplitude", "0.5", "--omega", "2.0"]
         ref = pb.Exosystem.sine(0.5, 2.0)

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import PendubotError, array, choice, require_finite, require_positive, show
 from ..io import read_toml
-from ..model import Pendubot, PendubotParams
+from ..model import Pendubot, PendubotParams, named_state
 from ..reference import Exosystem
 from ..simulation import DEFAULTS, Disturbance, simulate, simulate_batch, step_count
 from ..simulation.kernel import METHODS
@@ -65,7 +65,7 @@ class Scenario:
         step_count(self.duration, self.dt)
         object.__setattr__(self, "duration", float(self.duration))
         object.__setattr__(self, "dt", float(self.dt))
-        x0 = array("x0 (q1, q2, dq1, dq2)", self.x0, shape=(4,))
+        x0 = array("x0 (q1, q2, dq1, dq2)", named_state(self.x0), shape=(4,))
         object.__setattr__(self, "x0", tuple(x0.tolist()))
         object.__setattr__(self, "amplitude", require_finite("amplitude", self.amplitude))
         object.__setattr__(self, "omega", require_positive("omega", self.omega))

@@ -98,10 +98,80 @@ IMPERFECTION_FLAGS: dict[str, tuple[str, Any, str, str]] = {
 
 
 def parse_x0(text: str) -> tuple[float, float, float, float]:
-    """``"q1,q2,dq1,dq2"`` -> 4 finite floats [rad, rad, rad/s, rad/s]."""
+    """``"q1,q2,dq1,dq2"`` or a name of :data:`pendubot.model.NAMED_STATES` (``upright``,
+    ``hanging``) -> 4 finite floats [rad, rad, rad/s, rad/s]."""
+    from ..model import NAMED_STATES, named_state
+
+    if str(text).strip().lower() in NAMED_STATES:
+        return tuple(float(v) for v in named_state(str(text)))  # type: ignore[return-value]
+    parts = [p.strip() for p in str(text).split(",")]
+    try:
+        vals = tuple(float(p) for p in parts)
+        if any(math.isnan(v) for v in vals):
+            raise ValueError
+    except ValueError:
+        raise PendubotError(f"{what} must be a number or {n_max} comma-separated numbers, "
+                            f"got {text!r}") from None
+    if not 1 <= len(vals) <= n_max:
+        raise PendubotError(f"{what} takes one value or {n_max}, got {text!r}")
+    return vals[0] if len(vals) == 1 else vals
+
+
+def _ints(text: str, what: str) -> int | tuple[int, ...]:
+    parts = [p.strip() for p in str(text).split(",")]
+    try:
+        vals = tuple(int(p) for p in parts)
+    except ValueError:
+        raise PendubotError(f"{what} must be whole numbers, got {text!r}") from None
+    if len(vals) not in (1, 2):
+        raise PendubotError(f"{what} takes one value or 2, got {text!r}")
+    return vals[0] if len(vals) == 1 else vals
+
+
+#: flag -> (Imperfections field, parser, metavar, help)
+IMPERFECTION_FLAGS: dict[str, tuple[str, Any, str, str]] = {
+    "--torque-limit": ("torque_limit", lambda s: _floats(s, 1, "--torque-limit"), "NM",
+                       "shoulder torque saturation [N m]"),
+    "--actuator-lag": ("actuator_lag", lambda s: _floats(s, 1, "--actuator-lag"), "S",
+                       "first-order actuator lag time constant [s]"),
+    "--input-delay": ("input_delay", lambda s: _floats(s, 1, "--input-delay"), "S",
+                      "pure input delay [s], a whole number of steps"),
+    "--controller-rate": ("controller_rate", lambda s: _floats(s, 1, "--controller-rate"), "HZ",
+                          "sampled-data controller rate with zero-order hold [Hz]; its period "
+                          "must be a whole number of steps"),
+    "--encoder-counts": ("encoder_counts", lambda s: _ints(s, "--encoder-counts"), "N[,N]",
+                         "encoder counts per revolution (joint 1[,joint 2])"),
+    "--velocity-cutoff": ("velocity_cutoff", lambda s: _floats(s, 1, "--velocity-cutoff"), "HZ",
+                          "estimate velocities by filtered differencing of the measured angles "
+                          "with this low-pass cut-off [Hz] ('inf': plain differencing)"),
+    "--angle-noise": ("angle_noise", lambda s: _floats(s, 2, "--angle-noise"), "RAD[,RAD]",
+                      "std of Gaussian angle measurement noise [rad]"),
+    "--velocity-noise": ("velocity_noise", lambda s: _floats(s, 2, "--velocity-noise"),
+                         "RAD/S[,RAD/S]", "std of Gaussian velocity measurement noise [rad/s]"),
+    "--torque-noise": ("torque_noise", lambda s: _floats(s, 1, "--torque-noise"), "NM",
+                       "std of Gaussian shoulder-torque noise [N m]"),
+    "--viscous-friction": ("viscous_friction", lambda s: _floats(s, 2, "--viscous-friction"),
+                           "B[,B]", "viscous joint friction [N m s/rad]"),
+    "--coulomb-friction": ("coulomb_friction", lambda s: _floats(s, 2, "--coulomb-friction"),
+                           "F[,F]", "Coulomb joint friction, smoothed by tanh [N m]"),
+    "--friction-smoothing": ("friction_smoothing",
+                             lambda s: _floats(s, 1, "--friction-smoothing"), "EPS",
+                             "velocity scale eps of tanh(dq/eps) in the Coulomb friction [rad/s]"),
+}
+
+
+def parse_x0(text: str) -> tuple[float, float, float, float]:
+    """``"q1,q2,dq1,dq2"`` or a name of :data:`pendubot.model.NAMED_STATES` (``upright``,
+    ``hanging``) -> 4 finite floats [rad, rad, rad/s, rad/s]."""
+    from ..model import NAMED_STATES
+
+    name = str(text).strip().lower()
+    if name in NAMED_STATES:
+        return tuple(float(v) for v in NAMED_STATES[name])  # type: ignore[return-value]
     parts = [p.strip() for p in str(text).split(",")]
     if len(parts) != 4:
-        raise PendubotError(f"--x0 must be 4 comma-separated numbers q1,q2,dq1,dq2, got {text!r}")
+        raise PendubotError(f"--x0 must be {' or '.join(NAMED_STATES)} or 4 comma-separated "
+                            f"numbers q1,q2,dq1,dq2, got {text!r}")
     try:
         values = tuple(float(p) for p in parts)
     except ValueError:
@@ -126,8 +196,9 @@ def add_scenario_options(p: argparse.ArgumentParser, *, seed: bool = True) -> No
                    help=f"integrator (default {DEFAULTS['method']})")
     g.add_argument("--disturbance", choices=list(DISTURBANCES), default=None,
                    help="additive shoulder-torque pulses; 'paper' = the Fig. 8 test (default none)")
-    g.add_argument("--x0", default=None, metavar="q1,q2,dq1,dq2",
-                   help="initial state [rad, rad, rad/s, rad/s] (default upright "
+    g.add_argument("--x0", default=None, metavar="q1,q2,dq1,dq2|hanging|upright",
+                   help="initial state [rad, rad, rad/s, rad/s], or 'hanging' (-pi/2,0,0,0) "
+                        "or 'upright' (default upright "
                         + ",".join(f"{v:.6g}" for v in DEFAULTS["x0"]) + ")")
     g.add_argument("--plant-params", type=Path, default=None, metavar="FILE.toml",
                    help="parameters of the plant alone (model mismatch: the controller keeps "

@@ -61,8 +61,8 @@ class LawBinding:
 
 def check_command(u: Any, name: str, t: float) -> float:
     """``u`` as a float, or a :class:`PendubotError` naming the controller ``name`` and ``t``."""
-    if type(u) is float and math.isfinite(u):  # the common case, first (called every sample)
-        return u
+    if isinstance(u, float) and math.isfinite(u):  # float, np.float64: the common case, first
+        return float(u)
     if isinstance(u, np.ndarray) and u.size == 1 and u.dtype.kind in "fiu":
         u = u.reshape(())[()]
     if isinstance(u, (bool, np.bool_)) or not isinstance(u, numbers.Real):

@@ -15,7 +15,7 @@ from ..errors import PendubotError, array
 from . import kernels as _k
 from .params import PendubotParams
 
-__all__ = ["Pendubot", "NAMED_STATES", "as_state"]
+__all__ = ["Pendubot", "NAMED_STATES", "as_state", "named_state"]
 
 #: Named initial states [rad, rad, rad/s, rad/s]: q1 is measured from the horizontal, so the
 #: arm points up at q1 = pi/2 and hangs down at q1 = -pi/2 (q2 = 0: link 2 in line).
@@ -23,6 +23,17 @@ NAMED_STATES = {
     "upright": (math.pi / 2, 0.0, 0.0, 0.0),
     "hanging": (-math.pi / 2, 0.0, 0.0, 0.0),
 }
+
+
+def named_state(x0):
+    """``x0`` itself, or the state of :data:`NAMED_STATES` that the string ``x0`` names."""
+    if isinstance(x0, str):
+        key = x0.strip().lower()
+        if key not in NAMED_STATES:
+            raise PendubotError(f"unknown initial state x0 = {x0!r}; use 4 numbers or one of "
+                                f"{', '.join(NAMED_STATES)}")
+        return NAMED_STATES[key]
+    return x0
 
 
 def as_state(x, name: str = "state") -> np.ndarray:

@@ -25,6 +25,7 @@ from typing import Any, Callable, Mapping
 
 from ..control.registry import CONTROLLERS
 from ..errors import PendubotError
+from ..model import NAMED_STATES
 from ..model.params import PARAM_FIELDS
 
 __all__ = ["Command", "parse_message", "validate_settings", "SETTINGS_SCHEMA", "PUSH_LIMITS",
@@ -33,11 +34,9 @@ __all__ = ["Command", "parse_message", "validate_settings", "SETTINGS_SCHEMA", "
 #: Largest message accepted from a page [bytes] (a full ``set`` is about 500).
 MAX_MESSAGE_BYTES = 16_384
 
-#: Initial states offered besides ``custom`` [rad, rad, rad/s, rad/s].
-INITIAL_STATES: Mapping[str, tuple[float, float, float, float]] = {
-    "upright": (math.pi / 2, 0.0, 0.0, 0.0),   # the paper's start (simulate's default x0)
-    "hanging": (-math.pi / 2, 0.0, 0.0, 0.0),  # both links down, at rest
-}
+#: Initial states offered besides ``custom``: the package's named states
+#: (:data:`pendubot.model.NAMED_STATES`, upright is the paper's start and simulate's default).
+INITIAL_STATES: Mapping[str, tuple[float, float, float, float]] = NAMED_STATES
 
 #: Push pulse bounds: |amplitude| [N m], duration [s].
 PUSH_LIMITS = {"amplitude": 20.0, "duration": 1.0}

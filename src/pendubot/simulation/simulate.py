@@ -114,14 +114,15 @@ def prepare_run(plant: Pendubot, controller, n_steps: int | None, dt: float, met
                 max_speed: float, record_every: int | None) -> RunSetup:
     """Validate one scenario (the arguments of :func:`simulate`, with its step count
     ``n_steps`` or None for an open-ended run); raises PendubotError."""
-    from .simulator import _check_angles, _named_state
+    from ..model import named_state
+    from .simulator import _check_angles
 
     if not isinstance(plant, Pendubot):
         raise PendubotError(f"plant must be a Pendubot, got {type(plant).__name__}")
     binding = controller if isinstance(controller, LawBinding) else bind(controller)
     dt = require_positive("dt", dt)
     choice("method", method, tuple(_k.METHODS))
-    x0 = as_state(_named_state(x0), "initial state x0")
+    x0 = as_state(named_state(x0), "initial state x0")
     _check_angles(x0)
     max_speed = require_positive("max_speed", max_speed)
     if max(abs(x0[2]), abs(x0[3])) > max_speed:

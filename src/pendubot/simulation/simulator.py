@@ -8,7 +8,7 @@ import numpy as np
 
 from ..control.protocol import LawBinding
 from ..errors import MAX_STEPS, PendubotError, require_finite
-from ..model import Pendubot
+from ..model import Pendubot, named_state
 from . import kernel as _k
 from .chunks import Chunks
 from .disturbance import Disturbance
@@ -109,7 +109,7 @@ class Simulator:
         from ..model import as_state
 
         if x0 is not None:
-            x0 = _named_state(x0)
+            x0 = named_state(x0)
             x0 = as_state(x0, "initial state x0")
             _check_angles(x0)
             self._x0 = x0
@@ -186,35 +186,66 @@ class Simulator:
         if k_end > MAX_STEPS:
             raise PendubotError(f"a run of {k_end} steps is more than the {MAX_STEPS:.3g} "
                                 f"(2**53) a run can count")
-        external = command is not None or self._b.python is not None
-        # an external law returns at each controller sample anyway: no pieces to time then
-        chunks = None if external else Chunks(FIRST_CHUNK)
-        I, S = self._I, self._S
-        python = command is None and self._b.python is not None
-        while I[_k.I_STATUS] == _k.STATUS_OK and I[_k.I_K] < k_end:
-            if chunks is None:
-                stop = k_end
-            else:
-                before = int(I[_k.I_K])
-                stop = min(k_end, before + chunks.size)
-                chunks.start()
-            self._ensure_rows(stop)
-            code = self._call(stop, False, external, S, I, self._xm, self._w, self._z,
-                              self._ring, self._rng, self._acc, self._rec)
-            if chunks is not None:
-                chunks.done(int(I[_k.I_K]) - before)
-            if code == _k.CODE_NEED_U:
-                S[_k.S_U] = self._python_command(self._xm, self._w) if python else command
+        if command is not None or self._b.python is not None:
+            self._advance_external(k_end, command)
+        else:
+            self._advance_compiled(k_end)
         self._check_user_command()
 
-    def _call(self, k_end, final, external, S, I, xm, w, z, ring, rng, acc, rec):
+    def _advance_compiled(self, k_end: int) -> None:
+        """The compiled law: the loop in pieces of about 0.1 s (:class:`Chunks`), so that a
+        signal is seen between pieces."""
+        chunks = Chunks(FIRST_CHUNK)
+        I = self._I
+        while I[_k.I_STATUS] == _k.STATUS_OK and I[_k.I_K] < k_end:
+            before = int(I[_k.I_K])
+            stop = min(k_end, before + chunks.size)
+            chunks.start()
+            self._ensure_rows(stop)
+            self._call(self._args(stop, False, False))
+            chunks.done(int(I[_k.I_K]) - before)
+
+    def _advance_external(self, k_end: int, command: float | None) -> None:
+        """A Python law (or :meth:`apply`'s ``command``): the compiled loop returns at each
+        controller sample for the command.  This loop runs once per sample, so it keeps to
+        locals and calls the compiled loop's machine code directly after the first call."""
+        self._ensure_rows(k_end)
+        I, S, xm, w = self._I, self._S, self._xm, self._w
+        args = self._args(k_end, False, True)
+        python = self._b.python if command is None else None
+        dt = self._setup.dt
+        call = None
+        while I[_k.I_STATUS] == _k.STATUS_OK and I[_k.I_K] < k_end:
+            if call is None:
+                code = self._call(args)
+                call = _machine_code(self._loops.advance)
+            else:
+                code = call(*args)
+            if code == _k.CODE_NEED_U:
+                if python is None:
+                    S[_k.S_U] = command
+                else:
+                    try:
+                        S[_k.S_U] = python(int(I[_k.I_K]) * dt, xm.copy(), w.copy())
+                    except PendubotError as exc:
+                        exc.partial = self._result(final=False)
+                        raise
+
+    def _args(self, k_end: int, final: bool, external: bool, S=None, I=None, xm=None, w=None,
+              z=None, ring=None, rng=None, acc=None, rec=None) -> tuple:
+        """The compiled loop's arguments (the simulator's own arrays unless given)."""
         s = self._setup
-        try:
-            return self._loops.advance(
-                self._p, self._b.theta, self._Phi, self._Q, s.dt, s.method, self._pulses,
+        return (self._p, self._b.theta, self._Phi, self._Q, s.dt, s.method, self._pulses,
                 s.max_speed, s.imp, 1 if s.record_every is None else s.record_every,
-                self._half, k_end, final, external, rec, S, I, xm, w, self._wn, z, ring, rng,
-                acc)
+                self._half, k_end, final, external, self._rec if rec is None else rec,
+                self._S if S is None else S, self._I if I is None else I,
+                self._xm if xm is None else xm, self._w if w is None else w, self._wn,
+                self._z if z is None else z, self._ring if ring is None else ring,
+                self._rng if rng is None else rng, self._acc if acc is None else acc)
+
+    def _call(self, args: tuple) -> int:
+        try:
+            return self._loops.advance(*args)
         except Exception as exc:
             from numba.core.errors import NumbaError
 
@@ -223,14 +254,6 @@ class Simulator:
                 raise PendubotError(f"controller {self._b.name}: its numba law cannot run in "
                                     f"the loop (a law takes (theta, t, x, trig, w, z, h) or "
                                     f"(t, x) and returns a float): {first}") from None
-            raise
-
-    def _python_command(self, xm: np.ndarray, w: np.ndarray) -> float:
-        t = int(self._I[_k.I_K]) * self._setup.dt
-        try:
-            return self._b.python(t, xm.copy(), w.copy())
-        except PendubotError as exc:
-            exc.partial = self._result(final=False)
             raise
 
     def _check_user_command(self) -> None:
@@ -274,10 +297,10 @@ class Simulator:
             self._ensure_rows(self.steps)
             rec = self._rec if in_place else self._rec.copy()
             ext = self._b.python is not None
-            code = self._call(self.steps, True, ext, S, I, xm, w, z, ring, rng, acc, rec)
-            if code == _k.CODE_NEED_U:
+            args = self._args(self.steps, True, ext, S, I, xm, w, z, ring, rng, acc, rec)
+            if self._call(args) == _k.CODE_NEED_U:
                 S[_k.S_U] = self._b.python(self.t, xm.copy(), w.copy())
-                self._call(self.steps, True, ext, S, I, xm, w, z, ring, rng, acc, rec)
+                self._call(args)
         n_rec = int(I[_k.I_NREC])
         # the planned duration (a diverged run keeps it: its figures span it); an open-ended
         # run's is how far it went
@@ -287,6 +310,15 @@ class Simulator:
         return result_from_arrays(rec[:n_rec] if in_place else rec[:n_rec].copy(), acc,
                                   int(I[_k.I_STATUS]),
                                   int(I[_k.I_KDIV]), s.dt, config)
+
+
+def _machine_code(dispatcher):
+    """The machine code's entry point of a numba dispatcher compiled for one signature (a call
+    without the dispatcher's type matching, about 0.6 us less per call); else the dispatcher."""
+    overloads = dispatcher.overloads
+    if len(overloads) == 1:
+        return next(iter(overloads.values())).entry_point
+    return dispatcher
 
 
 def vars_of(imp: Imperfections) -> dict:
@@ -300,17 +332,6 @@ def _count(name: str, n) -> int:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
         raise PendubotError(f"{name} must be a whole number >= 0, got {n!r}")
     return int(n)
-
-
-def _named_state(x0):
-    from ..model import NAMED_STATES
-
-    if isinstance(x0, str):
-        if x0 not in NAMED_STATES:
-            raise PendubotError(f"unknown initial state x0 = {x0!r}; use 4 numbers or one of "
-                                f"{', '.join(NAMED_STATES)}")
-        return NAMED_STATES[x0]
-    return x0
 
 
 def _check_angles(x0: np.ndarray) -> None:
