@@ -24,6 +24,8 @@ _LAZY = {
     "SlidingModeController": ".control",
     "SlidingModeRegulator": ".control",
     "ExactRegulator": ".control",
+    "EnergySwingUp": ".control",
+    "SwingUpSupervisor": ".control",
     "simulate": ".simulation",
     "simulate_batch": ".simulation",
     "BatchResult": ".simulation",
@@ -46,7 +48,8 @@ __all__ = [*_LAZY, "__version__"]
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .animation import animate
-    from .control import (Controller, ExactRegulator, NumbaLaw, OpenLoop, RefSample,
+    from .control import (Controller, EnergySwingUp, ExactRegulator, NumbaLaw, OpenLoop,
+                          RefSample, SwingUpSupervisor,
                           SlidingModeController, SlidingModeRegulator, StateFeedback,
                           TSFuzzyRegulator, register_controller)
     from .errors import PendubotError

@@ -87,7 +87,7 @@ def compare_controllers(controllers: Sequence[str] | None = None, *,
     from ..control.registry import CONTROLLERS, make_controller
     from ..errors import PendubotError
 
-    names = tuple(CONTROLLERS) if controllers is None else tuple(controllers)
+    names = CONTROLLERS.names("tracking") if controllers is None else tuple(controllers)
     bad = [s for s in scenarios if s not in COMPARISON_SCENARIOS]
     if bad:
         raise PendubotError(f"unknown comparison scenario(s) {', '.join(bad)}; "

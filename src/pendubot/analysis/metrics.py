@@ -29,7 +29,12 @@ __all__ = [
     "trajectory_metrics",
     "result_metrics",
     "result_step_rows",
+    "balanced_at",
+    "BALANCE_TOL",
 ]
+
+#: The balance band of the swing-up experiment [rad]: ``|q1 - pi/2|`` and ``|q2|`` below it.
+BALANCE_TOL = 0.05
 
 #: Keys of :func:`trajectory_metrics` (a subset of ``Result.metrics()``, same definitions).
 TRAJECTORY_METRICS = ("mean_abs_error", "rms_error", "max_abs_error", "max_abs_tau",
@@ -220,3 +225,33 @@ def result_step_rows(result: "Result") -> int:
     k_end = int(round(t_end / dt))
     k = np.rint(np.asarray(result.t) / dt).astype(np.int64)
     return int(np.count_nonzero(k < k_end))
+
+
+def balanced_at(t, q1, q2, tol: float = BALANCE_TOL) -> float:
+    """When the arm is balanced from then to the end of the recording [s].
+
+    Balanced: ``|q1 - pi/2| < tol`` and ``|q2| < tol`` [rad], both angles taken modulo
+    ``2 pi`` (a link that went round once is upright again).  The first recorded time from
+    which every later row is balanced; ``inf`` when the last row is not.
+
+    Parameters
+    ----------
+    t, q1, q2 : (n,) array_like
+        Recorded times [s] and joint angles [rad] (``Result.t``, ``Result.x[:, 0]``, ...).
+    tol : float
+        Band [rad], > 0.
+    """
+    t, q1, q2 = (_vector(n, v) for n, v in (("t", t), ("q1", q1), ("q2", q2)))
+    if not (t.shape == q1.shape == q2.shape) or t.size == 0:
+        raise PendubotError(f"t, q1, q2 must be non-empty and of one length, got "
+                            f"{t.size}, {q1.size}, {q2.size}")
+    if not (isinstance(tol, (int, float)) and tol > 0):
+        raise PendubotError(f"tol must be a number > 0, got {tol!r}")
+    e1 = np.abs(np.mod(q1 - 0.5 * math.pi + math.pi, 2.0 * math.pi) - math.pi)
+    e2 = np.abs(np.mod(q2 + math.pi, 2.0 * math.pi) - math.pi)
+    out = np.nonzero((e1 >= tol) | (e2 >= tol))[0]
+    if out.size == 0:
+        return float(t[0])
+    if out[-1] == t.size - 1:
+        return math.inf
+    return float(t[out[-1] + 1])

@@ -45,7 +45,8 @@ def _add_compare(cp: argparse.ArgumentParser) -> None:
     from ..control import CONTROLLERS
     from .options import add_out_options, add_scenario_options
 
-    cp.add_argument("--controllers", default=",".join(CONTROLLERS), metavar="NAMES",
+    cp.add_argument("--controllers", default=",".join(CONTROLLERS.names("tracking")),
+                    metavar="NAMES",
                     help="comma-separated controller names (default %(default)s)")
     cp.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
                     help="nominal parameters (Table 1 by default)")

@@ -127,7 +127,8 @@ def _add_robustness(rb: argparse.ArgumentParser) -> None:
 
     rb.add_argument("--controller", required=True, metavar="NAME",
                     help=f"controller to score ({', '.join(CONTROLLERS)}, "
-                         "path/to/file.py:NAME, package.module:NAME), or 'all'")
+                         "path/to/file.py:NAME, package.module:NAME), or 'all' (every tracking "
+                         "controller)")
     rb.add_argument("--seed", type=int, default=0, metavar="S")
     add_scenario_options(rb, seed=False)
     _add_criteria(rb)
@@ -172,7 +173,7 @@ def _cmd_robustness(args: argparse.Namespace, argv: Sequence[str], progress: Pro
 
     if args.plant_params is not None:
         raise PendubotError("robustness varies the plant itself; --plant-params does not apply")
-    names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
+    names = list(CONTROLLERS.names("tracking")) if args.controller == "all" else [args.controller]
     scenario = scenario_from_args(args, seed=False)
     criteria = _criteria(args)
     check_out_dir(args.out, "robustness", force=args.force)

@@ -176,6 +176,13 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
                         "omitted)")
     g.add_argument("--phi", type=float, default=None, metavar="W",
                    help="boundary-layer width of sat/tanh switching [1/s]")
+    g.add_argument("--swingup", choices=["energy"], default=None,
+                   help="swing-up law of --controller swingup (energy: Fantoni, Lozano and "
+                        "Spong 2000; the only one built so far)")
+    g.add_argument("--then", default=None, metavar="NAME",
+                   help="what --controller swingup does once balanced: balance (default) or "
+                        "ts (hand over to the TS regulator, its reference's amplitude ramped "
+                        "in)")
     g.add_argument("--amplitude", type=float, default=None, metavar="RAD",
                    help="reference amplitude k of y_ref = k sin(omega t) [rad] (default: "
                         "Exosystem.sine's)")
@@ -328,8 +335,13 @@ def _reference(args: argparse.Namespace) -> tuple[Exosystem, dict[str, Any]]:
 def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
     from ..control import CONTROLLERS
 
-    options = {k: v for k, v in (("switching", args.switching), ("phi", args.phi))
-               if v is not None}
+    options = {k: v for k, v in (("switching", args.switching), ("phi", args.phi),
+                                 ("then", getattr(args, "then", None))) if v is not None}
+    spec = CONTROLLERS.get(args.controller)
+    if getattr(args, "swingup", None) is not None and (spec is None or spec.task != "swingup"):
+        raise PendubotError(f"--swingup chooses the swing-up law of a swing-up controller "
+                            f"({', '.join(CONTROLLERS.names('swingup'))}), not of "
+                            f"{args.controller}")
     if args.phi is not None:
         spec = CONTROLLERS.get(args.controller)
         param = None if spec is None else inspect.signature(spec.build).parameters.get(

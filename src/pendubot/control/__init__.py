@@ -6,11 +6,13 @@ from .linear import is_stabilizable, solve_francis, state_feedback_gain, transmi
 from .sliding_mode import SWITCHING, SlidingModeController
 from .sliding_mode_regulator import SlidingModeRegulator
 from .ts_fuzzy import PAPER_BREAKPOINTS_DEG, TSFuzzyRegulator, TSRule
+from .energy_swingup import EnergySwingUp
+from .supervisor import SwingUpSupervisor
 from .open_loop import OpenLoop
 from .state_feedback import StateFeedback
 from .user import Controller, NumbaLaw, RefSample
 from .protocol import bind
-from .registry import (CONTROLLERS, ControllerSpec, load_controller, make_controller,
+from .registry import (CONTROLLERS, TASKS, ControllerSpec, load_controller, make_controller,
                        register_controller)
 
 __all__ = [
@@ -29,6 +31,8 @@ __all__ = [
     "SWITCHING",
     "SlidingModeRegulator",
     "ExactRegulator",
+    "EnergySwingUp",
+    "SwingUpSupervisor",
     "ZeroDynamicsOrbit",
     "find_periodic_orbit",
     "solve_francis",
@@ -36,6 +40,7 @@ __all__ = [
     "transmission_zeros",
     "state_feedback_gain",
     "CONTROLLERS",
+    "TASKS",
     "ControllerSpec",
     "register_controller",
     "load_controller",

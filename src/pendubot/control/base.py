@@ -58,6 +58,13 @@ class ControllerDesign:
     def law_params(self) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def law_functions(self) -> tuple[Any, Any]:
+        """``(LAW, LANE_LAW)`` of the class: what the simulator runs.  A design whose law
+        depends on its settings overrides this (read from the class: a numba function read
+        through an instance would be bound to it as a method)."""
+        cls = type(self)
+        return cls.LAW, cls.LANE_LAW
+
     def initial_law_state(self) -> np.ndarray:
         """Law state ``z`` at ``t = 0``, shape (NZ,)."""
         return np.zeros(NZ)
@@ -69,7 +76,7 @@ class ControllerDesign:
         x = np.ascontiguousarray(x, dtype=np.float64)
         w = self.reference.w(t) if w is None else np.ascontiguousarray(w, dtype=np.float64)
         z = self.initial_law_state() if z is None else z
-        law = type(self).LAW
+        law = self.law_functions()[0]
         return float(law(self.law_params(), float(t), x, angle_trig(x[0], x[1]), w, z,
                          float(h)))
 

@@ -160,7 +160,7 @@ class EnergySwingUp(ControllerDesign):
     @classmethod
     def design(cls, plant: Pendubot | None = None, *, kE: float = DEFAULT_KE,
                kD: float | None = None, kP: float = DEFAULT_KP,
-               kV: float = DEFAULT_KV) -> "EnergySwingUp":
+               kV: float = DEFAULT_KV, kD_margin: float = DEFAULT_KD_MARGIN) -> "EnergySwingUp":
         """Build the design for ``plant`` (Table 1 when None).
 
         Parameters
@@ -169,14 +169,19 @@ class EnergySwingUp(ControllerDesign):
         kE, kP, kV : float
             Gains, > 0.
         kD : float, optional
-            Default ``DEFAULT_KD_MARGIN kD_min`` (1.5 times the gain condition's bound).
+            Default ``kD_margin kD_min``.
+        kD_margin : float
+            ``kD / kD_min`` when ``kD`` is not given, > 1 (default 1.5).
         """
         if plant is None:
             plant = Pendubot()
         if not isinstance(plant, Pendubot):
             raise PendubotError(f"plant must be a Pendubot, got {type(plant).__name__}")
         if kD is None:
-            kD = cls.DEFAULT_KD_MARGIN * _kd_min(plant.p, require_positive("kE", kE))
+            if not (isinstance(kD_margin, (int, float)) and kD_margin > 1.0):
+                raise PendubotError(f"kD_margin must be a number > 1 (kD above the gain "
+                                    f"condition's bound), got {kD_margin!r}")
+            kD = kD_margin * _kd_min(plant.p, require_positive("kE", kE))
         return cls(params=plant.params, kE=kE, kD=kD, kP=kP, kV=kV)
 
     def law_params(self) -> np.ndarray:

@@ -128,7 +128,7 @@ def bind(controller: Any) -> LawBinding:
             law, lane, user = controller.law, None, True
             arity = law_arity(law)
         else:
-            law, lane, user, arity = type(controller).LAW, type(controller).LANE_LAW, False, 7
+            (law, lane), user, arity = controller.law_functions(), False, 7
         theta = np.ascontiguousarray(controller.law_params(), dtype=np.float64)
         z0 = np.ascontiguousarray(controller.initial_law_state(), dtype=np.float64)
         return LawBinding(name, controller.reference, law, lane, arity, theta, z0, None, None,

@@ -27,10 +27,15 @@ from .base import ControllerDesign
 from .exact import ExactRegulator
 from .sliding_mode import SlidingModeController
 from .sliding_mode_regulator import SlidingModeRegulator
+from .supervisor import SwingUpSupervisor
 from .ts_fuzzy import TSFuzzyRegulator
 
-__all__ = ["ControllerSpec", "ControllerRegistry", "CONTROLLERS", "make_controller",
+__all__ = ["ControllerSpec", "ControllerRegistry", "CONTROLLERS", "TASKS", "make_controller",
            "register_controller", "load_controller"]
+
+
+#: The tasks a registered controller can have (:attr:`ControllerSpec.task`).
+TASKS = ("tracking", "swingup")
 
 
 @dataclass(frozen=True)
@@ -49,14 +54,21 @@ class ControllerSpec:
         ``reference``, so that a new option of a builder needs no edit here.
     summary : str
         One-line description (the CLI's help).
+    task : str
+        What the controller does (:data:`TASKS`): ``"tracking"`` (q2 follows the reference
+        from the upright: the paper's task, the one ``compare`` and ``robustness --controller
+        all`` rank) or ``"swingup"`` (from hanging to the upright).
     """
 
     name: str
     build: Callable[..., Any]
     summary: str
     options: tuple[str, ...] | None = None
+    task: str = "tracking"
 
     def __post_init__(self) -> None:
+        if self.task not in TASKS:
+            raise PendubotError(f"task must be one of {', '.join(TASKS)}, got {self.task!r}")
         if self.options is None:
             sig = inspect.signature(self.build)
             names = tuple(n for n, p in sig.parameters.items()
@@ -80,6 +92,12 @@ class ControllerRegistry(Mapping):
 
     def __len__(self) -> int:
         return len(self._specs)
+
+    def names(self, task: str = "tracking") -> tuple[str, ...]:
+        """The names registered for ``task`` (:data:`TASKS`), in registration order."""
+        if task not in TASKS:
+            raise PendubotError(f"task must be one of {', '.join(TASKS)}, got {task!r}")
+        return tuple(n for n, spec in self._specs.items() if spec.task == task)
 
     def register(self, spec: ControllerSpec, replace: bool = False) -> None:
         """Add ``spec`` (a name already taken needs ``replace``)."""
@@ -118,6 +136,13 @@ CONTROLLERS = ControllerRegistry(
             build=ExactRegulator.paper,
             summary="exact nonlinear output regulator: periodic orbit of the zero dynamics + "
                     "periodic LQR (beyond the paper)",
+        ),
+        ControllerSpec(
+            name=SwingUpSupervisor.NAME,
+            build=SwingUpSupervisor.design,
+            summary="swing-up from hanging (energy law), catch and LQR balance at the upright "
+                    "(Fantoni, Lozano, Spong 2000)",
+            task="swingup",
         ),
     )
 )

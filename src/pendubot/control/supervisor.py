@@ -1,0 +1,400 @@
+r"""Swing up from hanging, catch, balance: the classic Pendubot experiment (Spong and Block 1995).
+
+A supervisor with two modes, kept in the law state ``z[0]`` (0 swing-up, 1 balance):
+
+* **swing-up**: the energy law of :mod:`pendubot.control.energy_swingup` (Fantoni, Lozano and
+  Spong, IEEE TAC 45(4), 2000);
+* **balance**: LQR at the upright, ``u = -K e`` with ``e = [wrap(q1 - pi/2), wrap(q2), dq1,
+  dq2]`` (python-control's ``lqr`` on the linearisation of eq. (2) at ``(pi/2, 0, 0, 0)``).
+
+The switch uses the LQR cost-to-go ``V(e) = e^T P e`` (``P`` the Riccati solution): catch when
+``V < rho_in``, fall back to swing-up when ``V > rho_out`` (hysteresis, ``rho_out > rho_in``).
+``rho_in`` estimates the region of attraction of the saturated LQR: the largest level set
+whose boundary states all balance in a simulation (:func:`attraction_level`).  Every mode
+saturates the command at ``u_max``.
+
+**Then track** (``then="ts"``): once balanced for ``hold`` seconds, a third mode (``z[0] = 2``,
+from ``z[2]``) hands over to the tracking law, on the reference whose sinusoidal modes are
+scaled by an amplitude ramp from 0 to 1 over ``ramp_time`` seconds (:func:`ramp`), so the
+tracker starts at its own upright operating point with no kick.  Only laws affine in the
+exosystem state can follow so (TS); the sliding-mode and exact regulators evaluate the
+reference's periodic orbit at its phase, which a ramped amplitude leaves (not supported).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .._jit import kernel
+from ..errors import PendubotError, require_positive
+from ..model import Pendubot, PendubotParams
+from ..reference import Exosystem
+from .base import ControllerDesign
+from .energy_swingup import EnergySwingUp, energy_swingup_terms
+from .state_feedback import wrap_angle
+from .ts_fuzzy import TSFuzzyRegulator, ts_law
+
+__all__ = ["SwingUpSupervisor", "supervisor_law", "supervisor_ts_law", "attraction_level",
+           "ramp", "MODES", "DEFAULT_TORQUE_LIMIT", "SWINGUP_GAINS", "BALANCE_Q"]
+
+#: Modes of the supervisor, as kept in ``z[0]`` (and recorded nowhere else).
+MODES = ("swingup", "balance", "track")
+#: Torque limit [N m] of the design when none is given (the Table 1 swing-up experiment).
+DEFAULT_TORQUE_LIMIT = 5.0
+#: Default swing-up gains of :meth:`SwingUpSupervisor.design` and the LQR weights (design
+#: choices: a grid search on Table 1 at 5 N m from hanging, scored by the time to balance
+#: and the share of 40 plants with +-10 % parameters that balance within 10 s; see
+#: ``docs/design/swingup.md``).  A soft LQR (small ``Q``) has the larger region of
+#: attraction under the torque limit, which the catch needs more than a fast balance.
+SWINGUP_GAINS = {"kE": 1.0, "kP": 10.0, "kV": 1.0, "kD_margin": 5.0}
+BALANCE_Q = (0.1, 0.1, 0.01, 0.01)
+
+_NE = 12  # energy law parameters: p (8), kE, kD, kP, kV
+_IK = _NE  # K (4)
+_IP = _IK + 4  # P (4 x 4, row-major)
+_IRHO_IN = _IP + 16
+_IRHO_OUT = _IRHO_IN + 1
+_IUMAX = _IRHO_OUT + 1
+_NTHETA = _IUMAX + 1
+_IHOLD = _NTHETA  # with a tracker: balanced time before the hand-off [s]
+_IRAMP = _NTHETA + 1  # the ramp's duration [s]
+_IS = _NTHETA + 2  # the reference's sinusoidal modes (indices into w)
+_IC = _NTHETA + 3
+_ITRACK = _NTHETA + 4  # the tracker's theta from here
+_SWING, _BALANCE, _TRACK = 0.0, 1.0, 2.0
+_HALF_PI = 0.5 * math.pi
+
+
+@kernel
+def _upright_error(x):
+    """``e = [wrap(q1 - pi/2), wrap(q2), dq1, dq2]``: the state about the upright."""
+    return wrap_angle(x[0] - _HALF_PI), wrap_angle(x[1]), x[2], x[3]
+
+
+@kernel
+def _cost_to_go(theta, e0, e1, e2, e3):
+    """``V = e^T P e`` with ``P`` at ``theta[_IP:_IP + 16]`` (row-major)."""
+    e = (e0, e1, e2, e3)
+    v = 0.0
+    for i in range(4):
+        for j in range(4):
+            v += e[i] * theta[_IP + 4 * i + j] * e[j]
+    return v
+
+
+@kernel
+def _supervise(theta, t, x, trig, z):
+    """Mode switch of swing-up (``z[0] = 0``) and balance (``z[0] = 1``, entered at ``z[1]``
+    [s]) on ``V = e^T P e`` with hysteresis, and that mode's command (unsaturated) [N m]."""
+    e0, e1, e2, e3 = _upright_error(x)
+    v = _cost_to_go(theta, e0, e1, e2, e3)
+    if z[0] == _SWING and v < theta[_IRHO_IN]:
+        z[0] = _BALANCE
+        z[1] = t
+    elif z[0] == _BALANCE and v > theta[_IRHO_OUT]:
+        z[0] = _SWING
+    if z[0] == _BALANCE:
+        return -(theta[_IK] * e0 + theta[_IK + 1] * e1 + theta[_IK + 2] * e2
+                 + theta[_IK + 3] * e3)
+    num, den = energy_swingup_terms(theta, x, trig)
+    return -num / den
+
+
+@kernel
+def _saturate(theta, u):
+    u_max = theta[_IUMAX]
+    return min(max(u, -u_max), u_max)
+
+
+@kernel
+def supervisor_law(theta, t, x, trig, w, z, h):
+    """Swing-up, catch and balance (module docstring): ``law(theta, t, x, trig, w, z, h)``
+    [N m]; ``z[0]`` the mode, ``z[1]`` when balance began [s]; ``w, h`` unused."""
+    return _saturate(theta, _supervise(theta, t, x, trig, z))
+
+
+@kernel
+def ramp(s):
+    """The amplitude ramp of the hand-off: 0 for ``s <= 0``, ``3 s^2 - 2 s^3`` on ``[0, 1]``
+    (the cubic with zero slope at both ends), 1 for ``s >= 1``."""
+    if s <= 0.0:
+        return 0.0
+    if s >= 1.0:
+        return 1.0
+    return s * s * (3.0 - 2.0 * s)
+
+
+@kernel
+def _track_mode(theta, t, z):
+    """Hand over (``z[0] = 2`` from ``z[2] = t``) once balanced for ``theta[_IHOLD]`` [s]; the
+    ramp's value at ``t`` in the tracking mode, -1 before it."""
+    if z[0] == _BALANCE and t - z[1] >= theta[_IHOLD]:
+        z[0] = _TRACK
+        z[2] = t
+    if z[0] != _TRACK:
+        return -1.0
+    return ramp((t - z[2]) / theta[_IRAMP])
+
+
+@kernel
+def _turns_removed(x):
+    """``x`` with whole turns taken out of the angles: ``q1`` in ``(-pi/2, 3 pi/2]``, ``q2`` in
+    ``(-pi, pi]`` (a swing-up may leave a link some turns from where the tracker's model
+    has it; sines and cosines are unchanged)."""
+    e0, e1, _, _ = _upright_error(x)
+    xr = np.empty(4)
+    xr[0] = _HALF_PI + e0
+    xr[1] = e1
+    xr[2] = x[2]
+    xr[3] = x[3]
+    return xr
+
+
+@kernel
+def supervisor_ts_law(theta, t, x, trig, w, z, h):
+    """:func:`supervisor_law`, then the TS regulator (:func:`pendubot.control.ts_fuzzy.ts_law`)
+    on the reference whose sinusoidal modes ``w_s, w_c`` are scaled by :func:`ramp` from the
+    hand-off (the constant modes are not: the law starts at its upright operating point),
+    and on the state with whole turns removed (:func:`_turns_removed`)."""
+    r = _track_mode(theta, t, z)
+    if r < 0.0:
+        return _saturate(theta, _supervise(theta, t, x, trig, z))
+    wr = w.copy()
+    wr[int(theta[_IS])] *= r
+    wr[int(theta[_IC])] *= r
+    return _saturate(theta, ts_law(theta[_ITRACK:], t, _turns_removed(x), trig, wr, z[3:], h))
+
+
+def _balance_gain(plant: Pendubot, Q, R: float) -> tuple[np.ndarray, np.ndarray]:
+    """``K, P`` of python-control's ``lqr`` at the upright (``u = -K e``)."""
+    import control as ct
+
+    A, B = plant.linearize((_HALF_PI, 0.0, 0.0, 0.0))
+    K, P, _ = ct.lqr(A, B, Q, R)
+    return np.asarray(K, dtype=float).ravel(), np.asarray(P, dtype=float)
+
+
+def attraction_level(plant: Pendubot, K, P, u_max: float, *, samples: int = 64,
+                     horizon: float = 3.0, dt: float = 1e-3, tol: float = 0.05,
+                     seed: int = 0) -> float:
+    """An estimate of the saturated LQR's region of attraction as a level of ``e^T P e``.
+
+    Bisection (on a log scale, 12 halvings from ``[1e-4, 1e4]``) for the largest ``c`` such
+    that ``samples`` states on the ellipsoid ``e^T P e = c`` (directions drawn from ``seed``)
+    all end within ``tol`` [rad, rad/s] of the upright after ``horizon`` [s] under
+    ``u = sat(-K e, u_max)`` (Euler, ``dt``), in one compiled batch per level.
+
+    Returns
+    -------
+    float
+        The level ``c`` (0 when even ``1e-4`` fails).
+    """
+    from ..simulation import Imperfections, simulate_batch
+    from .state_feedback import StateFeedback
+
+    rng = np.random.default_rng(seed)
+    d = rng.standard_normal((samples, 4))
+    d /= np.sqrt(np.einsum("ni,ij,nj->n", d, P, d))[:, None]  # e^T P e = 1
+    law = StateFeedback(K, (_HALF_PI, 0.0, 0.0, 0.0))
+    imp = Imperfections(torque_limit=u_max)
+
+    def holds(c: float) -> bool:
+        x0 = d * math.sqrt(c) + np.array([_HALF_PI, 0.0, 0.0, 0.0])
+        n = round(horizon / dt)
+        res = simulate_batch(plant, law, duration=n * dt, dt=dt, x0=x0, imperfections=imp,
+                             record_every=n)  # the first row and the last
+        xf = res.trajectories[np.arange(samples), res.n_rec - 1, 1:5]
+        e = np.column_stack([np.mod(xf[:, 0] - _HALF_PI + math.pi, 2 * math.pi) - math.pi,
+                             np.mod(xf[:, 1] + math.pi, 2 * math.pi) - math.pi, xf[:, 2:]])
+        return bool(np.all(np.isfinite(e)) and np.all(np.abs(e) < tol))
+
+    lo, hi = math.log(1e-4), math.log(1e4)
+    if not holds(math.exp(lo)):
+        return 0.0
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        if holds(math.exp(mid)):
+            lo = mid
+        else:
+            hi = mid
+    return math.exp(lo)
+
+
+@dataclass(frozen=True, eq=False)
+class SwingUpSupervisor(ControllerDesign):
+    """Energy swing-up, then a catch and LQR balance at the upright (module docstring).
+
+    Attributes
+    ----------
+    swingup : EnergySwingUp
+        The swing-up design (its gains and design model).
+    K : ndarray, shape (4,)
+        Balance gain, ``u = -K e`` [N m per rad, rad/s].
+    P : ndarray, shape (4, 4)
+        LQR cost-to-go matrix of ``K``.
+    rho_in, rho_out : float
+        Catch and release levels of ``e^T P e`` (``0 < rho_in < rho_out``).
+    u_max : float
+        Torque limit of every mode [N m].
+    tracker : TSFuzzyRegulator or None
+        The tracking controller handed over to (None: balance to the end).
+    hold : float
+        Balanced time before the hand-off [s].
+    ramp_time : float
+        Duration of the reference's amplitude ramp from the hand-off [s].
+    reference : Exosystem
+        The tracker's reference (recorded as ``y_ref`` without a tracker).
+    """
+
+    NAME: ClassVar[str] = "swingup"
+    LAW: ClassVar[Any] = supervisor_law
+    #: ``then`` -> (the law, the design class it hands over to); "balance": none.
+    THEN: ClassVar[dict] = {"balance": (supervisor_law, None),
+                            "ts": (supervisor_ts_law, TSFuzzyRegulator)}
+
+    swingup: EnergySwingUp
+    K: np.ndarray
+    P: np.ndarray
+    rho_in: float
+    rho_out: float
+    u_max: float = DEFAULT_TORQUE_LIMIT
+    tracker: ControllerDesign | None = None
+    hold: float = 1.0
+    ramp_time: float = 3.0
+    reference: Exosystem = field(default_factory=Exosystem.sine)
+
+    @property
+    def then(self) -> str:
+        """What follows the balance: ``"balance"`` or the tracker's name."""
+        return "balance" if self.tracker is None else self.tracker.NAME
+
+    def law_functions(self) -> tuple[Any, Any]:
+        """:func:`supervisor_law`, or the law with the hand-off to the tracker; no lane law."""
+        return self.THEN[self.then][0], None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.swingup, EnergySwingUp):
+            raise PendubotError(f"swingup must be an EnergySwingUp, got "
+                                f"{type(self.swingup).__name__}")
+        K = np.asarray(self.K, dtype=float).ravel()
+        P = np.asarray(self.P, dtype=float)
+        if K.shape != (4,) or P.shape != (4, 4) or not (np.all(np.isfinite(K))
+                                                        and np.all(np.isfinite(P))):
+            raise PendubotError("K must be 4 finite numbers and P a finite 4 x 4 matrix")
+        object.__setattr__(self, "K", K)
+        object.__setattr__(self, "P", P)
+        rho_in = require_positive("rho_in", self.rho_in)
+        rho_out = require_positive("rho_out", self.rho_out)
+        if not rho_out > rho_in:
+            raise PendubotError(f"rho_out = {rho_out:g} must exceed rho_in = {rho_in:g} "
+                                f"(the hysteresis of the catch)")
+        object.__setattr__(self, "rho_in", rho_in)
+        object.__setattr__(self, "rho_out", rho_out)
+        object.__setattr__(self, "u_max", require_positive("u_max", self.u_max))
+        object.__setattr__(self, "hold", require_positive("hold", self.hold))
+        object.__setattr__(self, "ramp_time", require_positive("ramp_time", self.ramp_time))
+        if self.tracker is not None:
+            kinds = {c for _, c in self.THEN.values() if c is not None}
+            if type(self.tracker) not in kinds:
+                raise PendubotError(f"tracker must be one of {', '.join(sorted(k.__name__ for k in kinds))}, "
+                                    f"got {type(self.tracker).__name__}")
+            if self.tracker.reference is not self.reference:
+                object.__setattr__(self, "reference", self.tracker.reference)
+
+    @classmethod
+    def design(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
+               u_max: float = DEFAULT_TORQUE_LIMIT, Q=None, R: float = 1.0,
+               hysteresis: float = 2.0, swingup: EnergySwingUp | None = None,
+               margin: float = 1.0, then: str = "balance", hold: float = 1.0,
+               ramp_time: float = 3.0) -> "SwingUpSupervisor":
+        """Design for ``plant`` (Table 1 when None).
+
+        Parameters
+        ----------
+        plant : Pendubot, optional
+        reference : Exosystem, optional
+            Recorded as ``y_ref`` only.
+        u_max : float
+            Torque limit [N m] of both modes and of the attraction estimate.
+        Q, R
+            LQR weights (default ``Q = diag(BALANCE_Q)``, ``R = 1``).
+        hysteresis : float
+            ``rho_out = hysteresis * rho_in`` (> 1).
+        swingup : EnergySwingUp, optional
+            Default :meth:`EnergySwingUp.design` for ``plant`` with :data:`SWINGUP_GAINS`.
+        margin : float
+            ``rho_in = margin * attraction_level(...)`` (in ``(0, 1]``): the catch region
+            inside the estimate.
+        then : str
+            ``"balance"`` (to the end) or a tracking controller of :attr:`THEN` (``"ts"``),
+            designed for ``plant`` and ``reference`` with its defaults.
+        hold, ramp_time : float
+            Balanced time before the hand-off, and the amplitude ramp's duration [s].
+        """
+        if plant is None:
+            plant = Pendubot()
+        if not isinstance(plant, Pendubot):
+            raise PendubotError(f"plant must be a Pendubot, got {type(plant).__name__}")
+        u_max = require_positive("u_max", u_max)
+        if not (isinstance(hysteresis, (int, float)) and hysteresis > 1.0):
+            raise PendubotError(f"hysteresis must be a number > 1, got {hysteresis!r}")
+        if not (isinstance(margin, (int, float)) and 0.0 < margin <= 1.0):
+            raise PendubotError(f"margin must be in (0, 1], got {margin!r}")
+        Q = np.diag(BALANCE_Q) if Q is None else np.asarray(Q, dtype=float)
+        K, P = _balance_gain(plant, Q, require_positive("R", R))
+        level = attraction_level(plant, K, P, u_max)
+        if level <= 0.0:
+            raise PendubotError(f"the balancing LQR does not hold the upright with |u| <= "
+                                f"{u_max:g} N m from any state tried")
+        if then not in cls.THEN:
+            from .registry import CONTROLLERS
+
+            why = ("it is not a controller" if then not in CONTROLLERS else
+                   "it evaluates the reference's periodic orbit at its phase, which the "
+                   "hand-off's amplitude ramp leaves")
+            raise PendubotError(f"--then {then}: cannot follow the swing-up ({why}); use "
+                                f"{' or '.join(cls.THEN)}")
+        reference = reference if reference is not None else Exosystem.sine()
+        tracker_cls = cls.THEN[then][1]
+        tracker = None if tracker_cls is None else tracker_cls.paper(plant, reference)
+        rho_in = margin * level
+        if swingup is None:
+            swingup = EnergySwingUp.design(plant, **SWINGUP_GAINS)
+        return cls(swingup=swingup,
+                   K=K, P=P, rho_in=rho_in, rho_out=hysteresis * rho_in, u_max=u_max,
+                   tracker=tracker, hold=hold, ramp_time=ramp_time, reference=reference)
+
+    paper = design
+
+    @property
+    def params(self) -> PendubotParams:
+        """The design model (the swing-up's)."""
+        return self.swingup.params
+
+    def law_params(self) -> np.ndarray:
+        """``theta`` of the law: the swing-up's 12, ``K`` (4), ``P`` (16, row-major),
+        ``rho_in``, ``rho_out``, ``u_max`` (35 in all); with a tracker then ``hold``,
+        ``ramp_time``, the indices of ``w``'s sine and cosine modes, and the tracker's."""
+        theta = np.concatenate([self.swingup.law_params(), self.K, self.P.ravel(),
+                                [self.rho_in, self.rho_out, self.u_max]])
+        if self.tracker is None:
+            return theta
+        from .exact import oscillator_modes
+
+        i_s, i_c, _ = oscillator_modes(self.reference)
+        return np.concatenate([theta, [self.hold, self.ramp_time, i_s, i_c],
+                               self.tracker.law_params()])
+
+    def describe(self) -> str:
+        k = ", ".join(f"{v:.4g}" for v in self.K)
+        return (f"swing-up supervisor: energy swing-up (kE {self.swingup.kE:g}, kD "
+                f"{self.swingup.kD:.4g}, kP {self.swingup.kP:g}, kV {self.swingup.kV:g}), "
+                f"LQR balance K = [{k}], catch at e'Pe < {self.rho_in:.4g}, release above "
+                f"{self.rho_out:.4g}, |u| <= {self.u_max:g} N m"
+                + ("" if self.tracker is None else
+                   f"; then {self.then} after {self.hold:g} s balanced, the reference's "
+                   f"amplitude ramped in over {self.ramp_time:g} s"))
