@@ -178,7 +178,7 @@ def _balance_gain(plant: Pendubot, Q, R: float) -> tuple[np.ndarray, np.ndarray]
     return np.asarray(K, dtype=float).ravel(), np.asarray(P, dtype=float)
 
 
-def attraction_level(plant: Pendubot, K, P, u_max: float, *, samples: int = 64,
+def attraction_level(plant: Pendubot, K, P, u_max: float, *, samples: int = 256,
                      horizon: float = 3.0, dt: float = 1e-3, tol: float = 0.05,
                      seed: int = 0) -> float:
     """An estimate of the saturated LQR's region of attraction as a level of ``e^T P e``.
@@ -187,6 +187,9 @@ def attraction_level(plant: Pendubot, K, P, u_max: float, *, samples: int = 64,
     that ``samples`` states on the ellipsoid ``e^T P e = c`` (directions drawn from ``seed``)
     all end within ``tol`` [rad, rad/s] of the upright after ``horizon`` [s] under
     ``u = sat(-K e, u_max)`` (Euler, ``dt``), in one compiled batch per level.
+
+    An estimate, not a bound: on Table 1 at 5 N m, 99.5 % of 200 other directions at the
+    level found balance too (64 samples: a level 1.8 times larger, and 97 %).
 
     Returns
     -------

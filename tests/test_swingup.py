@@ -1,0 +1,160 @@
+"""The swing-up supervisor: the catch and release rule, the region-of-attraction estimate, the
+hand-off ramp, and the whole experiment from hanging on Table 1 with 5 N m."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import pendubot as pb
+from pendubot.analysis.metrics import balanced_at
+from pendubot.cli.main import main
+from pendubot.control import CONTROLLERS
+from pendubot.control.energy_swingup import energy_swingup_law
+from pendubot.control.supervisor import ramp, supervisor_law
+from pendubot.model.kernels import angle_trig
+
+UP = np.array([math.pi / 2, 0.0, 0.0, 0.0])
+LIMIT = pb.Imperfections(torque_limit=5.0)
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return pb.Pendubot()
+
+
+@pytest.fixture(scope="module")
+def sup(plant):
+    return pb.SwingUpSupervisor.design(plant)
+
+
+def _law(sup, x, z):
+    x = np.asarray(x, dtype=float)
+    return supervisor_law(sup.law_params(), 0.0, x, angle_trig(x[0], x[1]), np.zeros(3), z, 0.0)
+
+
+def _at_level(sup, direction, level):
+    """The upright plus ``direction`` scaled to ``e^T P e = level``."""
+    d = np.asarray(direction, dtype=float)
+    return UP + d * math.sqrt(level / float(d @ sup.P @ d))
+
+
+def test_catch_inside_rho_in_release_above_rho_out_and_hold_in_between(sup):
+    d = np.array([0.3, -0.2, 1.0, 0.5])
+    inside = _at_level(sup, d, 0.5 * sup.rho_in)
+    between = _at_level(sup, d, 0.5 * (sup.rho_in + sup.rho_out))
+    outside = _at_level(sup, d, 1.5 * sup.rho_out)
+    e = inside - UP
+
+    z = np.zeros(4)  # swinging up, inside the catch level: balance, u = sat(-K e)
+    u = _law(sup, inside, z)
+    assert z[0] == 1.0
+    assert u == pytest.approx(float(np.clip(-sup.K @ e, -sup.u_max, sup.u_max)), rel=1e-12)
+    for mode in (0.0, 1.0):  # between the levels the mode is kept
+        z = np.array([mode, 0.0, 0.0, 0.0])
+        _law(sup, between, z)
+        assert z[0] == mode
+    z = np.array([1.0, 0.0, 0.0, 0.0])  # balancing, beyond the release level: swing-up again
+    u = _law(sup, outside, z)
+    assert z[0] == 0.0
+    energy = energy_swingup_law(sup.law_params(), 0.0, outside, angle_trig(*outside[:2]),
+                                np.zeros(3), np.zeros(4), 0.0)
+    assert u == pytest.approx(float(np.clip(energy, -sup.u_max, sup.u_max)), rel=1e-12)
+
+
+def test_states_on_the_catch_level_balance_under_the_torque_limit(plant, sup):
+    """The attraction estimate (a sampled one) holds for most directions it was not computed
+    from, and fails for many at four times the level."""
+    rng = np.random.default_rng(123)
+    dirs = rng.standard_normal((64, 4))
+    lqr = pb.StateFeedback(sup.K, tuple(UP))
+
+    def share(level):
+        x0 = np.array([_at_level(sup, d, level) for d in dirs])
+        b = pb.simulate_batch(plant, lqr, duration=3.0, dt=1e-3, x0=x0, imperfections=LIMIT,
+                              record_every=3000)
+        final = b.trajectories[np.arange(len(dirs)), b.n_rec - 1, 1:5]
+        return np.mean(np.all(np.abs(final - UP) < 0.05, axis=1))
+
+    assert share(sup.rho_in) >= 0.95
+    assert share(4.0 * sup.rho_in) < 0.9
+
+
+def test_ramp_is_a_smooth_step_from_zero_to_one():
+    assert ramp(-1.0) == 0.0 and ramp(0.0) == 0.0 and ramp(1.0) == 1.0 and ramp(2.0) == 1.0
+    assert ramp(0.5) == 0.5
+    h = 1e-6
+    assert abs(ramp(h) - ramp(0.0)) / h < 1e-5  # zero slope at both ends
+    assert abs(ramp(1.0) - ramp(1.0 - h)) / h < 1e-5
+    s = np.linspace(0.0, 1.0, 101)
+    assert np.all(np.diff([ramp(v) for v in s]) >= 0.0)
+
+
+def test_from_hanging_on_table1_it_swings_up_and_stays_balanced_with_5_nm(plant, sup):
+    res = pb.simulate(plant, sup, duration=10.0, x0="hanging", imperfections=LIMIT,
+                      record_every=20)
+    assert res.status == "ok"
+    t_bal = balanced_at(res.t, res.x[:, 0], res.x[:, 1])
+    assert t_bal < 6.0  # measured 2.53 s (docs/design/swingup.md)
+    assert np.max(np.abs(res.tau)) <= 5.0
+
+
+def test_then_ts_hands_over_after_the_hold_without_a_kick_and_tracks(plant):
+    sup = pb.SwingUpSupervisor.design(plant, then="ts")
+    res = pb.simulate(plant, sup, duration=25.0, x0="hanging", imperfections=LIMIT,
+                      record_every=20)
+    assert res.status == "ok"
+    t = res.t
+    q2 = np.mod(res.x[:, 1] + math.pi, 2 * math.pi) - math.pi  # the turns the swing-up made
+    t_bal = balanced_at(t, res.x[:, 0], res.x[:, 1])
+    assert math.isinf(t_bal)  # tracking: q2 leaves the balance band, as it must
+    late = t >= 15.0
+    assert np.mean(np.abs(q2[late] - res.y_ref[late])) < 0.1  # TS's accuracy, measured 0.069
+    assert np.max(np.abs(res.u)) <= 5.0
+    # the hand-off and the ramp (balanced at about 2.5 s, hold 1 s, ramp 3 s): no kick, the
+    # command stays off the limit
+    after = (t > 3.0) & (t < 7.0)
+    assert np.max(np.abs(res.u[after])) < 5.0
+
+
+def test_registry_keeps_tracking_and_swingup_apart():
+    assert "swingup" in CONTROLLERS
+    assert CONTROLLERS.names("swingup") == ("swingup",)
+    assert "swingup" not in CONTROLLERS.names("tracking")
+    assert {"ts", "smc", "smr", "exact"} <= set(CONTROLLERS.names("tracking"))
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--controller", "swingup", "--then", "smr"], "cannot follow"),
+    (["--controller", "swingup", "--then", "nosuch"], "not a controller"),
+    (["--controller", "ts", "--swingup", "energy"], "--swingup"),
+    (["--controller", "ts", "--then", "ts"], "no option"),
+])
+def test_bad_swingup_options_are_one_line_exit_2(argv, words, tmp_path, capsys):
+    code = main(["simulate", *argv, "--x0", "hanging", "--duration", "0.1",
+                 "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and words in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("kw, words", [({"margin": 0.0}, "margin"),
+                                       ({"hysteresis": 1.0}, "hysteresis"),
+                                       ({"u_max": -1.0}, "u_max")])
+def test_bad_designs_are_one_error(plant, kw, words):
+    with pytest.raises(pb.PendubotError, match=words):
+        pb.SwingUpSupervisor.design(plant, **kw)
+
+
+def test_balanced_at_is_the_start_of_the_last_balanced_stretch():
+    t = np.arange(6.0)
+    q1 = np.array([-1.5, 1.0, 1.56, 1.6, 1.57 + 2 * math.pi, 1.57])
+    q2 = np.array([0.0, 0.0, 0.0, 0.3, 0.01, -0.01])
+    assert balanced_at(t, q1, q2) == 4.0  # whole turns count as upright
+    assert math.isinf(balanced_at(t, q1, np.r_[q2[:-1], 0.2]))
+    assert balanced_at(t[:1], [math.pi / 2], [0.0]) == 0.0
+    with pytest.raises(pb.PendubotError):
+        balanced_at(t, q1[:3], q2)
