@@ -22,6 +22,7 @@ TASK_PAGES = {
     "report.html": "Read the report",
     "controller.html": "Your own controller",
     "envs.html": "Gymnasium environments",
+    "swingup.html": "From hanging",
     "see-it-move.html": "See it move",
     "robustness.html": "A robustness study",
     "cluster.html": "A campaign on a cluster",

@@ -97,7 +97,7 @@ def test_from_hanging_on_table1_it_swings_up_and_stays_balanced_with_5_nm(plant,
                       record_every=20)
     assert res.status == "ok"
     t_bal = balanced_at(res.t, res.x[:, 0], res.x[:, 1])
-    assert t_bal < 6.0  # measured 2.53 s (docs/design/swingup.md)
+    assert t_bal < 6.0  # measured 2.27 s (docs/swingup.md)
     assert np.max(np.abs(res.tau)) <= 5.0
 
 

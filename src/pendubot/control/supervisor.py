@@ -48,7 +48,7 @@ DEFAULT_TORQUE_LIMIT = 5.0
 #: Default swing-up gains of :meth:`SwingUpSupervisor.design` and the LQR weights (design
 #: choices: a grid search on Table 1 at 5 N m from hanging, scored by the time to balance
 #: and the share of 40 plants with +-10 % parameters that balance within 10 s; see
-#: ``docs/design/swingup.md``).  A soft LQR (small ``Q``) has the larger region of
+#: ``docs/swingup.md``).  A soft LQR (small ``Q``) has the larger region of
 #: attraction under the torque limit, which the catch needs more than a fast balance.
 SWINGUP_GAINS = {"kE": 1.0, "kP": 10.0, "kV": 1.0, "kD_margin": 5.0}
 BALANCE_Q = (0.1, 0.1, 0.01, 0.01)
