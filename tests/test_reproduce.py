@@ -397,7 +397,7 @@ def test_reproduce_beyond_the_paper_adds_its_sections_and_figures(tmp_path):
     for title in ("zero dynamics", "Controller comparison", "Robustness scores",
                   "Which controller to pick"):
         assert title in text
-    for name in CONTROLLERS:  # every controller scored side by side
+    for name in CONTROLLERS.names("tracking"):  # every tracking controller side by side
         assert f"| {name} " in text or f" {name} |" in text
     for name in ("internal_dynamics.png", "compare_nominal.png", "robustness_scores.png"):
         assert (tmp_path / name).stat().st_size > 0

@@ -33,6 +33,7 @@ from .._jit import kernel
 from ..errors import PendubotError, require_positive
 from ..model import Pendubot, PendubotParams
 from ..reference import Exosystem
+from ._inputs import checked_options, design_inputs
 from .base import ControllerDesign
 from .energy_swingup import EnergySwingUp, energy_swingup_terms
 from .state_feedback import wrap_angle
@@ -309,6 +310,7 @@ class SwingUpSupervisor(ControllerDesign):
                 object.__setattr__(self, "reference", self.tracker.reference)
 
     @classmethod
+    @checked_options
     def design(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
                u_max: float = DEFAULT_TORQUE_LIMIT, Q=None, R: float = 1.0,
                hysteresis: float = 2.0, swingup: EnergySwingUp | None = None,
@@ -338,10 +340,7 @@ class SwingUpSupervisor(ControllerDesign):
         hold, ramp_time : float
             Balanced time before the hand-off, and the amplitude ramp's duration [s].
         """
-        if plant is None:
-            plant = Pendubot()
-        if not isinstance(plant, Pendubot):
-            raise PendubotError(f"plant must be a Pendubot, got {type(plant).__name__}")
+        plant, reference = design_inputs(plant, reference)
         u_max = require_positive("u_max", u_max)
         if not (isinstance(hysteresis, (int, float)) and hysteresis > 1.0):
             raise PendubotError(f"hysteresis must be a number > 1, got {hysteresis!r}")
@@ -361,7 +360,6 @@ class SwingUpSupervisor(ControllerDesign):
                    "hand-off's amplitude ramp leaves")
             raise PendubotError(f"--then {then}: cannot follow the swing-up ({why}); use "
                                 f"{' or '.join(cls.THEN)}")
-        reference = reference if reference is not None else Exosystem.sine()
         tracker_cls = cls.THEN[then][1]
         tracker = None if tracker_cls is None else tracker_cls.paper(plant, reference)
         rho_in = margin * level
