@@ -231,17 +231,18 @@ class Simulator:
                         exc.partial = self._result(final=False)
                         raise
 
-    def _args(self, k_end: int, final: bool, external: bool, S=None, I=None, xm=None, w=None,
-              z=None, ring=None, rng=None, acc=None, rec=None) -> tuple:
-        """The compiled loop's arguments (the simulator's own arrays unless given)."""
+    def _args(self, k_end: int, final: bool, external: bool, state: tuple | None = None
+              ) -> tuple:
+        """The compiled loop's arguments; ``state`` = ``(rec, S, I, xm, w, z, ring, rng,
+        acc)``, the simulator's own arrays by default."""
         s = self._setup
+        rec, S, I, xm, w, z, ring, rng, acc = (
+            (self._rec, self._S, self._I, self._xm, self._w, self._z, self._ring, self._rng,
+             self._acc) if state is None else state)
         return (self._p, self._b.theta, self._Phi, self._Q, s.dt, s.method, self._pulses,
                 s.max_speed, s.imp, 1 if s.record_every is None else s.record_every,
-                self._half, k_end, final, external, self._rec if rec is None else rec,
-                self._S if S is None else S, self._I if I is None else I,
-                self._xm if xm is None else xm, self._w if w is None else w, self._wn,
-                self._z if z is None else z, self._ring if ring is None else ring,
-                self._rng if rng is None else rng, self._acc if acc is None else acc)
+                self._half, k_end, final, external, rec, S, I, xm, w, self._wn, z, ring, rng,
+                acc)
 
     def _call(self, args: tuple) -> int:
         try:
@@ -297,7 +298,7 @@ class Simulator:
             self._ensure_rows(self.steps)
             rec = self._rec if in_place else self._rec.copy()
             ext = self._b.python is not None
-            args = self._args(self.steps, True, ext, S, I, xm, w, z, ring, rng, acc, rec)
+            args = self._args(self.steps, True, ext, (rec, S, I, xm, w, z, ring, rng, acc))
             if self._call(args) == _k.CODE_NEED_U:
                 S[_k.S_U] = self._b.python(self.t, xm.copy(), w.copy())
                 self._call(args)
