@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import PendubotError
+from ..model import upright_angle_errors
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..simulation import Result
@@ -247,9 +248,8 @@ def balanced_at(t, q1, q2, tol: float = BALANCE_TOL) -> float:
                             f"{t.size}, {q1.size}, {q2.size}")
     if not (isinstance(tol, (int, float)) and tol > 0):
         raise PendubotError(f"tol must be a number > 0, got {tol!r}")
-    e1 = np.abs(np.mod(q1 - 0.5 * math.pi + math.pi, 2.0 * math.pi) - math.pi)
-    e2 = np.abs(np.mod(q2 + math.pi, 2.0 * math.pi) - math.pi)
-    out = np.nonzero((e1 >= tol) | (e2 >= tol))[0]
+    e1, e2 = upright_angle_errors(q1, q2)
+    out = np.nonzero((np.abs(e1) >= tol) | (np.abs(e2) >= tol))[0]
     if out.size == 0:
         return float(t[0])
     if out[-1] == t.size - 1:

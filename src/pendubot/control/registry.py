@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from ..errors import PendubotError
+from ..errors import PendubotError, choice
 from ..model import Pendubot
 from ..reference import Exosystem
 from .base import ControllerDesign
@@ -67,8 +67,7 @@ class ControllerSpec:
     task: str = "tracking"
 
     def __post_init__(self) -> None:
-        if self.task not in TASKS:
-            raise PendubotError(f"task must be one of {', '.join(TASKS)}, got {self.task!r}")
+        choice("task", self.task, TASKS)
         if self.options is None:
             sig = inspect.signature(self.build)
             names = tuple(n for n, p in sig.parameters.items()
@@ -95,8 +94,7 @@ class ControllerRegistry(Mapping):
 
     def names(self, task: str = "tracking") -> tuple[str, ...]:
         """The names registered for ``task`` (:data:`TASKS`), in registration order."""
-        if task not in TASKS:
-            raise PendubotError(f"task must be one of {', '.join(TASKS)}, got {task!r}")
+        choice("task", task, TASKS)
         return tuple(n for n, spec in self._specs.items() if spec.task == task)
 
     def register(self, spec: ControllerSpec, replace: bool = False) -> None:

@@ -31,7 +31,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..errors import PendubotError, require_positive
-from ..model import Pendubot, PendubotParams
+from ..model import Pendubot, PendubotParams, upright_angle_errors
 from ..reference import Exosystem
 from ._inputs import checked_options, design_inputs
 from .base import ControllerDesign
@@ -212,8 +212,7 @@ def attraction_level(plant: Pendubot, K, P, u_max: float, *, samples: int = 256,
         res = simulate_batch(plant, law, duration=n * dt, dt=dt, x0=x0, imperfections=imp,
                              record_every=n)  # the first row and the last
         xf = res.trajectories[np.arange(samples), res.n_rec - 1, 1:5]
-        e = np.column_stack([np.mod(xf[:, 0] - _HALF_PI + math.pi, 2 * math.pi) - math.pi,
-                             np.mod(xf[:, 1] + math.pi, 2 * math.pi) - math.pi, xf[:, 2:]])
+        e = np.column_stack([*upright_angle_errors(xf[:, 0], xf[:, 1]), xf[:, 2:]])
         return bool(np.all(np.isfinite(e)) and np.all(np.abs(e) < tol))
 
     lo, hi = math.log(1e-4), math.log(1e4)
@@ -251,7 +250,8 @@ class SwingUpSupervisor(ControllerDesign):
     ramp_time : float
         Duration of the reference's amplitude ramp from the hand-off [s].
     reference : Exosystem
-        The tracker's reference (recorded as ``y_ref`` without a tracker).
+        The reference: with a tracker, the tracker's (taken from it); without, recorded as
+        ``y_ref`` only.
     """
 
     NAME: ClassVar[str] = "swingup"
@@ -306,8 +306,7 @@ class SwingUpSupervisor(ControllerDesign):
             if type(self.tracker) not in kinds:
                 raise PendubotError(f"tracker must be one of {', '.join(sorted(k.__name__ for k in kinds))}, "
                                     f"got {type(self.tracker).__name__}")
-            if self.tracker.reference is not self.reference:
-                object.__setattr__(self, "reference", self.tracker.reference)
+            object.__setattr__(self, "reference", self.tracker.reference)  # the one it follows
 
     @classmethod
     @checked_options

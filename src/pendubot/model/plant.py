@@ -15,7 +15,7 @@ from ..errors import PendubotError, array
 from . import kernels as _k
 from .params import PendubotParams
 
-__all__ = ["Pendubot", "NAMED_STATES", "as_state", "named_state"]
+__all__ = ["Pendubot", "NAMED_STATES", "as_state", "named_state", "upright_angle_errors"]
 
 #: Named initial states [rad, rad, rad/s, rad/s]: q1 is measured from the horizontal, so the
 #: arm points up at q1 = pi/2 and hangs down at q1 = -pi/2 (q2 = 0: link 2 in line).
@@ -34,6 +34,14 @@ def named_state(x0):
                                 f"{', '.join(NAMED_STATES)}")
         return NAMED_STATES[key]
     return x0
+
+
+def upright_angle_errors(q1, q2) -> tuple[np.ndarray, np.ndarray]:
+    """``(q1 - pi/2, q2)`` wrapped to ``[-pi, pi)`` [rad]: how far array(s) of joint angles are
+    from the upright, whole turns not counted."""
+    two_pi = 2.0 * math.pi
+    return (np.mod(np.asarray(q1, dtype=float) - 0.5 * math.pi + math.pi, two_pi) - math.pi,
+            np.mod(np.asarray(q2, dtype=float) + math.pi, two_pi) - math.pi)
 
 
 def as_state(x, name: str = "state") -> np.ndarray:
