@@ -336,14 +336,13 @@ def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
     from ..control import CONTROLLERS
 
     options = {k: v for k, v in (("switching", args.switching), ("phi", args.phi),
-                                 ("then", getattr(args, "then", None))) if v is not None}
+                                 ("then", args.then)) if v is not None}
     spec = CONTROLLERS.get(args.controller)
-    if getattr(args, "swingup", None) is not None and (spec is None or spec.task != "swingup"):
+    if args.swingup is not None and (spec is None or spec.task != "swingup"):
         raise PendubotError(f"--swingup chooses the swing-up law of a swing-up controller "
                             f"({', '.join(CONTROLLERS.names('swingup'))}), not of "
                             f"{args.controller}")
     if args.phi is not None:
-        spec = CONTROLLERS.get(args.controller)
         param = None if spec is None else inspect.signature(spec.build).parameters.get(
             "switching")
         switching = args.switching if args.switching is not None else (
