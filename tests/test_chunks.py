@@ -2,18 +2,22 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 import pendubot as pb
 from pendubot.simulation.chunks import Chunks
 
 
-def test_the_next_piece_is_sized_to_the_period_from_the_measured_speed():
+def test_the_next_piece_is_sized_to_the_period_from_the_measured_speed(monkeypatch):
+    import types
+
+    import pendubot.simulation.chunks as chunks
+
+    now = [100.0]  # a clock of the test's own: a sleep on a loaded machine oversleeps
+    monkeypatch.setattr(chunks, "time", types.SimpleNamespace(perf_counter=lambda: now[0]))
     c = Chunks(1000, least=10, most=10**9, period=0.05)
     c.start()
-    time.sleep(0.1)  # 1000 steps took 0.1 s: 0.05 s is 500 steps
+    now[0] += 0.1  # 1000 steps took 0.1 s: 0.05 s is 500 steps
     c.done(1000)
     assert 400 <= c.size <= 500
 
