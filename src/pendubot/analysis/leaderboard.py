@@ -38,6 +38,7 @@ __all__ = [
     "velocity_cost", "score_v1", "score_v2", "LeaderboardScore", "score_trajectory",
     "read_trajectory", "write_trajectory", "score_file", "leaderboard_params",
     "leaderboard_plant", "trajectory_from_result", "LeaderboardRun", "run_task",
+    "trajectory_cost",
 ]
 
 #: The two leaderboards (plant and score formula).
@@ -339,6 +340,34 @@ def score_v2(*, success: bool, swingup_time: float, energy: float, tau_cost: flo
 
 
 _SCORES = {"v1": score_v1, "v2": score_v2}
+
+
+def trajectory_cost(version: str):
+    """The ``version`` score as a cost of a swing-up trajectory's criteria, for
+    :func:`pendubot.control.trajopt.optimize_swingup`: ``1 - score`` with the trajectory's
+    swing-up time (its last rise above the height of "up"), the other criteria as their
+    integrals, and the smoothness as the standard
+    deviation of the differences over the task's rows, ``sqrt(dt int (du/dt)^2 dt / (N - 1))``
+    with ``dt`` = :data:`TASK_DT`, ``N`` its 5,000 rows (the balance after the swing-up adds
+    differences of nearly zero).
+
+    Returns
+    -------
+    callable
+        ``cost(criteria) -> float`` of a dict with the keys of
+        :data:`pendubot.control.trajopt.CRITERIA`.
+    """
+    score = _SCORES[_version(version)]
+    rows = round(TASK_DURATION / TASK_DT)
+
+    def cost(c) -> float:
+        smooth = math.sqrt(max(TASK_DT * c["tau_rate"], 0.0) / (rows - 1))
+        return 1.0 - score(success=True, swingup_time=c["swingup_time"], max_tau=c["max_tau"],
+                           energy=c["energy"], integ_tau=c["integ_tau"],
+                           tau_cost=c["tau_cost"], tau_smoothness=smooth,
+                           velocity_cost=c["velocity_cost"])
+
+    return cost
 
 
 @dataclass(frozen=True)

@@ -20,8 +20,8 @@ from ..model import Pendubot, PendubotParams
 from ..simulation import Disturbance, TorquePulse
 from .scenario import Scenario, SuccessCriteria
 
-__all__ = ["CATEGORIES", "RobustnessRun", "RobustnessResult", "robustness_runs",
-           "run_robustness"]
+__all__ = ["CATEGORIES", "RobustnessRun", "RobustnessResult", "model_variants",
+           "robustness_runs", "run_robustness"]
 
 CATEGORIES = ("model", "velocity_noise", "torque_noise", "actuator_lag", "delay", "perturbation")
 MODEL_PARAMETERS = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2")
@@ -104,6 +104,21 @@ class RobustnessResult:
         return dict(sorted(out.items(), key=lambda kv: -kv[1]))
 
 
+def model_variants(nominal: PendubotParams, parameters: tuple[str, ...],
+                   factors: tuple[float, ...]) -> list[tuple[str, float, PendubotParams]]:
+    """``(name, factor, nominal.scaled({name: factor}))`` for each parameter and factor, in
+    that order, leaving out the combinations that are not a physical arm (``scaled`` refuses
+    them, e.g. ``l1 x 0.75 < lc1``)."""
+    out = []
+    for name in parameters:
+        for f in factors:
+            try:
+                out.append((name, f, nominal.scaled({name: f})))
+            except PendubotError:
+                continue
+    return out
+
+
 def robustness_runs(scenario: Scenario, nominal: PendubotParams, seed: int = 0,
                     categories: tuple[str, ...] = CATEGORIES) -> list[RobustnessRun]:
     """The list of runs of the benchmark (``docs/robustness.md``), deterministic in ``seed``."""
@@ -116,13 +131,9 @@ def robustness_runs(scenario: Scenario, nominal: PendubotParams, seed: int = 0,
     runs: list[RobustnessRun] = []
     for cat in categories:
         if cat == "model":
-            for name in MODEL_PARAMETERS:
-                for f in MODEL_FACTORS:
-                    try:
-                        plant = nominal.scaled({name: f})
-                    except PendubotError:  # e.g. l1 x 0.75 < lc1: not a physical arm
-                        continue
-                    runs.append(RobustnessRun(cat, name, f, plant, base, scen_dist))
+            runs += [RobustnessRun(cat, name, f, plant, base, scen_dist)
+                     for name, f, plant in model_variants(nominal, MODEL_PARAMETERS,
+                                                          MODEL_FACTORS)]
         elif cat == "velocity_noise":
             runs += [RobustnessRun(cat, "sigma", s, nominal, {**base, "velocity_noise": s},
                                    scen_dist) for s in VELOCITY_NOISE]

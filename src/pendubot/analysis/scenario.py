@@ -113,12 +113,16 @@ class Scenario:
 
     def run_many(self, design, plants: Sequence[PendubotParams], seeds: Sequence[int], *,
                  disturbances: Sequence[Disturbance] | None = None,
-                 imperfections: Sequence[dict] | None = None) -> list[dict[str, Any]]:
+                 imperfections: Sequence[dict] | None = None,
+                 final_state: bool = False) -> list[dict[str, Any]]:
         """Metrics of one run per plant parameter set (same design), in order.
 
         All runs go through one call of :func:`pendubot.simulate_batch` (all cores, no
         trajectories kept).  ``disturbances`` and ``imperfections`` (dicts merged over the
         scenario's) optionally override the scenario per run; ``seeds`` seed each run's noise.
+        ``final_state``: each dict gains ``"final_state"``, the state ``[q1, q2, dq1, dq2]``
+        at the end of the run (None for a run that diverged), from a trajectory of two rows
+        per run (no lockstep packs then).
         """
         n = len(plants)
         if n == 0:
@@ -129,10 +133,18 @@ class Scenario:
             {**self.imperfections, **d} for d in imperfections]
         imps = [Imperfections.from_dict({**d, "seed": sd}) for d, sd in zip(per_imp, seeds)]
         dists = [self.disturbance_object()] * n if disturbances is None else list(disturbances)
+        n_steps = step_count(self.duration, self.dt)
         batch = simulate_batch([Pendubot(p) for p in plants], design, duration=self.duration,
                                dt=self.dt, method=self.method, x0=self.x0, disturbance=dists,
-                               imperfections=imps)
-        return [batch.run_metrics(i) for i in range(n)]
+                               imperfections=imps,
+                               record_every=n_steps if final_state else None)
+        out = [batch.run_metrics(i) for i in range(n)]
+        if final_state:  # rows k = 0 and k = n_steps; a diverged run has only the first
+            for i, m in enumerate(out):
+                last = batch.trajectories[i, batch.n_rec[i] - 1]
+                m["final_state"] = (last[1:5].tolist() if m["status"] == "ok"
+                                    and batch.n_rec[i] == 2 else None)
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form."""

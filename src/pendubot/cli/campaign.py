@@ -2,7 +2,8 @@
 
 ``montecarlo`` is :func:`pendubot.report.campaigns.montecarlo` on a
 :class:`pendubot.analysis.campaign.MonteCarloSpec`; ``robustness`` is
-:func:`pendubot.report.campaigns.robustness`.
+:func:`pendubot.report.campaigns.robustness` (``--task tracking``) or
+:func:`pendubot.report.campaigns.swingup_robustness` (``--task swingup``).
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 import argparse
 import functools
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 from ..errors import PendubotError, require_positive
 from ..progress import Progress
@@ -44,16 +45,23 @@ def parse_vary(text: str) -> tuple[str, ...]:
     return names
 
 
-def _add_criteria(p: argparse.ArgumentParser) -> None:
+def _criteria_defaults() -> dict[str, Any]:
+    """The defaults of the success criteria flags, by flag."""
     from ..analysis.scenario import SuccessCriteria
 
     d = SuccessCriteria()
+    return {"--max-error": d.max_error, "--max-torque": d.max_torque,
+            "--q1-band": f"{d.q1_min:.6g},{d.q1_max:.6g}"}
+
+
+def _add_criteria(p: argparse.ArgumentParser) -> None:
+    d = _criteria_defaults()
     g = p.add_argument_group("success criteria")
-    g.add_argument("--max-error", type=float, default=d.max_error, metavar="RAD",
+    g.add_argument("--max-error", type=float, default=d["--max-error"], metavar="RAD",
                    help="threshold on the second-half mean |q2 - y_ref| [rad] (default %(default)g)")
-    g.add_argument("--max-torque", type=float, default=d.max_torque, metavar="NM",
+    g.add_argument("--max-torque", type=float, default=d["--max-torque"], metavar="NM",
                    help="torque limit of a successful run [N m] (default %(default)g)")
-    g.add_argument("--q1-band", default=f"{d.q1_min:.6g},{d.q1_max:.6g}", metavar="LO,HI",
+    g.add_argument("--q1-band", default=d["--q1-band"], metavar="LO,HI",
                    help="band for q1 [rad] (default %(default)s: the TS membership support)")
 
 
@@ -79,7 +87,8 @@ def add_commands(sub, positive_int) -> None:
                 "resumable, local cores or a Dask cluster)",
                 functools.partial(_add_montecarlo, positive_int=positive_int))
     add_command(sub, "robustness", "robustness benchmark: parameters +-25 %%, noise, lag, delay, "
-                "perturbations; score per category", _add_robustness)
+                "perturbations; score per category (--task swingup: the double_pendulum "
+                "project's swing-up protocol)", _add_robustness)
 
 
 def _add_montecarlo(mc: argparse.ArgumentParser, positive_int) -> None:
@@ -122,13 +131,24 @@ def _add_montecarlo(mc: argparse.ArgumentParser, positive_int) -> None:
 
 
 def _add_robustness(rb: argparse.ArgumentParser) -> None:
+    from ..analysis.robustness_swingup import TASKS as SWINGUP_TASKS
     from ..control import CONTROLLERS
     from .options import add_out_options, add_scenario_options
 
     rb.add_argument("--controller", required=True, metavar="NAME",
                     help=f"controller to score ({', '.join(CONTROLLERS)}, "
-                         "path/to/file.py:NAME, package.module:NAME), or 'all' (every tracking "
-                         "controller)")
+                         "path/to/file.py:NAME, package.module:NAME), or 'all' (every "
+                         "controller of the --task)")
+    rb.add_argument("--task", choices=("tracking", "swingup"), default="tracking",
+                    help="tracking: this package's benchmark on the paper's scenario "
+                         "(default); swingup: the double_pendulum project's protocol from "
+                         "hanging (docs/robustness.md), no scenario or criteria flags")
+    rb.add_argument("--plant", default=None, metavar="TASK",
+                    help=f"with --task swingup: {', '.join(SWINGUP_TASKS)} or all (default "
+                         f"{SWINGUP_TASKS[0]})")
+    rb.add_argument("--swingup", default=None, metavar="LAW",
+                    help="with --task swingup: the swing-up law option of the controller "
+                         "(e.g. energy, trajopt)")
     rb.add_argument("--seed", type=int, default=0, metavar="S")
     add_scenario_options(rb, seed=False)
     _add_criteria(rb)
@@ -165,15 +185,73 @@ def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str], progress: Pro
     return 0
 
 
-def _cmd_robustness(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
+def _task_controllers(args: argparse.Namespace) -> list[str]:
+    """The controllers ``--controller`` names for ``--task``; a registered controller of the
+    other task is refused."""
     from ..control import CONTROLLERS
+
+    if args.controller == "all":
+        return list(CONTROLLERS.names(args.task))
+    spec = CONTROLLERS.get(args.controller)
+    if spec is not None and spec.task != args.task:
+        raise PendubotError(f"--controller {args.controller} is a {spec.task} controller; "
+                            f"--task {args.task} scores "
+                            f"{', '.join(CONTROLLERS.names(args.task))} (or give "
+                            f"--task {spec.task})")
+    return [args.controller]
+
+
+def _swingup_flags_unused(args: argparse.Namespace) -> None:
+    """Refuse the scenario and criteria flags under ``--task swingup`` (its task is fixed)."""
+    from .options import IMPERFECTION_FLAGS
+
+    d = _criteria_defaults()
+    flags = ["--scenario", "--duration", "--dt", "--method", "--disturbance", "--x0",
+             "--plant-params", *IMPERFECTION_FLAGS]
+    given = [f for f in flags if getattr(args, f.lstrip("-").replace("-", "_"), None)
+             is not None]
+    given += [f for f, v in (("--max-error", args.max_error), ("--max-torque", args.max_torque),
+                             ("--q1-band", args.q1_band)) if v != d[f]]
+    if given:
+        raise PendubotError(f"--task swingup runs the fixed task of its protocol (from hanging, "
+                            f"--plant); {', '.join(given)} does not apply")
+
+
+def _cmd_robustness_swingup(args: argparse.Namespace, progress: Progress) -> int:
+    from ..analysis.robustness_swingup import TASKS
+    from ..io import check_out_dir
+    from ..report.campaigns import robustness_markdown, swingup_robustness
+
+    _swingup_flags_unused(args)
+    plant = TASKS[0] if args.plant is None else args.plant
+    if plant != "all" and plant not in TASKS:
+        raise PendubotError(f"--plant must be one of {', '.join(TASKS)} or all, got {plant!r}")
+    tasks = list(TASKS) if plant == "all" else [plant]
+    names = _task_controllers(args)
+    options = {} if args.swingup is None else {"swingup": args.swingup}
+    check_out_dir(args.out, "robustness", force=args.force)
+    results = swingup_robustness(names, tasks, args.out, options=options, seed=args.seed,
+                                 progress=progress, force=args.force)
+    args.published = True
+    print(robustness_markdown(results))
+    print(f"wrote {Path(args.out) / 'robustness.csv'}, robustness_levels.csv, robustness.json "
+          "and robustness.md")
+    return 0
+
+
+def _cmd_robustness(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
     from ..io import check_out_dir
     from ..report.campaigns import robustness, robustness_markdown
     from .options import scenario_from_args
 
+    if args.task == "swingup":
+        return _cmd_robustness_swingup(args, progress)
+    for flag in ("plant", "swingup"):
+        if getattr(args, flag) is not None:
+            raise PendubotError(f"--{flag} goes with --task swingup")
     if args.plant_params is not None:
         raise PendubotError("robustness varies the plant itself; --plant-params does not apply")
-    names = list(CONTROLLERS.names("tracking")) if args.controller == "all" else [args.controller]
+    names = _task_controllers(args)
     scenario = scenario_from_args(args, seed=False)
     criteria = _criteria(args)
     check_out_dir(args.out, "robustness", force=args.force)

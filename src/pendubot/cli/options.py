@@ -85,6 +85,10 @@ IMPERFECTION_FLAGS: dict[str, tuple[str, Any, str, str]] = {
                       "std of Gaussian angle measurement noise [rad]"),
     "--velocity-noise": ("velocity_noise", lambda s: _floats(s, 2, "--velocity-noise"),
                          "RAD/S[,RAD/S]", "std of Gaussian velocity measurement noise [rad/s]"),
+    "--torque-responsiveness": ("torque_responsiveness",
+                                lambda s: _floats(s, 1, "--torque-responsiveness"), "K",
+                                "motor response per step: the torque moves the fraction K "
+                                "(0 < K <= 2) of the way to the command (1: at once)"),
     "--torque-noise": ("torque_noise", lambda s: _floats(s, 1, "--torque-noise"), "NM",
                        "std of Gaussian shoulder-torque noise [N m]"),
     "--viscous-friction": ("viscous_friction", lambda s: _floats(s, 2, "--viscous-friction"),

@@ -37,6 +37,8 @@ from ._inputs import checked_options, design_inputs
 from .base import ControllerDesign
 from .energy_swingup import EnergySwingUp, energy_swingup_terms
 from .state_feedback import wrap_angle
+from .trajopt import (TRACKER_Q, TRACKER_R, SwingUpTrajectory, optimize_swingup,
+                      tvlqr_command, tvlqr_tables)
 from .ts_fuzzy import TSFuzzyRegulator, ts_law
 
 __all__ = ["SwingUpSupervisor", "supervisor_law", "supervisor_ts_law", "attraction_level",
@@ -60,7 +62,8 @@ _IP = _IK + 4  # P (4 x 4, row-major)
 _IRHO_IN = _IP + 16
 _IRHO_OUT = _IRHO_IN + 1
 _IUMAX = _IRHO_OUT + 1
-_NTHETA = _IUMAX + 1
+_ITRAJ = _IUMAX + 1  # where the tracker table of a trajectory swing-up begins (0: none)
+_NTHETA = _ITRAJ + 1
 _IHOLD = _NTHETA  # with a tracker: balanced time before the hand-off [s]
 _IRAMP = _NTHETA + 1  # the ramp's duration [s]
 _IS = _NTHETA + 2  # the reference's sinusoidal modes (indices into w)
@@ -101,6 +104,9 @@ def _supervise(theta, t, x, trig, z):
     if z[0] == _BALANCE:
         return -(theta[_IK] * e0 + theta[_IK + 1] * e1 + theta[_IK + 2] * e2
                  + theta[_IK + 3] * e3)
+    off = int(theta[_ITRAJ])
+    if off > 0 and t <= theta[off + 1] * (theta[off] - 1.0):  # along the trajectory
+        return tvlqr_command(theta, off, t, x)
     num, den = energy_swingup_terms(theta, x, trig)
     return -num / den
 
@@ -168,6 +174,25 @@ def supervisor_ts_law(theta, t, x, trig, w, z, h):
     wr[int(theta[_IS])] *= r
     wr[int(theta[_IC])] *= r
     return _saturate(theta, ts_law(theta[_ITRACK:], t, _turns_removed(x), trig, wr, z[3:], h))
+
+
+def _trajectory_tracker(plant, u_max, P, trajectory, cost, cost_name, durations, knots,
+                        tracker_Q, tracker_R, table_dt, cache):
+    """The trajectory (loaded, checked, or optimised) and its tracker table."""
+    if trajectory is None:
+        traj = optimize_swingup(plant, u_max, cost=cost,
+                                cost_name=cost_name or ("effort" if cost is None else "custom"),
+                                durations=durations, knots=knots, cache=cache)
+    elif isinstance(trajectory, SwingUpTrajectory):
+        traj = trajectory
+        if traj.params != plant.params or traj.u_max != u_max:
+            raise PendubotError("the swing-up trajectory was designed for another plant or "
+                                f"torque limit ({traj.u_max:g} N m; the design: {u_max:g} N m)")
+    else:
+        traj = SwingUpTrajectory.load(trajectory, params=plant.params, u_max=u_max)
+    R = require_positive("tracker_R", tracker_R)
+    return traj, tvlqr_tables(plant, traj, P, Q=tracker_Q, R=R,
+                              table_dt=require_positive("table_dt", table_dt))
 
 
 def _balance_gain(plant: Pendubot, Q, R: float) -> tuple[np.ndarray, np.ndarray]:
@@ -252,6 +277,15 @@ class SwingUpSupervisor(ControllerDesign):
     reference : Exosystem
         The reference: with a tracker, the tracker's (taken from it); without, recorded as
         ``y_ref`` only.
+    trajectory : SwingUpTrajectory or None
+        With a trajectory swing-up, the optimised trajectory followed from ``t = 0``
+        (:mod:`pendubot.control.trajopt`); the energy law then only takes over if the arm is
+        not caught by the trajectory's end.
+    table : ndarray, shape (n, 9), or None
+        The trajectory's tracker (:func:`~pendubot.control.trajopt.tvlqr_tables`), rows at
+        the steps of ``table_dt`` [s].
+    table_dt : float
+        Its row spacing [s].
     """
 
     NAME: ClassVar[str] = "swingup"
@@ -259,6 +293,8 @@ class SwingUpSupervisor(ControllerDesign):
     #: ``then`` -> (the law, the design class it hands over to); "balance": none.
     THEN: ClassVar[dict] = {"balance": (supervisor_law, None),
                             "ts": (supervisor_ts_law, TSFuzzyRegulator)}
+    #: The swing-up laws :meth:`design` builds by name.
+    SWINGUPS: ClassVar[tuple[str, ...]] = ("energy", "trajopt")
 
     swingup: EnergySwingUp
     K: np.ndarray
@@ -270,6 +306,9 @@ class SwingUpSupervisor(ControllerDesign):
     hold: float = 1.0
     ramp_time: float = 3.0
     reference: Exosystem = field(default_factory=Exosystem.sine)
+    trajectory: SwingUpTrajectory | None = None
+    table: np.ndarray | None = None
+    table_dt: float = 1e-3
 
     @property
     def then(self) -> str:
@@ -301,6 +340,16 @@ class SwingUpSupervisor(ControllerDesign):
         object.__setattr__(self, "u_max", require_positive("u_max", self.u_max))
         object.__setattr__(self, "hold", require_positive("hold", self.hold))
         object.__setattr__(self, "ramp_time", require_positive("ramp_time", self.ramp_time))
+        if (self.trajectory is None) != (self.table is None):
+            raise PendubotError("a trajectory swing-up needs both its trajectory and its "
+                                "tracker table")
+        if self.table is not None:
+            table = np.ascontiguousarray(self.table, dtype=float)
+            if table.ndim != 2 or table.shape[1] != 9 or table.shape[0] < 2 or not np.all(
+                    np.isfinite(table)):
+                raise PendubotError("the tracker table must be a finite (n >= 2, 9) array")
+            object.__setattr__(self, "table", table)
+            object.__setattr__(self, "table_dt", require_positive("table_dt", self.table_dt))
         if self.tracker is not None:
             kinds = {c for _, c in self.THEN.values() if c is not None}
             if type(self.tracker) not in kinds:
@@ -312,9 +361,12 @@ class SwingUpSupervisor(ControllerDesign):
     @checked_options
     def design(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
                u_max: float = DEFAULT_TORQUE_LIMIT, Q=None, R: float = 1.0,
-               hysteresis: float = 2.0, swingup: EnergySwingUp | None = None,
+               hysteresis: float = 2.0, swingup: str | EnergySwingUp = "energy",
                margin: float = 1.0, then: str = "balance", hold: float = 1.0,
-               ramp_time: float = 3.0) -> "SwingUpSupervisor":
+               ramp_time: float = 3.0, trajectory: SwingUpTrajectory | str | None = None,
+               cost=None, cost_name: str | None = None, durations=(2.0,), knots: int = 81,
+               tracker_Q=TRACKER_Q, tracker_R: float = TRACKER_R,
+               table_dt: float = 1e-3, cache: Any = True) -> "SwingUpSupervisor":
         """Design for ``plant`` (Table 1 when None).
 
         Parameters
@@ -328,8 +380,22 @@ class SwingUpSupervisor(ControllerDesign):
             LQR weights (default ``Q = diag(BALANCE_Q)``, ``R = 1``).
         hysteresis : float
             ``rho_out = hysteresis * rho_in`` (> 1).
-        swingup : EnergySwingUp, optional
-            Default :meth:`EnergySwingUp.design` for ``plant`` with :data:`SWINGUP_GAINS`.
+        swingup : {"energy", "trajopt"} or EnergySwingUp
+            ``"energy"``: the energy law of :meth:`EnergySwingUp.design` for ``plant`` with
+            :data:`SWINGUP_GAINS` (or the design given); ``"trajopt"``: first an optimised
+            trajectory with its time-varying LQR (:mod:`pendubot.control.trajopt`), the
+            energy law only if the arm is not caught by the trajectory's end.
+        trajectory : SwingUpTrajectory or path, optional
+            With ``"trajopt"``: the trajectory to follow (a file of
+            :meth:`SwingUpTrajectory.save`, refused if designed for another plant or
+            ``u_max``); designed by :func:`~pendubot.control.trajopt.optimize_swingup` when
+            None.
+        cost, cost_name, durations, knots, cache
+            With ``"trajopt"`` and no ``trajectory``: the options of
+            :func:`~pendubot.control.trajopt.optimize_swingup` (``cost`` None: its effort
+            cost).
+        tracker_Q, tracker_R, table_dt
+            The trajectory's tracker (:func:`~pendubot.control.trajopt.tvlqr_tables`).
         margin : float
             ``rho_in = margin * attraction_level(...)`` (in ``(0, 1]``): the catch region
             inside the estimate.
@@ -362,9 +428,19 @@ class SwingUpSupervisor(ControllerDesign):
         tracker_cls = cls.THEN[then][1]
         tracker = None if tracker_cls is None else tracker_cls.paper(plant, reference)
         rho_in = margin * level
-        if swingup is None:
+        traj = table = None
+        if isinstance(swingup, str):
+            if swingup not in cls.SWINGUPS:
+                raise PendubotError(f"swingup must be one of {', '.join(cls.SWINGUPS)} (or an "
+                                    f"EnergySwingUp), got {swingup!r}")
+            if swingup == "trajopt":
+                traj, table = _trajectory_tracker(plant, u_max, P, trajectory, cost,
+                                                  cost_name, durations, knots, tracker_Q,
+                                                  tracker_R, table_dt, cache)
+            elif trajectory is not None:
+                raise PendubotError("a trajectory is followed only by swingup='trajopt'")
             swingup = EnergySwingUp.design(plant, **SWINGUP_GAINS)
-        return cls(swingup=swingup,
+        return cls(swingup=swingup, trajectory=traj, table=table, table_dt=table_dt,
                    K=K, P=P, rho_in=rho_in, rho_out=hysteresis * rho_in, u_max=u_max,
                    tracker=tracker, hold=hold, ramp_time=ramp_time, reference=reference)
 
@@ -380,18 +456,25 @@ class SwingUpSupervisor(ControllerDesign):
         ``rho_in``, ``rho_out``, ``u_max`` (35 in all); with a tracker then ``hold``,
         ``ramp_time``, the indices of ``w``'s sine and cosine modes, and the tracker's."""
         theta = np.concatenate([self.swingup.law_params(), self.K, self.P.ravel(),
-                                [self.rho_in, self.rho_out, self.u_max]])
-        if self.tracker is None:
-            return theta
-        from .exact import oscillator_modes
+                                [self.rho_in, self.rho_out, self.u_max, 0.0]])
+        if self.tracker is not None:
+            from .exact import oscillator_modes
 
-        i_s, i_c, _ = oscillator_modes(self.reference)
-        return np.concatenate([theta, [self.hold, self.ramp_time, i_s, i_c],
-                               self.tracker.law_params()])
+            i_s, i_c, _ = oscillator_modes(self.reference)
+            theta = np.concatenate([theta, [self.hold, self.ramp_time, i_s, i_c],
+                                    self.tracker.law_params()])
+        if self.table is not None:
+            theta[_ITRAJ] = theta.size
+            theta = np.concatenate([theta, [self.table.shape[0], self.table_dt],
+                                    self.table.ravel()])
+        return theta
 
     def describe(self) -> str:
         k = ", ".join(f"{v:.4g}" for v in self.K)
-        return (f"swing-up supervisor: energy swing-up (kE {self.swingup.kE:g}, kD "
+        traj = "" if self.trajectory is None else (
+            f"trajectory swing-up ({self.trajectory.duration:g} s, cost "
+            f"{self.trajectory.cost_name}) with time-varying LQR, then ")
+        return (f"swing-up supervisor: {traj}energy swing-up (kE {self.swingup.kE:g}, kD "
                 f"{self.swingup.kD:.4g}, kP {self.swingup.kP:g}, kV {self.swingup.kV:g}), "
                 f"LQR balance K = [{k}], catch at e'Pe < {self.rho_in:.4g}, release above "
                 f"{self.rho_out:.4g}, |u| <= {self.u_max:g} N m"

@@ -1,7 +1,8 @@
-"""Campaign outputs with their figures: Monte Carlo and the robustness benchmark.
+"""Campaign outputs with their figures: Monte Carlo and the robustness benchmarks.
 
-Thin layer over :mod:`pendubot.analysis.campaign` and :mod:`pendubot.analysis.robustness`
-that adds the figures (``histograms.png``, ``robustness_<name>.png``) and the tables.
+Thin layer over :mod:`pendubot.analysis.campaign`, :mod:`pendubot.analysis.robustness` and
+:mod:`pendubot.analysis.robustness_swingup` that adds the figures (``histograms.png``,
+``robustness_<name>.png``) and the tables.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ import numpy as np
 
 from ..analysis.campaign import RUN_COLUMNS, MonteCarloSpec, run_montecarlo
 from ..analysis.robustness import RobustnessResult, run_robustness
+from ..analysis.robustness_swingup import (SwingUpProtocol, SwingUpRobustnessResult,
+                                           run_swingup_robustness)
 from ..analysis.scenario import Scenario, SuccessCriteria
 from ..io import atomic_write_text, check_out_dir, result_dir, write_json
 from ..plots.campaign import save_histograms
@@ -24,7 +27,8 @@ from ..plots.figures import save_figure
 from ..plots.robustness import robustness_figure, scores_figure
 from ..progress import Progress, as_progress
 
-__all__ = ["montecarlo", "robustness", "robustness_markdown", "run_robustness_all"]
+__all__ = ["montecarlo", "robustness", "robustness_markdown", "run_robustness_all",
+           "swingup_robustness"]
 
 
 def montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, *,
@@ -51,10 +55,12 @@ def _csv(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def robustness_markdown(results: Sequence[RobustnessResult]) -> str:
-    """A Markdown table of the scores, one column per controller."""
+def robustness_markdown(results: Sequence[RobustnessResult | SwingUpRobustnessResult]) -> str:
+    """A Markdown table of the scores, one column per controller (its ``label`` if it has
+    one: a swing-up result names its task)."""
     cats = list(results[0].scores)
-    head = "| category | " + " | ".join(r.controller for r in results) + " |"
+    head = "| category | " + " | ".join(getattr(r, "label", r.controller)
+                                         for r in results) + " |"
     sep = "|---|" + "---:|" * len(results)
     lines = [head, sep]
     for c in cats:
@@ -102,4 +108,43 @@ def run_robustness_all(controllers: Sequence[str], scenario: Scenario,
             results.append(run_robustness(c, scenario=scenario, criteria=criteria, seed=seed,
                                           **options))
             bar.update(1)
+    return results
+
+
+#: The best published score of their swing-up robustness benchmark (the shared README).
+PUBLISHED_BEST = "best published robustness score: 0.913 (v2, their simulator)"
+
+
+def swingup_robustness(controllers: Sequence[str], tasks: Sequence[str],
+                       out: str | os.PathLike, *, options: dict | None = None,
+                       protocol: SwingUpProtocol | None = None, seed: int = 0,
+                       progress: Progress | bool | None = None,
+                       force: bool = False) -> list[SwingUpRobustnessResult]:
+    """:func:`pendubot.analysis.robustness_swingup.run_swingup_robustness` for each controller
+    on each task, written atomically into ``out`` as the tracking benchmark's set:
+    ``robustness.csv`` (every run), ``robustness_levels.csv`` (every level: runs, successes,
+    passed), ``robustness.json`` (scores and settings), ``robustness.md`` (the score table);
+    no figures.  ``options`` go to every controller; ``force`` and ``progress`` as in
+    :func:`robustness`."""
+    check_out_dir(out, "robustness", force=force)  # before the runs
+    progress = as_progress(progress)
+    pairs = [(c, t) for c in controllers for t in tasks]
+    results = []
+    with progress.bar(len(pairs), "robustness --task swingup", unit="run set") as bar:
+        for c, t in pairs:
+            bar.set_postfix_str(f"{c} on {t}")
+            results.append(run_swingup_robustness(c, t, options=options, protocol=protocol,
+                                                  seed=seed))
+            bar.update(1)
+    rows = [{"controller": r.controller, "task": r.task.name, **row}
+            for r in results for row in r.table()]
+    levels = [{"controller": r.controller, "task": r.task.name, **row}
+              for r in results for row in r.levels()]
+    with result_dir(out, "robustness", force=force) as stage:
+        atomic_write_text(stage / "robustness.csv", _csv(rows))
+        atomic_write_text(stage / "robustness_levels.csv", _csv(levels))
+        write_json(stage / "robustness.json", {"task": "swingup",
+                                               "results": [r.to_dict() for r in results]})
+        atomic_write_text(stage / "robustness.md",
+                          robustness_markdown(results) + f"\n\n{PUBLISHED_BEST}\n")
     return results

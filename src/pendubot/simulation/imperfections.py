@@ -24,7 +24,10 @@ of :func:`pendubot.simulation.kernel.loop_body` does:
 **Actuator and plant** (every step): the torque applied over ``[t_k, t_{k+1})`` is::
 
     u_d   = u(t_k - T_d)             pure delay T_d = n_d dt (a ring buffer; 0 before T_d)
-    u_s   = clip(u_d, -tau_max, tau_max)          saturation
+    u_s   = clip(u_d, -tau_max, tau_max)          saturation; or, with a torque
+            responsiveness k != 1, u_s = clip(r + k (u_d - r), -tau_max, tau_max), r <- u_s
+            (r the previous step's u_s, 0 at the start: the motor's torque moves the
+            fraction k of the way to the command per step, overshooting for k > 1)
     s'    = (u_s - s) / T                          first-order lag, s(0) = 0, exactly:
     s_{k+1} = u_s + a (s_k - u_s),  a = exp(-dt / T);  over the step its mean is
     tau_m = u_s + (s_k - u_s) (T / dt) (1 - a)     (-> u_s as T -> 0)
@@ -61,6 +64,7 @@ whenever any measurement noise is on; the torque stream gives one per step when
     12, 13 IMP_VISCOUS1, 2      N m s/rad   0
     14, 15 IMP_COULOMB1, 2      N m         0
     16     IMP_FRICTION_EPS     rad/s       (smoothing velocity of tanh)
+    17     IMP_RESPONSIVENESS   1           1      (the torque responsiveness k)
 """
 
 from __future__ import annotations
@@ -94,6 +98,7 @@ __all__ = [
     "IMP_COULOMB1",
     "IMP_COULOMB2",
     "IMP_FRICTION_EPS",
+    "IMP_RESPONSIVENESS",
     "STREAM_MEASUREMENT",
     "STREAM_TORQUE",
     "rng_state",
@@ -119,7 +124,8 @@ IMP_VISCOUS2 = 13
 IMP_COULOMB1 = 14
 IMP_COULOMB2 = 15
 IMP_FRICTION_EPS = 16
-N_IMP = 17
+IMP_RESPONSIVENESS = 17
+N_IMP = 18
 
 #: Rows of the per-run generator state array of shape (2, 4), uint64.
 STREAM_MEASUREMENT = 0
@@ -257,6 +263,12 @@ class Imperfections:
         Coulomb friction levels ``F_c,i`` [N m].
     friction_smoothing : float
         ``eps`` of ``tanh(dq / eps)`` [rad/s], > 0.
+    torque_responsiveness : float
+        ``k`` of the motor's response per step, ``u_s = clip(r + k (u_d - r))`` with ``r``
+        the previous step's torque (module docstring), ``0 < k <= 2``: 1 for none (the
+        command at once), below 1 sluggish, above 1 overshooting (2: an undamped
+        alternation about the command).  The torque responsiveness of the double_pendulum
+        project's robustness benchmark (:mod:`pendubot.analysis.robustness_swingup`).
     seed : int
         Seed (>= 0) of the noise generators.
     """
@@ -273,6 +285,7 @@ class Imperfections:
     viscous_friction: tuple[float, float] = (0.0, 0.0)
     coulomb_friction: tuple[float, float] = (0.0, 0.0)
     friction_smoothing: float = 0.01
+    torque_responsiveness: float = 1.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -292,6 +305,12 @@ class Imperfections:
         set_("torque_noise", _number("torque_noise", self.torque_noise))
         set_("friction_smoothing", _number("friction_smoothing", self.friction_smoothing,
                                            positive=True))
+        k = require_number("torque_responsiveness", self.torque_responsiveness, minimum=0.0,
+                           strict=True)
+        if k > 2.0:
+            raise PendubotError(f"torque_responsiveness must be in (0, 2] (above 2 the motor's "
+                                f"torque diverges from the command), got {show(k)}")
+        set_("torque_responsiveness", k)
         set_("seed", integer("seed", self.seed, minimum=0))
 
     @classmethod
@@ -384,6 +403,7 @@ class Imperfections:
         a[IMP_VISCOUS1], a[IMP_VISCOUS2] = self.viscous_friction
         a[IMP_COULOMB1], a[IMP_COULOMB2] = self.coulomb_friction
         a[IMP_FRICTION_EPS] = self.friction_smoothing
+        a[IMP_RESPONSIVENESS] = self.torque_responsiveness
         return a
 
     def rng_state(self) -> np.ndarray:

@@ -10,7 +10,8 @@ Each step ``k`` (``t_k = k dt``):
    measured angles: those of the plant's step when the measurement is exact), held until
    the next sample (zero-order hold);
    without imperfections ``x_m = x_k`` and ``h = dt``;
-2. the applied torque ``tau_k`` (after delay, saturation, actuator lag, torque noise, plus
+2. the applied torque ``tau_k`` (after delay, torque responsiveness and saturation, actuator
+   lag, torque noise, plus
    the disturbance pulses ``d(t_k)``; simply ``u + d(t_k)`` on the paper's ideal loop) is
    held over ``[t_k, t_{k+1})`` (the torque of row ``k`` of a trajectory);
 3. the plant (eq. (2), with joint friction if any) advances by one fixed step, explicit
@@ -223,8 +224,8 @@ def _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric):
 # ``xm`` (measured state), ``w`` (exosystem), ``z`` (law state), ``ring`` (delay line),
 # ``rng`` (generators) and ``acc`` (accumulators) it is everything a run carries from one
 # step to the next, so that a run advanced in pieces gives the bits of one uninterrupted run.
-S_Q1, S_Q2, S_V1, S_V2, S_U, S_UPREV, S_LAG, S_QP1, S_QP2, S_VH1, S_VH2 = range(11)
-N_S = 11
+S_Q1, S_Q2, S_V1, S_V2, S_U, S_UPREV, S_LAG, S_QP1, S_QP2, S_VH1, S_VH2, S_RESP = range(12)
+N_S = 12
 I_K, I_TO_SAMPLE, I_TO_REC, I_NREC, I_RING, I_STATUS, I_KDIV, I_PENDING = range(8)
 N_I = 8
 #: What :func:`loop_body` returns: the end step was reached, the run stopped diverged, or (a
@@ -316,6 +317,8 @@ def loop_body(law, p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_
     ring = borrowed(ring)
     # -- imperfections (module imperfections) --------------------------------------------
     lim = imp[_imp.IMP_TORQUE_LIMIT]
+    k_resp = imp[_imp.IMP_RESPONSIVENESS]
+    resp_on = k_resp != 1.0
     lag = imp[_imp.IMP_LAG]
     lag_on = lag > 0.0
     a_lag = 0.0
@@ -353,6 +356,7 @@ def loop_body(law, p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_
     u = S[S_U]
     u_prev = S[S_UPREV]
     s_lag = S[S_LAG]
+    s_resp = S[S_RESP]
     qp1 = S[S_QP1]
     qp2 = S[S_QP2]
     vh1 = S[S_VH1]
@@ -431,7 +435,8 @@ def loop_body(law, p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_
                 to_sample = m
                 u = law(theta, t, xm, trig_m, w, z, h)
         to_sample -= 1
-        # actuator: delay, saturation, lag, torque noise; then the disturbance pulses
+        # actuator: delay, responsiveness and saturation, lag, torque noise; then the
+        # disturbance pulses
         ud = u
         if nd > 0:
             ud = ring[i_ring]
@@ -439,7 +444,11 @@ def loop_body(law, p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_
             i_ring += 1
             if i_ring == nd:
                 i_ring = 0
-        ud = saturate(ud, lim)
+        if resp_on:
+            ud = saturate(s_resp + k_resp * (ud - s_resp), lim)
+            s_resp = ud
+        else:
+            ud = saturate(ud, lim)
         if lag_on:
             tm = ud + (s_lag - ud) * c_lag
             s_lag = ud + (s_lag - ud) * a_lag
@@ -494,6 +503,7 @@ def loop_body(law, p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_
     S[S_U] = u
     S[S_UPREV] = u_prev
     S[S_LAG] = s_lag
+    S[S_RESP] = s_resp
     S[S_QP1] = qp1
     S[S_QP2] = qp2
     S[S_VH1] = vh1

@@ -66,7 +66,7 @@ N_ROWS = 34
 #: Imperfection slots that a pack can take (anything else needs the general loop).
 _PACK_IMP_SLOTS = (_imp.IMP_TORQUE_LIMIT, _imp.IMP_FRICTION_EPS)
 #: ... and the values every other slot must have ("off").
-_IMP_OFF = {_imp.IMP_CTRL_STEPS: 1.0}
+_IMP_OFF = {_imp.IMP_CTRL_STEPS: 1.0, _imp.IMP_RESPONSIVENESS: 1.0}
 
 
 @kernel
