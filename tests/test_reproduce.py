@@ -395,10 +395,11 @@ def test_reproduce_beyond_the_paper_adds_its_sections_and_figures(tmp_path):
     path = reproduce(tmp_path, duration=0.4, dt=1e-3)
     text = path.read_text()
     for title in ("zero dynamics", "Controller comparison", "Robustness scores",
-                  "Which controller to pick"):
+                  "Which controller to pick", "From hanging to tracking"):
         assert title in text
     for name in CONTROLLERS.names("tracking"):  # every tracking controller side by side
         assert f"| {name} " in text or f" {name} |" in text
-    for name in ("internal_dynamics.png", "compare_nominal.png", "robustness_scores.png"):
+    for name in ("internal_dynamics.png", "compare_nominal.png", "robustness_scores.png",
+                 "hanging_modes.png", "hanging_phase.png", "hanging_tracking.png"):
         assert (tmp_path / name).stat().st_size > 0
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]

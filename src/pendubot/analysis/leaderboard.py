@@ -16,6 +16,7 @@ a 1-D ``U`` is the shoulder's, ``tau2 = 0``).  Row ``k`` is ``t_k``, ``x_k`` and
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 from importlib import resources
@@ -38,7 +39,8 @@ __all__ = [
     "velocity_cost", "score_v1", "score_v2", "LeaderboardScore", "score_trajectory",
     "read_trajectory", "write_trajectory", "score_file", "leaderboard_params",
     "leaderboard_plant", "trajectory_from_result", "LeaderboardRun", "run_task",
-    "trajectory_cost",
+    "trajectory_cost", "TRAJECTORY_DURATIONS", "trajectory_options", "best_trajectory_run",
+    "swingup_run", "shipped_trajectory",
 ]
 
 #: The two leaderboards (plant and score formula).
@@ -340,6 +342,107 @@ def score_v2(*, success: bool, swingup_time: float, energy: float, tau_cost: flo
 
 
 _SCORES = {"v1": score_v1, "v2": score_v2}
+
+
+#: Durations [s] a leaderboard trajectory design tries (:func:`trajectory_options`): around
+#: the best published swing-up times (1.15 s and 1.43 s, README "Published entries").
+TRAJECTORY_DURATIONS: tuple[float, ...] = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5)
+
+
+def trajectory_options(version: str, duration: float) -> dict:
+    """The options of a trajectory swing-up design
+    (:meth:`pendubot.control.SwingUpSupervisor.design` with ``swingup="trajopt"``) for the
+    ``version`` task: its torque limit, its score as the cost (:func:`trajectory_cost`), one
+    ``duration`` [s]."""
+    version = _version(version)
+    return {"swingup": "trajopt", "u_max": TASK_TORQUE_LIMIT,
+            "cost": trajectory_cost(version), "cost_name": f"leaderboard-{version}",
+            "durations": (float(duration),)}
+
+
+def swingup_run(version: str, controller: str = "swingup", swingup: str | None = None, *,
+                progress=None):
+    """``controller`` designed on the ``version`` plant (reference ``y_ref = 0``) and run in
+    its task: what ``pendubot leaderboard --controller NAME [--swingup LAW]`` runs.  With
+    ``swingup="trajopt"`` the trajectory is designed for this task
+    (:func:`best_trajectory_run`); otherwise the controller keeps its defaults.
+
+    Returns
+    -------
+    (design, LeaderboardRun)
+    """
+    from ..control import make_controller
+    from ..reference import Exosystem
+
+    if swingup == "trajopt":
+        if controller != "swingup":
+            raise PendubotError(f"a trajectory swing-up is a law of the swingup controller, "
+                                f"not of {controller}")
+        with shipped_trajectory(version) as path:
+            if path is None:
+                return best_trajectory_run(version, progress=progress)
+            from ..control import SwingUpSupervisor
+
+            design = SwingUpSupervisor.design(
+                leaderboard_plant(version), Exosystem.sine(amplitude=0.0), swingup="trajopt",
+                u_max=TASK_TORQUE_LIMIT, trajectory=path)
+        return design, run_task(design, version)
+    options = {} if swingup is None else {"swingup": swingup}
+    design = make_controller(controller, leaderboard_plant(version),
+                             Exosystem.sine(amplitude=0.0), **options)
+    return design, run_task(design, version)
+
+
+@contextlib.contextmanager
+def shipped_trajectory(version: str):
+    """The path of the trajectory shipped for the ``version`` task
+    (``pendubot/analysis/data/leaderboard_trajectory_{version}.npz``, the design of
+    :func:`best_trajectory_run`, written by ``benchmarks/bench_leaderboard.py --write``), or
+    None when the package has none; a context manager (the package may be zipped)."""
+    name = f"leaderboard_trajectory_{_version(version)}.npz"
+    res = resources.files(__package__) / "data" / name
+    if not res.is_file():
+        yield None
+        return
+    with resources.as_file(res) as path:
+        yield path
+
+
+def best_trajectory_run(version: str, durations=TRAJECTORY_DURATIONS, *, progress=None):
+    """The trajectory swing-up of the best score in the ``version`` task: one design per
+    duration (:func:`trajectory_options`; each optimised once, then from the cache), each run
+    with :func:`run_task`, the best kept.  The trajectory's cost only approximates the score
+    (the collocation's dynamics, the tracker's corrections), so the durations are ranked by
+    the score of their run in the task itself, on the nominal plant, as a leaderboard entry
+    is chosen.
+
+    Returns
+    -------
+    (design, LeaderboardRun)
+    """
+    from ..control import SwingUpSupervisor
+    from ..reference import Exosystem
+
+    plant = leaderboard_plant(version)
+    best = None
+    for d in durations:
+        if progress is not None:
+            progress.note(f"{version}: trajectory swing-up of {d:g} s (optimised once, then "
+                          f"cached)")
+        try:
+            design = SwingUpSupervisor.design(plant, Exosystem.sine(amplitude=0.0),
+                                              **trajectory_options(version, d))
+        except PendubotError as exc:  # this duration did not converge: the others may
+            if progress is not None:
+                progress.note(f"{version}: {d:g} s skipped ({exc})")
+            continue
+        run = run_task(design, version)
+        if best is None or run.score.score > best[1].score.score:
+            best = (design, run)
+    if best is None:
+        raise PendubotError(f"no trajectory swing-up found for the {version} task in "
+                            f"{', '.join(f'{d:g}' for d in durations)} s")
+    return best
 
 
 def trajectory_cost(version: str):

@@ -53,6 +53,10 @@ def _add_leaderboard(lb: argparse.ArgumentParser) -> None:
                            f"with this controller ({', '.join(CONTROLLERS)}, "
                            "path/to/file.py:NAME, package.module:NAME), designed on the "
                            "leaderboard plant")
+    lb.add_argument("--swingup", choices=["energy", "trajopt"], default=None,
+                    help="with --controller swingup: its swing-up law (trajopt: the trajectory "
+                         "is optimised for this leaderboard's score, its torque limit and "
+                         "durations of 1.0-1.5 s, once, then taken from the cache)")
     lb.add_argument("--out", type=Path, default=None, metavar="DIR",
                     help=f"with --controller: write {TRAJECTORY_FILE} and {SCORE_FILE} here")
     lb.add_argument("--json", action="store_true",
@@ -73,10 +77,8 @@ def _table(title: str, values: dict) -> str:
 def _cmd_leaderboard(args: argparse.Namespace, argv: Sequence[str], progress: Any) -> int:
     from .. import __version__
     from ..analysis import leaderboard as lb
-    from ..control import make_controller
     from ..errors import PendubotError
     from ..io import prepare_out_dir, result_dir, write_json
-    from ..reference import Exosystem
 
     if args.score is not None:
         if args.out is not None:
@@ -87,15 +89,19 @@ def _cmd_leaderboard(args: argparse.Namespace, argv: Sequence[str], progress: An
         return 0
     if args.out is None:
         raise PendubotError("--controller needs --out DIR for the trajectory and the score")
-    design = make_controller(args.controller, lb.leaderboard_plant(args.version),
-                             Exosystem.sine(amplitude=0.0))
+    if args.swingup is not None and args.controller != "swingup":
+        raise PendubotError(f"--swingup chooses the swing-up law of --controller swingup, "
+                            f"not of {args.controller}")
     prepare_out_dir(args.out)
-    run = lb.run_task(design, args.version)
+    design, run = lb.swingup_run(args.version, args.controller, args.swingup,
+                                 progress=progress)
     values = run.score.to_dict()
     record = {
         **values,
         "version": args.version,
         "controller": args.controller,
+        "swingup": args.swingup,
+        "design": design.describe(),
         "status": run.result.status,
         "diverged_at": run.result.diverged_at,
         "task": {"method": lb.TASK_METHOD, "dt": lb.TASK_DT, "duration": lb.TASK_DURATION,

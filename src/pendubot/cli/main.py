@@ -176,9 +176,13 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
                         "omitted)")
     g.add_argument("--phi", type=float, default=None, metavar="W",
                    help="boundary-layer width of sat/tanh switching [1/s]")
-    g.add_argument("--swingup", choices=["energy"], default=None,
+    g.add_argument("--swingup", choices=["energy", "trajopt"], default=None,
                    help="swing-up law of --controller swingup (energy: Fantoni, Lozano and "
-                        "Spong 2000; the only one built so far)")
+                        "Spong 2000, the default; trajopt: an optimised trajectory with a "
+                        "time-varying LQR, designed once and kept in the cache)")
+    g.add_argument("--trajectory", type=Path, default=None, metavar="FILE.npz",
+                   help="with --swingup trajopt: follow this saved trajectory (refused if "
+                        "designed for another plant or torque limit)")
     g.add_argument("--then", default=None, metavar="NAME",
                    help="what --controller swingup does once balanced: balance (default) or "
                         "ts (hand over to the TS regulator, its reference's amplitude ramped "
@@ -336,12 +340,16 @@ def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
     from ..control import CONTROLLERS
 
     options = {k: v for k, v in (("switching", args.switching), ("phi", args.phi),
-                                 ("then", args.then)) if v is not None}
+                                 ("then", args.then), ("swingup", args.swingup),
+                                 ("trajectory", None if args.trajectory is None else str(args.trajectory)))
+               if v is not None}
     spec = CONTROLLERS.get(args.controller)
     if args.swingup is not None and (spec is None or spec.task != "swingup"):
         raise PendubotError(f"--swingup chooses the swing-up law of a swing-up controller "
                             f"({', '.join(CONTROLLERS.names('swingup'))}), not of "
                             f"{args.controller}")
+    if args.trajectory is not None and args.swingup != "trajopt":
+        raise PendubotError("--trajectory is followed by --swingup trajopt; add it")
     if args.phi is not None:
         param = None if spec is None else inspect.signature(spec.build).parameters.get(
             "switching")

@@ -364,7 +364,7 @@ class SwingUpSupervisor(ControllerDesign):
                hysteresis: float = 2.0, swingup: str | EnergySwingUp = "energy",
                margin: float = 1.0, then: str = "balance", hold: float = 1.0,
                ramp_time: float = 3.0, trajectory: SwingUpTrajectory | str | None = None,
-               cost=None, cost_name: str | None = None, durations=(2.0,), knots: int = 81,
+               cost=None, cost_name: str | None = None, durations=(1.5,), knots: int = 81,
                tracker_Q=TRACKER_Q, tracker_R: float = TRACKER_R,
                table_dt: float = 1e-3, cache: Any = True) -> "SwingUpSupervisor":
         """Design for ``plant`` (Table 1 when None).

@@ -56,6 +56,8 @@ TRACKER_R = 1.0
 #: File format tag of :meth:`SwingUpTrajectory.save`.
 FORMAT = "pendubot-swingup-trajectory-1"
 _HALF_PI = 0.5 * math.pi
+#: Largest collocation defect of an accepted trajectory (a state residual: rad, rad/s).
+DEFECT_TOL = 1e-5
 _SMOOTH = 1e-3  # epsilon of the smooth |.| = sqrt(. ^2 + eps^2) in the criteria
 _UP = np.array([_HALF_PI, 0.0, 0.0, 0.0])
 _HANGING = np.array([-_HALF_PI, 0.0, 0.0, 0.0])
@@ -136,30 +138,39 @@ def _criteria(X: np.ndarray, U: np.ndarray, s: float, h: float, params: Pendubot
     return c, g
 
 
-def _solve(plant: Pendubot, cost: Callable, u_max: float, duration: float, knots: int,
-           X0: np.ndarray, U0: np.ndarray, x_start: np.ndarray, max_iter: int):
-    """One SLSQP solve of the collocation problem (module docstring)."""
-    from scipy.optimize import minimize
-    from threadpoolctl import threadpool_limits
+@dataclass(frozen=True, eq=False)
+class _Collocation:
+    """The collocation problem (module docstring) on ``z = [x_0 .. x_{N-1}, u_0 .. u_{N-1},
+    s]`` (``s`` bounds ``|u_k|``: the max-torque criterion), with its analytic gradients."""
 
-    n, h = knots, duration / (knots - 1)
-    nx = 4 * n
-    nz = nx + n + 1
+    plant: Pendubot
+    cost: Callable
+    knots: int
+    h: float
+    x_start: np.ndarray
 
-    def split(z):
-        return z[:nx].reshape(n, 4), z[nx:nx + n], z[-1]
+    @property
+    def nz(self) -> int:
+        return 5 * self.knots + 1
 
-    def objective(z):
-        X, U, s = split(z)
-        c, g = _criteria(X, U, s, h, plant.params)
-        f0 = cost(c)
-        grad = np.zeros(nz)
-        for name in CRITERIA:  # d cost / d c_i by central differences of the cost formula
+    def split(self, z):
+        n = self.knots
+        return z[:4 * n].reshape(n, 4), z[4 * n:5 * n], z[-1]
+
+    def objective(self, z):
+        """The cost and its gradient (the criteria's analytic gradients, ``d cost / d c_i``
+        by central differences of the cost formula)."""
+        n, nx = self.knots, 4 * self.knots
+        X, U, s = self.split(z)
+        c, g = _criteria(X, U, s, self.h, self.plant.params)
+        f0 = self.cost(c)
+        grad = np.zeros(self.nz)
+        for name in CRITERIA:
             step = 1e-6 * max(1.0, abs(c[name]))
             hi, lo = dict(c), dict(c)
             hi[name] += step
             lo[name] -= step
-            d = (cost(hi) - cost(lo)) / (2 * step)
+            d = (self.cost(hi) - self.cost(lo)) / (2 * step)
             if d != 0.0:
                 gx, gu, gs = g[name]
                 grad[:nx] += d * gx.ravel()
@@ -167,16 +178,20 @@ def _solve(plant: Pendubot, cost: Callable, u_max: float, duration: float, knots
                 grad[-1] += d * gs
         return f0, grad
 
-    def defects(z):
-        X, U, _ = split(z)
-        F = _knot_dynamics(plant, X, U)
-        d = X[1:] - X[:-1] - 0.5 * h * (F[1:] + F[:-1])
-        return np.concatenate([d.ravel(), X[0] - x_start, X[-1] - _UP])
+    def defects(self, z):
+        """The trapezoidal defects (N-1, 4) flattened, then ``x_0 - x_start`` and
+        ``x_{N-1} - upright``."""
+        X, U, _ = self.split(z)
+        F = _knot_dynamics(self.plant, X, U)
+        d = X[1:] - X[:-1] - 0.5 * self.h * (F[1:] + F[:-1])
+        return np.concatenate([d.ravel(), X[0] - self.x_start, X[-1] - _UP])
 
-    def defects_jac(z):
-        X, U, _ = split(z)
-        A, B = _knot_jacobians(plant, X, U)
-        J = np.zeros((4 * (n - 1) + 8, nz))
+    def defects_jac(self, z):
+        """Jacobian of :meth:`defects`, shape (4 (N-1) + 8, nz)."""
+        n, nx, h = self.knots, 4 * self.knots, self.h
+        X, U, _ = self.split(z)
+        A, B = _knot_jacobians(self.plant, X, U)
+        J = np.zeros((4 * (n - 1) + 8, self.nz))
         eye = np.eye(4)
         for k in range(n - 1):
             r = slice(4 * k, 4 * k + 4)
@@ -189,6 +204,18 @@ def _solve(plant: Pendubot, cost: Callable, u_max: float, duration: float, knots
         J[m + 4:m + 8, nx - 4:nx] = eye
         return J
 
+
+def _solve(plant: Pendubot, cost: Callable, u_max: float, duration: float, knots: int,
+           X0: np.ndarray, U0: np.ndarray, x_start: np.ndarray, max_iter: int):
+    """One SLSQP solve of the collocation problem (module docstring)."""
+    from scipy.optimize import minimize
+    from threadpoolctl import threadpool_limits
+
+    n = knots
+    nx = 4 * n
+    prob = _Collocation(plant, cost, knots, duration / (knots - 1), x_start)
+    nz, defects, defects_jac, objective, split = (prob.nz, prob.defects, prob.defects_jac,
+                                                  prob.objective, prob.split)
     G = np.zeros((2 * n, nz))  # s - u_k >= 0 and s + u_k >= 0
     G[:n, nx:nx + n] = -np.eye(n)
     G[n:, nx:nx + n] = np.eye(n)
@@ -337,7 +364,7 @@ def default_cache_dir() -> Path:
 
 def optimize_swingup(plant: Pendubot, u_max: float, *, cost: Callable | None = None,
                      cost_name: str = "effort", durations=(2.0, 2.5, 3.0), knots: int = 81,
-                     x_start=_HANGING, max_iter: int = 400,
+                     x_start=_HANGING, max_iter: int = 1500,
                      cache: str | Path | None | bool = True) -> SwingUpTrajectory:
     """The best swing-up over ``durations`` (module docstring).
 
@@ -386,7 +413,7 @@ def optimize_swingup(plant: Pendubot, u_max: float, *, cost: Callable | None = N
         X0, U0 = _guess(plant, duration, knots, x_start)
         X, U, f, defect, _ = _solve(plant, cost, u_max, duration, knots, X0, U0, x_start,
                                     max_iter)
-        if defect < 1e-6 and np.max(np.abs(U)) <= u_max * (1 + 1e-9):
+        if defect < DEFECT_TOL and np.max(np.abs(U)) <= u_max * (1 + 1e-9):
             if best is None or f < best.cost:
                 best = SwingUpTrajectory(np.linspace(0.0, duration, knots), X, U,
                                          plant.params, u_max, cost_name, f, defect)

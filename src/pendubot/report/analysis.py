@@ -11,7 +11,7 @@ from ..model import Pendubot, PendubotParams
 from ..plots.compare import internal_dynamics_figure
 from ..plots.figures import save_figure
 from ..simulation import simulate, step_count
-from .reproduce import ReportSection
+from .sections import ReportSection
 
 __all__ = ["analyze", "analysis_section"]
 

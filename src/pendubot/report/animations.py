@@ -8,7 +8,7 @@ from typing import Mapping
 
 from ..animation import animate
 from ..simulation.result import Result
-from .reproduce import ReportSection
+from .sections import ReportSection
 
 __all__ = ["animation_section", "GIF_SECONDS", "GIF_FPS", "GIF_DPI"]
 

@@ -1,8 +1,9 @@
 """The sections of the ``reproduce`` report that go beyond the paper.
 
 The internal dynamics of ``q2``, every controller compared on the same scenarios, a short
-animated GIF of each controller's run, their robustness scores side by side, and which
-controller to pick (``docs/report.md``).
+animated GIF of each controller's run, their robustness scores side by side, which
+controller to pick, and the experiment from hanging with the double_pendulum leaderboards
+(``docs/report.md``).
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from .analysis import analysis_section
 from .animations import animation_section
 from .campaigns import robustness_markdown, run_robustness_all
 from .compare import comparison_section
-from .reproduce import ReportSection
+from .hanging import hanging_to_tracking
+from .sections import ReportSection
 
 __all__ = ["beyond_sections", "robustness_section"]
 
@@ -76,8 +78,10 @@ def _pick(cmp, results) -> ReportSection:
 
 def beyond_sections(*, duration: float = 20.0, dt: float = 5e-5, seed: int = 0,
                     progress: Progress | bool | None = None) -> list[ReportSection]:
-    """All five sections, on the scenario ``duration`` / ``dt`` of the paper's reference;
-    ``progress`` reports each (:func:`pendubot.progress.as_progress`; silent by default)."""
+    """All six sections: the first five on the scenario ``duration`` / ``dt`` of the paper's
+    reference, the experiment from hanging on its own settings
+    (:data:`pendubot.report.hanging.EXPERIMENT`); ``progress`` reports each
+    (:func:`pendubot.progress.as_progress`; silent by default)."""
     progress = as_progress(progress)
     scenario = Scenario(duration=duration, dt=dt)
     criteria = SuccessCriteria()
@@ -87,5 +91,6 @@ def beyond_sections(*, duration: float = 20.0, dt: float = 5e-5, seed: int = 0,
     progress.note("reproduce: an animation of each controller")
     moving = animation_section({c: cmp.results["nominal", c] for c in cmp.controllers})
     progress.note("reproduce: internal dynamics of the paper's sliding mode")
-    return [analysis_section(duration=duration, dt=dt), comparison_section(cmp), moving,
-            robustness_section(results, scenario, criteria), _pick(cmp, results)]
+    sections = [analysis_section(duration=duration, dt=dt), comparison_section(cmp), moving,
+                robustness_section(results, scenario, criteria), _pick(cmp, results)]
+    return sections + [hanging_to_tracking(progress)]

@@ -12,7 +12,7 @@ from ..io import atomic_write_text, check_out_dir, result_dir, write_json
 from ..plots.compare import comparison_figure
 from ..plots.figures import save_figure
 from ..progress import as_progress
-from .reproduce import ReportSection, format_metric
+from .sections import ReportSection, format_metric
 
 __all__ = ["comparison_markdown", "comparison_section", "write_comparison", "compare",
            "check_animation"]

@@ -26,6 +26,7 @@ from ..model import Pendubot
 from ..plots import figures as _fig
 from ..progress import Progress, as_progress
 from ..simulation import DEFAULTS, Disturbance, Result, simulate
+from .sections import FIGURE_FILES, ReportSection, format_metric
 
 __all__ = [
     "ReportSection",
@@ -46,59 +47,7 @@ RUN_KEYS = ("ts_nominal", "smc_nominal", "ts_disturbed", "smc_disturbed")
 PAPER_MEAN_ABS_ERROR = {"ts": 0.13, "smc": 0.02}
 #: Where extra sections go in report.md (see :func:`render_report`).
 EXTRA_SECTIONS_MARKER = "<!-- pendubot: extra sections (render_report(extra_sections=...)) -->"
-#: Figure files written by :func:`reproduce`, with their captions.
-FIGURE_FILES = {
-    "fig2.png": "Fig. 2: membership functions of the TS regulator over q1",
-    "fig5.png": "Fig. 5: tracking of y_ref by q2, (a) TS, (b) SM",
-    "fig6.png": "Fig. 6: tracking error q2 - y_ref, (a) TS, (b) SM",
-    "fig7.png": "Fig. 7: control signal u(t), (a) TS, (b) SM",
-    "fig8.png": "Fig. 8: q2 tracking with the torque pulses, (a) TS, (b) SM",
-    "fig_q1.png": "q1 and the absolute angle q1 + q2 of link 2 (not in the paper)",
-}
 _CONTROLLER_NAMES = {"ts": "TS fuzzy", "smc": "sliding mode"}
-
-
-@dataclass(frozen=True)
-class ReportSection:
-    """A Markdown section appended to the report.
-
-    Attributes
-    ----------
-    title : str
-        Heading (rendered as ``## title``).
-    body : str
-        Markdown text; refer to figures by their file names (relative links).
-    figures : tuple of (str, Figure)
-        Figures written beside ``report.md`` under the given ``.png`` file names.
-    files : tuple of (str, bytes)
-        Other files written beside ``report.md`` as they are (e.g. animated GIFs), under
-        plain file names that are not ``.png``.
-    """
-
-    title: str
-    body: str
-    figures: tuple[tuple[str, Figure], ...] = ()
-    files: tuple[tuple[str, bytes], ...] = ()
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.title, str) or not self.title.strip():
-            raise PendubotError("a report section needs a non-empty title")
-        if not isinstance(self.body, str):
-            raise PendubotError("a report section's body must be a string")
-        for name, fig in self.figures:
-            if (not isinstance(name, str) or not name.endswith(".png") or os.sep in name
-                    or name.startswith(".") or name in FIGURE_FILES):
-                raise PendubotError(f"report figure name {name!r} must be a new plain "
-                                    "'<name>.png' file name")
-            if not isinstance(fig, Figure):
-                raise PendubotError(f"report figure {name!r} is not a matplotlib Figure")
-        for name, data in self.files:
-            if (not isinstance(name, str) or os.sep in name or name.startswith(".")
-                    or "." not in name or name.endswith((".png", ".md", ".json"))):
-                raise PendubotError(f"report file name {name!r} must be a plain file name "
-                                    "with a suffix other than .png, .md and .json")
-            if not isinstance(data, bytes):
-                raise PendubotError(f"report file {name!r} must be given as bytes")
 
 
 @dataclass(frozen=True, eq=False)
@@ -193,18 +142,6 @@ def build_figures(runs: Mapping[str, Run], ts: TSFuzzyRegulator) -> dict[str, Fi
 
 
 # -- the report ------------------------------------------------------------------------------
-def format_metric(v, digits: int = 4) -> str:
-    """A metric for a table: ``digits`` significant digits, ``-`` for None, ``n/a`` for NaN."""
-    if v is None:
-        return "-"
-    if isinstance(v, str):
-        return v
-    v = float(v)
-    if math.isnan(v):
-        return "n/a"
-    return f"{v:.{digits}g}"
-
-
 _fmt = format_metric
 
 
