@@ -127,7 +127,7 @@ def swingup_task(name: str) -> SwingUpTask:
 
     ``leaderboard-v2`` / ``leaderboard-v1``: their plant and task
     (:func:`pendubot.analysis.leaderboard.run_task`: RK4, dt 0.002 s, 10 s, 6 N m);
-    ``table1``: Table 1 (:class:`PendubotParams`), the swing-up experiment of issue 9 (Euler,
+    ``table1``: Table 1 (:class:`PendubotParams`), the swing-up experiment from hanging (Euler,
     dt 5e-5 s, 10 s, 5 N m).
     """
     from . import leaderboard as lb

@@ -41,7 +41,8 @@ from ..errors import PendubotError, require_positive
 from ..model import Pendubot, PendubotParams
 from .state_feedback import wrap_angle
 
-__all__ = ["CRITERIA", "SwingUpTrajectory", "optimize_swingup", "tvlqr_tables",
+__all__ = ["CRITERIA", "SwingUpTrajectory", "optimize_swingup", "tvlqr_tables", "DEFECT_TOL",
+           "default_cache_dir",
            "tvlqr_command", "effort_cost", "TRACKER_Q", "TRACKER_R", "FORMAT"]
 
 #: The integral criteria a cost reads, by the trapezoidal rule on the knots: the duration
