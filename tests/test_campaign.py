@@ -177,3 +177,51 @@ def test_cli_montecarlo_bad_input(tmp_path, capsys, extra, message):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0] and "Traceback" not in err[0]
     assert not (tmp_path / "x" / "runs.csv").exists()
+
+
+# -- swing-up campaigns ---------------------------------------------------------------------
+
+UP = Scenario(duration=3.0, dt=1e-4, x0="hanging", imperfections={"torque_limit": 5.0})
+
+
+def test_swingup_criteria_name_why_a_run_fails():
+    from pendubot.analysis.scenario import SwingUpCriteria
+
+    c = SwingUpCriteria(balanced_within=2.0)
+    assert c.failure({"status": "diverged", "balanced_at": 1.0}) == "diverged"
+    assert c.failure({"status": "ok", "balanced_at": None}) == "never balanced"
+    assert c.failure({"status": "ok", "balanced_at": 2.5}) == "balanced too late"
+    assert c.success({"status": "ok", "balanced_at": 1.5})
+    with pytest.raises(PendubotError, match="balanced_within"):
+        SwingUpCriteria(balanced_within=0.0)
+
+
+def test_swingup_campaign_balance_time_is_the_single_runs():
+    from pendubot import Imperfections, Pendubot, simulate
+    from pendubot.analysis.metrics import balanced_at
+    from pendubot.analysis.scenario import SwingUpCriteria
+    from pendubot.control import make_controller
+
+    s = MonteCarloSpec(controller="swingup", runs=2, chunk_size=2, seed=3, scenario=UP,
+                       spread=0.02, criteria=SwingUpCriteria(balanced_within=2.5),
+                       options={"swingup": "energy"})
+    rows = run_chunk(s.to_dict(), 0, 2)
+    design = make_controller("swingup", Pendubot(), UP.reference(), swingup="energy")
+    for r in range(2):
+        params, seed = draw_run(s, r)
+        res = simulate(Pendubot(params), design, duration=UP.duration, dt=UP.dt,
+                       x0=UP.x0, imperfections=Imperfections(torque_limit=5.0, seed=seed),
+                       record_every=100)  # every 0.01 s, as the criteria sample
+        want = balanced_at(res.t, res.x[:, 0], res.x[:, 1])
+        got = rows[r, COL["balanced_at"]]
+        assert (np.isnan(got) and want is None) or got == pytest.approx(want, abs=1e-12)
+        assert rows[r, COL["success"]] == (want is not None and want <= 2.5)
+    back = MonteCarloSpec.from_dict(json.loads(json.dumps(s.to_dict())))
+    assert back.criteria == s.criteria and back.options == {"swingup": "energy"}
+
+
+def test_cli_montecarlo_refuses_swingup_flags_for_a_tracking_controller(tmp_path, capsys):
+    code = main(["montecarlo", "--controller", "ts", "--runs", "2", "--balanced-within", "3",
+                 "--out", str(tmp_path / "mc")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--balanced-within goes with a swing-up" in err[0]

@@ -22,7 +22,7 @@ from ..io import StagedDir, atomic_write_text, check_out_dir, results_kind, writ
 from ..model import PARAM_FIELDS, PendubotParams
 from ..progress import Progress, as_progress
 from ..simulation.pack import LANES
-from .scenario import Scenario, SuccessCriteria
+from .scenario import Scenario, SuccessCriteria, SwingUpCriteria
 
 #: Default runs per chunk: two lockstep packs.
 DEFAULT_CHUNK_SIZE = 2 * LANES
@@ -47,7 +47,9 @@ VARIED_DEFAULT = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2")
 #: Numeric metric columns of ``runs.csv`` (from ``Result.metrics()``).
 METRIC_COLUMNS = ("mean_abs_error", "rms_error", "max_abs_error", "max_abs_tau",
                   "control_energy", "chattering", "q1_min", "q1_max",
-                  "mean_abs_error_second_half")
+                  "mean_abs_error_second_half", "balanced_at")
+#: The kinds of success criteria a campaign takes, by their ``KIND``.
+CRITERIA_KINDS = {c.KIND: c for c in (SuccessCriteria, SwingUpCriteria)}
 RUN_COLUMNS = (("run", "seed") + PARAM_FIELDS + METRIC_COLUMNS
                + ("diverged", "diverged_at", "success"))
 _MAX_REDRAWS = 1000
@@ -74,8 +76,9 @@ class MonteCarloSpec:
         Parameters drawn (the others stay nominal).
     scenario : Scenario
         Duration, step, solver, reference, disturbance and imperfections of every run.
-    criteria : SuccessCriteria
-        When a run counts as a success.
+    criteria : SuccessCriteria or SwingUpCriteria
+        When a run counts as a success (a tracking run, or a swing-up from hanging: its
+        ``balanced_at`` column is then filled, NaN otherwise).
     chunk_size : int
         Runs per chunk file (the unit of atomic writing and of distribution); by default
         ``DEFAULT_CHUNK_SIZE``, two lockstep packs (:mod:`pendubot.simulation.pack`), one per
@@ -83,6 +86,8 @@ class MonteCarloSpec:
         of its last pack idle.
     nominal : PendubotParams
         Nominal parameters (the controller's design model).
+    options : dict
+        Controller options (``make_controller``), e.g. ``{"swingup": "trajopt"}``.
     """
 
     controller: str = "ts"
@@ -95,6 +100,7 @@ class MonteCarloSpec:
     criteria: SuccessCriteria = field(default_factory=SuccessCriteria)
     chunk_size: int = DEFAULT_CHUNK_SIZE
     nominal: PendubotParams = field(default_factory=PendubotParams)
+    options: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         integer("number of runs", self.runs, minimum=1)
@@ -142,6 +148,7 @@ class MonteCarloSpec:
             "distribution": self.distribution, "seed": self.seed, "varied": list(self.varied),
             "scenario": self.scenario.to_dict(), "criteria": asdict(self.criteria),
             "chunk_size": self.chunk_size, "nominal": self.nominal.to_dict(),
+            "criteria_kind": self.criteria.KIND, "options": dict(self.options),
         }
 
     @classmethod
@@ -151,7 +158,8 @@ class MonteCarloSpec:
         d["varied"] = tuple(d["varied"])
         d["scenario"] = Scenario.from_dict(d["scenario"])
         crit = dict(d["criteria"])
-        d["criteria"] = SuccessCriteria(**crit)
+        d["criteria"] = CRITERIA_KINDS[d.pop("criteria_kind", "tracking")](**crit)
+        d["options"] = dict(d.get("options", {}))
         d["nominal"] = PendubotParams.from_mapping(d["nominal"])
         return cls(**d)
 
@@ -203,7 +211,8 @@ def campaign_design(spec: MonteCarloSpec):
     from ..control.registry import make_controller
     from ..model import Pendubot
 
-    return make_controller(spec.controller, Pendubot(spec.nominal), spec.scenario.reference())
+    return make_controller(spec.controller, Pendubot(spec.nominal), spec.scenario.reference(),
+                           **spec.options)
 
 
 def run_chunk(spec_dict: dict[str, Any], start: int, stop: int, design=None) -> np.ndarray:
@@ -216,12 +225,13 @@ def run_chunk(spec_dict: dict[str, Any], start: int, stop: int, design=None) -> 
     sc = spec.scenario
     design = campaign_design(spec) if design is None else design
     draws = [draw_run(spec, i) for i in range(start, stop)]
-    metrics = sc.run_many(design, [p for p, _ in draws], [s for _, s in draws])
+    metrics = sc.run_many(design, [p for p, _ in draws], [s for _, s in draws],
+                          balance_sample=spec.criteria.balance_sample)
     rows = np.empty((stop - start, len(RUN_COLUMNS)))
     for r, (i, (params, seed), m) in enumerate(zip(range(start, stop), draws, metrics)):
         ok = spec.criteria.success(m)
         rows[r] = ([i, seed] + [getattr(params, f) for f in PARAM_FIELDS]
-                   + [m[c] for c in METRIC_COLUMNS]
+                   + [np.nan if m.get(c) is None else m[c] for c in METRIC_COLUMNS]
                    + [m["status"] != "ok", np.nan if m["diverged_at"] is None else m["diverged_at"],
                       ok])
     return rows

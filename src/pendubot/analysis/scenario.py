@@ -11,7 +11,7 @@ import dataclasses
 import math
 import os
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any, Sequence
+from typing import Any, ClassVar, Sequence
 
 import numpy as np
 
@@ -22,7 +22,7 @@ from ..reference import Exosystem
 from ..simulation import DEFAULTS, Disturbance, simulate, simulate_batch, step_count
 from ..simulation.kernel import METHODS
 
-__all__ = ["Scenario", "SuccessCriteria", "DISTURBANCES"]
+__all__ = ["Scenario", "SuccessCriteria", "SwingUpCriteria", "DISTURBANCES"]
 
 #: Named disturbances a scenario can use.
 DISTURBANCES = ("none", "paper")
@@ -114,7 +114,8 @@ class Scenario:
     def run_many(self, design, plants: Sequence[PendubotParams], seeds: Sequence[int], *,
                  disturbances: Sequence[Disturbance] | None = None,
                  imperfections: Sequence[dict] | None = None,
-                 final_state: bool = False) -> list[dict[str, Any]]:
+                 final_state: bool = False,
+                 balance_sample: float | None = None) -> list[dict[str, Any]]:
         """Metrics of one run per plant parameter set (same design), in order.
 
         All runs go through one call of :func:`pendubot.simulate_batch` (all cores, no
@@ -122,7 +123,10 @@ class Scenario:
         scenario's) optionally override the scenario per run; ``seeds`` seed each run's noise.
         ``final_state``: each dict gains ``"final_state"``, the state ``[q1, q2, dq1, dq2]``
         at the end of the run (None for a run that diverged), from a trajectory of two rows
-        per run (no lockstep packs then).
+        per run (no lockstep packs then).  ``balance_sample`` [s]: each dict gains
+        ``"balanced_at"`` (:func:`pendubot.analysis.metrics.balanced_at` on the states
+        recorded every ``balance_sample`` seconds; ``inf`` when not balanced at the end, None
+        for a run that diverged).
         """
         n = len(plants)
         if n == 0:
@@ -134,11 +138,22 @@ class Scenario:
         imps = [Imperfections.from_dict({**d, "seed": sd}) for d, sd in zip(per_imp, seeds)]
         dists = [self.disturbance_object()] * n if disturbances is None else list(disturbances)
         n_steps = step_count(self.duration, self.dt)
+        if final_state and balance_sample is not None:
+            raise PendubotError("run_many records either the final state or the balance")
+        every = (n_steps if final_state else None if balance_sample is None
+                 else max(1, round(require_positive("balance_sample", balance_sample)
+                                   / self.dt)))
         batch = simulate_batch([Pendubot(p) for p in plants], design, duration=self.duration,
                                dt=self.dt, method=self.method, x0=self.x0, disturbance=dists,
-                               imperfections=imps,
-                               record_every=n_steps if final_state else None)
+                               imperfections=imps, record_every=every)
         out = [batch.run_metrics(i) for i in range(n)]
+        if balance_sample is not None:
+            from .metrics import balanced_at
+
+            for i, m in enumerate(out):
+                rows = batch.trajectories[i, :batch.n_rec[i]]
+                m["balanced_at"] = (balanced_at(rows[:, 0], rows[:, 1], rows[:, 2])
+                                    if m["status"] == "ok" else None)
         if final_state:  # rows k = 0 and k = n_steps; a diverged run has only the first
             for i, m in enumerate(out):
                 last = batch.trajectories[i, batch.n_rec[i] - 1]
@@ -194,6 +209,48 @@ class Scenario:
 
 
 @dataclass(frozen=True)
+class SwingUpCriteria:
+    """When a swing-up run counts as a success (campaigns from hanging).
+
+    A run succeeds when its status is ``"ok"`` and the arm is balanced
+    (:func:`pendubot.analysis.metrics.balanced_at`: ``|q1 - pi/2|`` and ``|q2|``, modulo
+    2 pi, below 0.05 rad from then to the end) within ``balanced_within`` seconds, judged on
+    the states every ``balance_sample`` seconds.
+
+    Attributes
+    ----------
+    balanced_within : float
+        Latest balance time of a success [s] (default 4 s: the swing-up experiment's target).
+    balance_sample : float
+        Sampling of the recorded states [s].
+    """
+
+    #: Which runs these criteria judge (``MonteCarloSpec`` stores it).
+    KIND: ClassVar[str] = "swingup"
+    balanced_within: float = 4.0
+    balance_sample: float = 0.01
+
+    def __post_init__(self) -> None:
+        require_positive("balanced_within", self.balanced_within)
+        require_positive("balance_sample", self.balance_sample)
+
+    def failure(self, metrics: dict[str, Any]) -> str | None:
+        """``"diverged"``, ``"never balanced"``, ``"balanced too late"``, or None."""
+        if metrics["status"] != "ok":
+            return "diverged"
+        t = metrics.get("balanced_at")
+        if t is None or not np.isfinite(t):
+            return "never balanced"
+        if t > self.balanced_within:
+            return "balanced too late"
+        return None
+
+    def success(self, metrics: dict[str, Any]) -> bool:
+        """Apply the criteria to a run's metrics (with ``"balanced_at"``)."""
+        return self.failure(metrics) is None
+
+
+@dataclass(frozen=True)
 class SuccessCriteria:
     """When a tracking run counts as a success (campaigns and the robustness benchmark).
 
@@ -214,6 +271,9 @@ class SuccessCriteria:
         paper's own TS figure, 0.13, and above the nominal error of our TS design.
     """
 
+    #: Which runs these criteria judge; tracking runs record no balance.
+    KIND: ClassVar[str] = "tracking"
+    balance_sample: ClassVar[float | None] = None
     q1_min: float = math.radians(-15.0)
     q1_max: float = math.radians(195.0)
     max_torque: float = 10.0

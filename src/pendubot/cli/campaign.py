@@ -78,6 +78,24 @@ def _criteria(args: argparse.Namespace) -> SuccessCriteria:
                            max_error=args.max_error)
 
 
+def _campaign_criteria(args: argparse.Namespace):
+    """Swing-up criteria for a registered swing-up controller, else the tracking ones."""
+    from ..analysis.scenario import SwingUpCriteria
+    from ..control import CONTROLLERS
+
+    spec = CONTROLLERS.get(args.controller)
+    if spec is None or spec.task != "swingup":
+        for flag, value in (("--swingup", args.swingup),
+                            ("--balanced-within", args.balanced_within)):
+            if value is not None:
+                raise PendubotError(f"{flag} goes with a swing-up controller "
+                                    f"({', '.join(CONTROLLERS.names('swingup'))}), not with "
+                                    f"{args.controller}")
+        return _criteria(args)
+    within = {} if args.balanced_within is None else {"balanced_within": args.balanced_within}
+    return SwingUpCriteria(**within)
+
+
 def add_commands(sub, positive_int) -> None:
     """Add ``montecarlo`` and ``robustness`` to the sub-parsers ``sub`` (their arguments when
     used: :func:`pendubot.cli.main.add_command`)."""
@@ -123,6 +141,11 @@ def _add_montecarlo(mc: argparse.ArgumentParser, positive_int) -> None:
                     help="seconds to wait for the scheduler (default %(default)g)")
     mc.add_argument("--no-progress", dest="quiet", action="store_true",
                     default=argparse.SUPPRESS, help="the same as --quiet")
+    mc.add_argument("--swingup", default=None, metavar="LAW",
+                    help="with a swing-up controller: its swing-up law (energy, trajopt)")
+    mc.add_argument("--balanced-within", type=float, default=None, metavar="S",
+                    help="with a swing-up controller: a run succeeds when balanced within S "
+                         "seconds (default 4)")
     add_scenario_options(mc, seed=False)
     _add_criteria(mc)
     add_out_options(mc, "campaign directory (campaign.json, chunks/, runs.csv, summary.json, "
@@ -171,15 +194,21 @@ def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str], progress: Pro
     spec = MonteCarloSpec(
         controller=args.controller, runs=args.runs, spread=parse_spread(args.spread),
         distribution=args.distribution, seed=args.seed, varied=parse_vary(args.vary),
-        scenario=scenario_from_args(args, seed=False), criteria=_criteria(args),
-        chunk_size=args.chunk_size, nominal=params_from_file(args.params))
+        scenario=scenario_from_args(args, seed=False), criteria=_campaign_criteria(args),
+        chunk_size=args.chunk_size, nominal=params_from_file(args.params),
+        options={} if args.swingup is None else {"swingup": args.swingup})
     s = montecarlo(spec, args.out, resume=args.resume, scheduler=args.scheduler,
                    progress=progress, connect_timeout=args.connect_timeout, force=args.force)
     args.published = True
-    p = s["percentiles"]["mean_abs_error"]
     print(f"{spec.controller}: {s['runs']} runs, success rate {s['success_rate'] * 100:.1f} %, "
           f"{s['diverged']} diverged")
-    if p:
+    p = s["percentiles"]["mean_abs_error"]
+    b = s["percentiles"]["balanced_at"]
+    if spec.criteria.KIND == "swingup":
+        print(f"  success: balanced within {spec.criteria.balanced_within:g} s"
+              + ("" if not b else f"; balance time median {b['p50']:.4g} s (5-95 % of the "
+                 f"balanced runs: {b['p5']:.4g} .. {b['p95']:.4g})"))
+    elif p:
         print(f"  mean |e| median {p['p50']:.4g} rad (5-95 %: {p['p5']:.4g} .. {p['p95']:.4g})")
     print(f"wrote {Path(args.out) / 'runs.csv'}, summary.json, histograms.png")
     return 0
