@@ -154,3 +154,11 @@ def test_cli_refuses_a_trajectory_of_another_plant_in_one_line(table1_traj, tmp_
                  "--duration", "0.01", "--out", str(tmp_path / "o2")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and "--swingup trajopt" in err[-1]
+
+
+def test_a_torque_limit_too_small_names_the_energy_the_swing_up_needs():
+    plant = pb.Pendubot()
+    need = plant.energy([math.pi / 2, 0, 0, 0]) - plant.energy(named_state("hanging"))
+    with pytest.raises(pb.PendubotError, match=rf"must add {need:.3g} J.*at most pi u_max = "
+                                               rf"0.942 J, so it needs 6 swing"):
+        to.optimize_swingup(plant, 0.3, durations=(1.0,), knots=21, cache=False, max_iter=50)

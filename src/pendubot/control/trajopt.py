@@ -385,7 +385,7 @@ def optimize_swingup(plant: Pendubot, u_max: float, *, cost: Callable | None = N
         Start (hanging at rest by default).
     max_iter : int
         SLSQP iterations per duration.
-    cache : True, a folder, or False
+    cache : True, a folder, or False (or None)
         Reuse and keep designs in :func:`default_cache_dir` (True) or this folder, keyed by
         the plant, ``u_max``, the cost's name, the durations, the knots and the start.
 
@@ -400,7 +400,8 @@ def optimize_swingup(plant: Pendubot, u_max: float, *, cost: Callable | None = N
         raise PendubotError(f"knots must be an integer >= 11, got {knots!r}")
     durations = tuple(require_positive("duration", d) for d in durations)
     x_start = np.asarray(x_start, dtype=float)
-    folder = None if cache is False else (default_cache_dir() if cache is True else Path(cache))
+    folder = (None if cache is False or cache is None else
+              default_cache_dir() if cache is True else Path(cache))
     path = None
     if folder is not None:
         path = folder / f"{_key(plant.params, u_max, cost_name, durations, knots, x_start)}.npz"
@@ -419,8 +420,14 @@ def optimize_swingup(plant: Pendubot, u_max: float, *, cost: Callable | None = N
                 best = SwingUpTrajectory(np.linspace(0.0, duration, knots), X, U,
                                          plant.params, u_max, cost_name, f, defect)
     if best is None:
-        raise PendubotError(f"no swing-up trajectory found with |u| <= {u_max:g} N m in "
-                            f"{', '.join(f'{d:g}' for d in durations)} s")
+        need = plant.energy(_UP) - plant.energy(x_start)
+        raise PendubotError(
+            f"no swing-up trajectory found with |u| <= {u_max:g} N m in "
+            f"{', '.join(f'{d:g}' for d in durations)} s: the swing-up must add {need:.3g} J, "
+            f"and one swing (a half turn of the shoulder) adds at most pi u_max = "
+            f"{math.pi * u_max:.3g} J, so it needs {max(1, math.ceil(need / (math.pi * u_max)))}"
+            f" swing(s) or more ({need / max(1, math.ceil(need / (math.pi * u_max))):.3g} J "
+            f"each); allow a longer duration or a larger torque limit")
     if path is not None:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
