@@ -113,3 +113,21 @@ def test_bad_input_is_one_line_exit_2_and_touches_no_result(argv, tmp_path, old_
     assert_one_line_error(code, out, err)
     assert sorted(p.name for p in old_result.iterdir()) == ["score.json"]
     assert (old_result / "score.json").read_text() == '{"score": 1}\n'
+
+
+def test_controller_all_ranks_every_swingup_law_by_the_score_of_its_file(tmp_path, capsys):
+    code, out, err = run_cli(capsys, "leaderboard", "--version", "v1", "--controller", "all",
+                             "--out", tmp_path / "all", "--json")
+    assert code == 0, err
+    ranking = json.loads(out)["ranking"]
+    assert [r["entry"] for r in ranking] and len(ranking) == len(lb.swingup_variants())
+    scores = [r["score"] for r in ranking]
+    assert scores == sorted(scores, reverse=True)
+    for r in ranking:  # each entry's file, scored afresh, gives its row
+        again = lb.score_file(tmp_path / "all" / r["entry"] / "trajectory.csv", "v1")
+        assert again.score == pytest.approx(r["score"], abs=1e-12)
+
+
+def test_controller_all_refuses_swingup(tmp_path, capsys):
+    assert_one_line_error(*run_cli(capsys, "leaderboard", "--version", "v1", "--controller",
+                                   "all", "--swingup", "energy", "--out", tmp_path / "x"))

@@ -40,7 +40,7 @@ __all__ = [
     "read_trajectory", "write_trajectory", "score_file", "leaderboard_params",
     "leaderboard_plant", "trajectory_from_result", "LeaderboardRun", "run_task",
     "trajectory_cost", "TRAJECTORY_DURATIONS", "trajectory_options", "best_trajectory_run",
-    "swingup_run", "shipped_trajectory",
+    "swingup_run", "shipped_trajectory", "swingup_variants",
 ]
 
 #: The two leaderboards (plant and score formula).
@@ -358,6 +358,18 @@ def trajectory_options(version: str, duration: float) -> dict:
     return {"swingup": "trajopt", "u_max": TASK_TORQUE_LIMIT,
             "cost": trajectory_cost(version), "cost_name": f"leaderboard-{version}",
             "durations": (float(duration),)}
+
+
+def swingup_variants() -> tuple[tuple[str, dict], ...]:
+    """Every swing-up law of the supervisor, with the options that choose it:
+    ``SwingUpSupervisor.SWINGUPS`` when the design lists them, else the energy law alone
+    (the design's default)."""
+    from ..control import SwingUpSupervisor
+
+    names = getattr(SwingUpSupervisor, "SWINGUPS", None)
+    if names is None:
+        return (("energy", {}),)
+    return tuple((str(n), {"swingup": n}) for n in names)
 
 
 def swingup_run(version: str, controller: str = "swingup", swingup: str | None = None, *,

@@ -75,7 +75,6 @@ def _table(title: str, values: dict) -> str:
 
 
 def _cmd_leaderboard(args: argparse.Namespace, argv: Sequence[str], progress: Any) -> int:
-    from .. import __version__
     from ..analysis import leaderboard as lb
     from ..errors import PendubotError
     from ..io import prepare_out_dir, result_dir, write_json
@@ -89,6 +88,8 @@ def _cmd_leaderboard(args: argparse.Namespace, argv: Sequence[str], progress: An
         return 0
     if args.out is None:
         raise PendubotError("--controller needs --out DIR for the trajectory and the score")
+    if args.controller == "all":
+        return _rank_all(args, argv, progress)
     if args.swingup is not None and args.controller != "swingup":
         raise PendubotError(f"--swingup chooses the swing-up law of --controller swingup, "
                             f"not of {args.controller}")
@@ -96,23 +97,7 @@ def _cmd_leaderboard(args: argparse.Namespace, argv: Sequence[str], progress: An
     design, run = lb.swingup_run(args.version, args.controller, args.swingup,
                                  progress=progress)
     values = run.score.to_dict()
-    record = {
-        **values,
-        "version": args.version,
-        "controller": args.controller,
-        "swingup": args.swingup,
-        "design": design.describe(),
-        "status": run.result.status,
-        "diverged_at": run.result.diverged_at,
-        "task": {"method": lb.TASK_METHOD, "dt": lb.TASK_DT, "duration": lb.TASK_DURATION,
-                 "torque_limit": lb.TASK_TORQUE_LIMIT, "x0_ours": list(lb.HANGING),
-                 "reference": "y_ref = 0"},
-        "plant_params": lb.leaderboard_params(args.version).to_dict(),
-        "trajectory": {"file": TRAJECTORY_FILE, "columns": list(lb.CSV_COLUMNS),
-                       "rows": int(run.T.size)},
-        "command": shlex.join(["pendubot", *argv]),
-        "pendubot_version": __version__,
-    }
+    record = _record(args, argv, design, run, args.controller, args.swingup)
     try:
         with result_dir(args.out, "leaderboard") as stage:
             lb.write_trajectory(stage / TRAJECTORY_FILE, run.T, run.X, run.U)
@@ -125,3 +110,68 @@ def _cmd_leaderboard(args: argparse.Namespace, argv: Sequence[str], progress: An
           _table(f"{args.version} leaderboard: {args.controller} ({run.result.status})", values)
           + f"\nwrote {out / TRAJECTORY_FILE} ({run.T.size} rows) and {out / SCORE_FILE}")
     return 0
+
+
+def _rank_all(args: argparse.Namespace, argv: Sequence[str], progress: Any) -> int:
+    """``--controller all``: every swing-up law of the supervisor
+    (:func:`pendubot.analysis.leaderboard.swingup_variants`), each in ``DIR/swingup-LAW/``,
+    ranked by score in ``DIR/ranking.json`` and on stdout."""
+    from ..analysis import leaderboard as lb
+    from ..errors import PendubotError
+    from ..io import prepare_out_dir, result_dir, write_json
+
+    if args.swingup is not None:
+        raise PendubotError("--controller all runs every swing-up law; drop --swingup")
+    prepare_out_dir(args.out)
+    runs = []
+    for law, options in lb.swingup_variants():
+        design, run = lb.swingup_run(args.version, "swingup", options.get("swingup"),
+                                     progress=progress)
+        runs.append((f"swingup-{law}", law, design, run))
+    runs.sort(key=lambda r: -r[3].score.score)
+    ranking = [{"rank": i + 1, "entry": name, **run.score.to_dict()}
+               for i, (name, _, _, run) in enumerate(runs)]
+    try:
+        with result_dir(args.out, "leaderboard") as stage:
+            for name, law, design, run in runs:
+                (stage / name).mkdir()
+                lb.write_trajectory(stage / name / TRAJECTORY_FILE, run.T, run.X, run.U)
+                write_json(stage / name / SCORE_FILE,
+                           _record(args, argv, design, run, "swingup", law))
+            write_json(stage / "ranking.json", {"version": args.version, "ranking": ranking})
+    except OSError as exc:
+        raise PendubotError(f"cannot write results into {args.out}: "
+                            f"{exc.strerror or exc}") from None
+    if args.json:
+        print(json.dumps({"version": args.version, "ranking": ranking}))
+    else:
+        print(f"{args.version} leaderboard, every swing-up law of ours:")
+        for row in ranking:
+            print(f"  {row['rank']}. {row['entry']:<18} score {row['score']:.10g}  swing-up "
+                  f"{row['swingup_time']:.4g} s")
+        print(f"wrote {Path(args.out)}/ranking.json and one folder per entry")
+    return 0
+
+
+def _record(args, argv, design, run, controller: str, swingup: str | None) -> dict:
+    """``score.json`` of one run: the criteria, the task, the plant, the design."""
+    from .. import __version__
+    from ..analysis import leaderboard as lb
+
+    return {
+        **run.score.to_dict(),
+        "version": args.version,
+        "controller": controller,
+        "swingup": swingup,
+        "design": design.describe(),
+        "status": run.result.status,
+        "diverged_at": run.result.diverged_at,
+        "task": {"method": lb.TASK_METHOD, "dt": lb.TASK_DT, "duration": lb.TASK_DURATION,
+                 "torque_limit": lb.TASK_TORQUE_LIMIT, "x0_ours": list(lb.HANGING),
+                 "reference": "y_ref = 0"},
+        "plant_params": lb.leaderboard_params(args.version).to_dict(),
+        "trajectory": {"file": TRAJECTORY_FILE, "columns": list(lb.CSV_COLUMNS),
+                       "rows": int(run.T.size)},
+        "command": shlex.join(["pendubot", *argv]),
+        "pendubot_version": __version__,
+    }

@@ -17,6 +17,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..analysis import leaderboard as lb
+from ..analysis.leaderboard import swingup_variants
 from ..analysis.metrics import balanced_at, mean_abs_error, result_step_rows
 from ..analysis.modes import (MODE_NAMES, first_time_in, mechanical_energies, mode_intervals,
                               supervisor_modes, wrapped)
@@ -192,16 +193,6 @@ class LeaderboardEntry:
     values: Mapping[str, Any]
     note: str = ""
     design: Any = None
-
-
-def swingup_variants() -> tuple[tuple[str, dict], ...]:
-    """Every swing-up law of the supervisor, with the options that choose it:
-    ``SwingUpSupervisor.SWINGUPS`` when the design lists them, else the energy law alone
-    (the design's default)."""
-    names = getattr(SwingUpSupervisor, "SWINGUPS", None)
-    if names is None:
-        return (("energy", {}),)
-    return tuple((str(n), {"swingup": n}) for n in names)
 
 
 def _score_values(score: lb.LeaderboardScore) -> dict[str, Any]:
