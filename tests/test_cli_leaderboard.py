@@ -67,7 +67,10 @@ def test_running_the_task_writes_their_trajectory_and_the_score(tmp_path, capsys
     out_dir = tmp_path / "run"
     code, out, err = run_cli(capsys, "leaderboard", "--version", "v2", "--controller", "ts",
                              "--out", out_dir)
-    assert code == 0 and err == ""
+    # stderr holds nothing but the compile notes of a first run after an edit (which worker
+    # compiles first depends on the order of the suite)
+    assert code == 0 and all(line.startswith(("compiling ", "compiled "))
+                             for line in err.splitlines())
     assert sorted(p.name for p in out_dir.iterdir()) == ["score.json", "trajectory.csv"]
     assert (out_dir / "trajectory.csv").read_text().splitlines()[0] == ",".join(lb.CSV_COLUMNS)
     T, X, U = lb.read_trajectory(out_dir / "trajectory.csv")

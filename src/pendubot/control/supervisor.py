@@ -180,8 +180,7 @@ def _trajectory_tracker(plant, u_max, P, trajectory, cost, cost_name, durations,
                         tracker_Q, tracker_R, table_dt, cache):
     """The trajectory (loaded, checked, or optimised) and its tracker table."""
     if trajectory is None:
-        traj = optimize_swingup(plant, u_max, cost=cost,
-                                cost_name=cost_name or ("effort" if cost is None else "custom"),
+        traj = optimize_swingup(plant, u_max, cost=cost, cost_name=cost_name,
                                 durations=durations, knots=knots, cache=cache)
     elif isinstance(trajectory, SwingUpTrajectory):
         traj = trajectory

@@ -215,22 +215,21 @@ def _solve(plant: Pendubot, cost: Callable, u_max: float, duration: float, knots
     n = knots
     nx = 4 * n
     prob = _Collocation(plant, cost, knots, duration / (knots - 1), x_start)
-    nz, defects, defects_jac, objective, split = (prob.nz, prob.defects, prob.defects_jac,
-                                                  prob.objective, prob.split)
-    G = np.zeros((2 * n, nz))  # s - u_k >= 0 and s + u_k >= 0
+    G = np.zeros((2 * n, prob.nz))  # s - u_k >= 0 and s + u_k >= 0
     G[:n, nx:nx + n] = -np.eye(n)
     G[n:, nx:nx + n] = np.eye(n)
     G[:, -1] = 1.0
     z0 = np.concatenate([X0.ravel(), U0, [max(float(np.max(np.abs(U0))), 1e-3)]])
     bounds = [(None, None)] * nx + [(-u_max, u_max)] * n + [(0.0, u_max)]
     with threadpool_limits(1):  # small dense algebra: BLAS threads only contend
-        res = minimize(objective, z0, jac=True, method="SLSQP", bounds=bounds,
-                       constraints=[{"type": "eq", "fun": defects, "jac": defects_jac},
+        res = minimize(prob.objective, z0, jac=True, method="SLSQP", bounds=bounds,
+                       constraints=[{"type": "eq", "fun": prob.defects,
+                                     "jac": prob.defects_jac},
                                     {"type": "ineq", "fun": lambda z: G @ z,
                                      "jac": lambda z: G}],
                        options={"maxiter": max_iter, "ftol": 1e-8})
-    X, U, s = split(res.x)
-    feasible = float(np.max(np.abs(defects(res.x))))
+    X, U, _ = prob.split(res.x)
+    feasible = float(np.max(np.abs(prob.defects(res.x))))
     return X, U, float(res.fun), feasible, res
 
 
@@ -364,7 +363,7 @@ def default_cache_dir() -> Path:
 
 
 def optimize_swingup(plant: Pendubot, u_max: float, *, cost: Callable | None = None,
-                     cost_name: str = "effort", durations=(2.0, 2.5, 3.0), knots: int = 81,
+                     cost_name: str | None = None, durations=(2.0, 2.5, 3.0), knots: int = 81,
                      x_start=_HANGING, max_iter: int = 1500,
                      cache: str | Path | None | bool = True) -> SwingUpTrajectory:
     """The best swing-up over ``durations`` (module docstring).
@@ -376,7 +375,8 @@ def optimize_swingup(plant: Pendubot, u_max: float, *, cost: Callable | None = N
         Torque bound [N m].
     cost : callable, optional
         ``cost(criteria) -> float`` of a dict with the keys :data:`CRITERIA`; default
-        :func:`effort_cost`.  ``cost_name`` names it (in files and the cache's key).
+        :func:`effort_cost` (named ``effort``).  ``cost_name`` names it, in files and in the
+        cache's key: a cost without a name is not cached (two would share a key).
     durations : sequence of float
         Durations tried [s].
     knots : int
@@ -395,7 +395,10 @@ def optimize_swingup(plant: Pendubot, u_max: float, *, cost: Callable | None = N
         When no duration gives a trajectory that satisfies eq. (2) and the torque bound.
     """
     u_max = require_positive("u_max", u_max)
-    cost = effort_cost if cost is None else cost
+    if cost is None:
+        cost, cost_name = effort_cost, cost_name or "effort"
+    elif cost_name is None:
+        cache, cost_name = False, "unnamed"
     if not (isinstance(knots, int) and knots >= 11):
         raise PendubotError(f"knots must be an integer >= 11, got {knots!r}")
     durations = tuple(require_positive("duration", d) for d in durations)
