@@ -51,7 +51,7 @@ import numpy as np
 from ..errors import PendubotError, choice, integer, show
 from ..model import Pendubot, PendubotParams, upright_angle_errors
 from ..simulation import Disturbance, TorquePulse
-from .robustness import RobustnessRun, model_variants
+from .robustness import MODEL_PARAMETERS, RobustnessRun, model_variants
 from .scenario import Scenario
 
 __all__ = ["CATEGORIES", "TASKS", "SUCCESS_TOLERANCE", "SwingUpTask", "SwingUpProtocol",
@@ -61,8 +61,6 @@ __all__ = ["CATEGORIES", "TASKS", "SUCCESS_TOLERANCE", "SwingUpTask", "SwingUpPr
 #: The six categories of the shared README, in its order.
 CATEGORIES = ("model", "velocity_noise", "torque_noise", "responsiveness", "delay",
               "perturbation")
-#: Model parameters scaled (the brief's inertial parameters of this model).
-MODEL_PARAMETERS = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2")
 #: 21 levels each (shared README): factors, [rad/s], [N m], k, [s].
 MODEL_FACTORS = tuple(round(float(f), 6) for f in np.linspace(0.75, 1.25, 21))
 VELOCITY_NOISE = tuple(round(float(s), 6) for s in np.linspace(0.0, 0.5, 21))
