@@ -14,6 +14,7 @@ leaderboard --swingup trajopt`` and the report then load instead of designing ag
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import tempfile
@@ -36,14 +37,17 @@ def main(write: bool) -> None:
         try:
             for v in lb.VERSIONS:
                 t0 = time.perf_counter()
-                design, run = lb.best_trajectory_run(v)
+                design, run, margin = lb.best_trajectory_run(v)
                 took = time.perf_counter() - t0
-                print(f"{v:<8} {'swingup, trajopt ' + format(design.trajectory.duration, 'g') + ' s':<28} "
+                print(f"{v:<8} {f'swingup, trajopt {design.trajectory.duration:g} s, m {margin:g}':<28} "
                       f"{run.score.score:>8.4f} {run.score.swingup_time:>13.3f} {took:>11.1f} "
                       f"{BEST_PUBLISHED[v]:>15}", flush=True)
                 if write:
                     path = design.trajectory.save(DATA / f"leaderboard_trajectory_{v}.npz")
-                    print(f"         wrote {path}")
+                    meta = path.with_suffix(".json")
+                    meta.write_text(json.dumps({"margin": margin,
+                                                "score": run.score.score}) + "\n")
+                    print(f"         wrote {path} and {meta.name}")
                 _, run = lb.swingup_run(v, "swingup", "energy")
                 print(f"{v:<8} {'swingup, energy':<28} {run.score.score:>8.4f} "
                       f"{run.score.swingup_time:>13.3f} {'':>11} {BEST_PUBLISHED[v]:>15}",

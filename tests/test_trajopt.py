@@ -131,12 +131,14 @@ def test_trajectory_supervisor_balances_table1_within_4_s(table1_traj):
     assert np.max(np.abs(res.tau)) <= U_MAX
 
 
-def test_shipped_leaderboard_trajectories_beat_their_published_v1_entry():
-    with lb.shipped_trajectory("v1") as path:
-        if path is None:
-            pytest.skip("no shipped v1 trajectory")
-    _, run = lb.swingup_run("v1", "swingup", "trajopt")
-    assert run.score.success and run.score.score > 0.891  # best published (shared README)
+@pytest.mark.parametrize("version, best_published", [("v1", 0.891), ("v2", 0.682)])
+def test_shipped_leaderboard_designs_beat_the_best_published_entry(version, best_published):
+    with lb.shipped_trajectory(version) as shipped:
+        if shipped is None:
+            pytest.skip(f"no shipped {version} design")
+    _, run = lb.swingup_run(version, "swingup", "trajopt")
+    # the best published scores: the shared README's "Published entries"
+    assert run.score.success and run.score.score > best_published
 
 
 def test_cli_refuses_a_trajectory_of_another_plant_in_one_line(table1_traj, tmp_path, capsys):
@@ -162,3 +164,20 @@ def test_a_torque_limit_too_small_names_the_energy_the_swing_up_needs():
     with pytest.raises(pb.PendubotError, match=rf"must add {need:.3g} J.*at most pi u_max = "
                                                rf"0.942 J, so it needs 6 swing"):
         to.optimize_swingup(plant, 0.3, durations=(1.0,), knots=21, cache=False, max_iter=50)
+
+
+@pytest.mark.parametrize("kind", to.GUESSES)
+def test_first_guesses_run_from_the_start_to_the_upright_with_their_velocities(kind):
+    X, U = to._guess(kind, 2.0, 401, to._HANGING)
+    t = np.linspace(0.0, 2.0, 401)
+    # the angles run from the start to the upright, where the guess is at rest (the start's
+    # velocities are the constraint's to fix: the backswing guess sets q2 moving at once)
+    assert np.allclose(X[0, :2], to._HANGING[:2]) and np.allclose(X[-1], [math.pi / 2, 0, 0, 0])
+    for j in (0, 1):  # the velocity columns are the angles' derivatives
+        assert np.allclose(X[1:-1, 2 + j], np.gradient(X[:, j], t)[1:-1], atol=2e-3)
+    assert np.all(U == 0.0)
+
+
+def test_unknown_guess_is_refused():
+    with pytest.raises(pb.PendubotError, match="guesses must be some of direct, backswing"):
+        to.optimize_swingup(pb.Pendubot(), 5.0, guesses=("spiral",), cache=False)

@@ -17,6 +17,7 @@ a 1-D ``U`` is the shoulder's, ``tau2 = 0``).  Row ``k`` is ``t_k``, ``x_k`` and
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 from dataclasses import dataclass
 from importlib import resources
@@ -40,7 +41,7 @@ __all__ = [
     "read_trajectory", "write_trajectory", "score_file", "leaderboard_params",
     "leaderboard_plant", "trajectory_from_result", "LeaderboardRun", "run_task",
     "trajectory_cost", "TRAJECTORY_DURATIONS", "trajectory_options", "best_trajectory_run",
-    "swingup_run", "shipped_trajectory", "swingup_variants",
+    "swingup_run", "shipped_trajectory", "swingup_variants", "TRAJECTORY_MARGINS",
 ]
 
 #: The two leaderboards (plant and score formula).
@@ -344,20 +345,22 @@ def score_v2(*, success: bool, swingup_time: float, energy: float, tau_cost: flo
 _SCORES = {"v1": score_v1, "v2": score_v2}
 
 
-#: Durations [s] a leaderboard trajectory design tries (:func:`trajectory_options`): around
-#: the best published swing-up times (1.15 s and 1.43 s, README "Published entries").
-TRAJECTORY_DURATIONS: tuple[float, ...] = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5)
+#: Durations [s] a leaderboard trajectory design tries (:func:`trajectory_options`): from
+#: below the best published swing-up times (1.15 s and 1.43 s, README "Published entries")
+#: to 2.2 s, which leaves room for a swing back first.
+TRAJECTORY_DURATIONS: tuple[float, ...] = (1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2)
 
 
 def trajectory_options(version: str, duration: float) -> dict:
     """The options of a trajectory swing-up design
     (:meth:`pendubot.control.SwingUpSupervisor.design` with ``swingup="trajopt"``) for the
     ``version`` task: its torque limit, its score as the cost (:func:`trajectory_cost`), one
-    ``duration`` [s]."""
+    ``duration`` [s], 61 knots, both first guesses (a direct swing and one with a swing
+    back first: a local solver finds different swing-ups from them)."""
     version = _version(version)
     return {"swingup": "trajopt", "u_max": TASK_TORQUE_LIMIT,
             "cost": trajectory_cost(version), "cost_name": f"leaderboard-{version}",
-            "durations": (float(duration),)}
+            "durations": (float(duration),), "knots": 61, "guesses": ("direct", "backswing")}
 
 
 def swingup_variants() -> tuple[tuple[str, dict], ...]:
@@ -390,14 +393,14 @@ def swingup_run(version: str, controller: str = "swingup", swingup: str | None =
         if controller != "swingup":
             raise PendubotError(f"a trajectory swing-up is a law of the swingup controller, "
                                 f"not of {controller}")
-        with shipped_trajectory(version) as path:
-            if path is None:
-                return best_trajectory_run(version, progress=progress)
+        with shipped_trajectory(version) as shipped:
+            if shipped is None:
+                return best_trajectory_run(version, progress=progress)[:2]
             from ..control import SwingUpSupervisor
 
             design = SwingUpSupervisor.design(
                 leaderboard_plant(version), Exosystem.sine(amplitude=0.0), swingup="trajopt",
-                u_max=TASK_TORQUE_LIMIT, trajectory=path)
+                u_max=TASK_TORQUE_LIMIT, **shipped)
         return design, run_task(design, version)
     options = {} if swingup is None else {"swingup": swingup}
     design = make_controller(controller, leaderboard_plant(version),
@@ -407,30 +410,41 @@ def swingup_run(version: str, controller: str = "swingup", swingup: str | None =
 
 @contextlib.contextmanager
 def shipped_trajectory(version: str):
-    """The path of the trajectory shipped for the ``version`` task
-    (``pendubot/analysis/data/leaderboard_trajectory_{version}.npz``, the design of
-    :func:`best_trajectory_run`, written by ``benchmarks/bench_leaderboard.py --write``), or
-    None when the package has none; a context manager (the package may be zipped)."""
-    name = f"leaderboard_trajectory_{_version(version)}.npz"
-    res = resources.files(__package__) / "data" / name
-    if not res.is_file():
+    """The design shipped for the ``version`` task: ``{"trajectory": path, "margin": m}``
+    (the options of :meth:`pendubot.control.SwingUpSupervisor.design` that
+    :func:`best_trajectory_run` chose; ``pendubot/analysis/data/leaderboard_trajectory_
+    {version}.npz`` and ``..._{version}.json``, written by ``benchmarks/bench_leaderboard.py
+    --write``), or None when the package has none; a context manager (the package may be
+    zipped)."""
+    base = resources.files(__package__) / "data"
+    res = base / f"leaderboard_trajectory_{_version(version)}.npz"
+    meta = base / f"leaderboard_trajectory_{_version(version)}.json"
+    if not (res.is_file() and meta.is_file()):
         yield None
         return
+    margin = float(json.loads(meta.read_text(encoding="utf-8"))["margin"])
     with resources.as_file(res) as path:
-        yield path
+        yield {"trajectory": path, "margin": margin}
 
 
-def best_trajectory_run(version: str, durations=TRAJECTORY_DURATIONS, *, progress=None):
+#: Catch margins a leaderboard design tries (the supervisor's ``margin``: the catch level is
+#: ``margin`` times the estimated region of attraction).  A trajectory swing-up does better
+#: caught late, near the upright: caught early, the arm is balanced by LQR from far away.
+TRAJECTORY_MARGINS: tuple[float, ...] = (1.0, 0.1, 0.01)
+
+
+def best_trajectory_run(version: str, durations=TRAJECTORY_DURATIONS,
+                        margins=TRAJECTORY_MARGINS, *, progress=None):
     """The trajectory swing-up of the best score in the ``version`` task: one design per
-    duration (:func:`trajectory_options`; each optimised once, then from the cache), each run
-    with :func:`run_task`, the best kept.  The trajectory's cost only approximates the score
-    (the collocation's dynamics, the tracker's corrections), so the durations are ranked by
-    the score of their run in the task itself, on the nominal plant, as a leaderboard entry
-    is chosen.
+    duration (:func:`trajectory_options`; each optimised once, then from the cache) and catch
+    margin (:data:`TRAJECTORY_MARGINS`), each run with :func:`run_task`, the best kept.  The
+    trajectory's cost only approximates the score (the collocation's dynamics, the tracker's
+    corrections, an early catch), so the designs are ranked by the score of their run in the
+    task itself, on the nominal plant, as a leaderboard entry is chosen.
 
     Returns
     -------
-    (design, LeaderboardRun)
+    (design, LeaderboardRun, margin)
     """
     from ..control import SwingUpSupervisor
     from ..reference import Exosystem
@@ -441,16 +455,17 @@ def best_trajectory_run(version: str, durations=TRAJECTORY_DURATIONS, *, progres
         if progress is not None:
             progress.note(f"{version}: trajectory swing-up of {d:g} s (optimised once, then "
                           f"cached)")
-        try:
-            design = SwingUpSupervisor.design(plant, Exosystem.sine(amplitude=0.0),
-                                              **trajectory_options(version, d))
-        except PendubotError as exc:  # this duration did not converge: the others may
-            if progress is not None:
-                progress.note(f"{version}: {d:g} s skipped ({exc})")
-            continue
-        run = run_task(design, version)
-        if best is None or run.score.score > best[1].score.score:
-            best = (design, run)
+        for m in margins:
+            try:
+                design = SwingUpSupervisor.design(plant, Exosystem.sine(amplitude=0.0),
+                                                  margin=m, **trajectory_options(version, d))
+            except PendubotError as exc:  # this duration did not converge: the others may
+                if progress is not None:
+                    progress.note(f"{version}: {d:g} s skipped ({exc})")
+                break
+            run = run_task(design, version)
+            if best is None or run.score.score > best[1].score.score:
+                best = (design, run, m)
     if best is None:
         raise PendubotError(f"no trajectory swing-up found for the {version} task in "
                             f"{', '.join(f'{d:g}' for d in durations)} s")

@@ -56,7 +56,7 @@ def _add_leaderboard(lb: argparse.ArgumentParser) -> None:
     lb.add_argument("--swingup", choices=["energy", "trajopt"], default=None,
                     help="with --controller swingup: its swing-up law (trajopt: the trajectory "
                          "is optimised for this leaderboard's score, its torque limit and "
-                         "durations of 1.0-1.5 s, once, then taken from the cache)")
+                         "durations of 1.0-2.2 s, or the design shipped for it)")
     lb.add_argument("--out", type=Path, default=None, metavar="DIR",
                     help=f"with --controller: write {TRAJECTORY_FILE} and {SCORE_FILE} here")
     lb.add_argument("--json", action="store_true",

@@ -177,11 +177,12 @@ def supervisor_ts_law(theta, t, x, trig, w, z, h):
 
 
 def _trajectory_tracker(plant, u_max, P, trajectory, cost, cost_name, durations, knots,
-                        tracker_Q, tracker_R, table_dt, cache):
+                        tracker_Q, tracker_R, table_dt, cache, guesses):
     """The trajectory (loaded, checked, or optimised) and its tracker table."""
     if trajectory is None:
         traj = optimize_swingup(plant, u_max, cost=cost, cost_name=cost_name,
-                                durations=durations, knots=knots, cache=cache)
+                                durations=durations, knots=knots, cache=cache,
+                                guesses=guesses)
     elif isinstance(trajectory, SwingUpTrajectory):
         traj = trajectory
         if traj.params != plant.params or traj.u_max != u_max:
@@ -365,7 +366,8 @@ class SwingUpSupervisor(ControllerDesign):
                ramp_time: float = 3.0, trajectory: SwingUpTrajectory | str | None = None,
                cost=None, cost_name: str | None = None, durations=(1.5,), knots: int = 81,
                tracker_Q=TRACKER_Q, tracker_R: float = TRACKER_R,
-               table_dt: float = 1e-3, cache: Any = True) -> "SwingUpSupervisor":
+               table_dt: float = 1e-3, cache: Any = True,
+               guesses=("direct",)) -> "SwingUpSupervisor":
         """Design for ``plant`` (Table 1 when None).
 
         Parameters
@@ -389,7 +391,7 @@ class SwingUpSupervisor(ControllerDesign):
             :meth:`SwingUpTrajectory.save`, refused if designed for another plant or
             ``u_max``); designed by :func:`~pendubot.control.trajopt.optimize_swingup` when
             None.
-        cost, cost_name, durations, knots, cache
+        cost, cost_name, durations, knots, cache, guesses
             With ``"trajopt"`` and no ``trajectory``: the options of
             :func:`~pendubot.control.trajopt.optimize_swingup` (``cost`` None: its effort
             cost).
@@ -435,7 +437,7 @@ class SwingUpSupervisor(ControllerDesign):
             if swingup == "trajopt":
                 traj, table = _trajectory_tracker(plant, u_max, P, trajectory, cost,
                                                   cost_name, durations, knots, tracker_Q,
-                                                  tracker_R, table_dt, cache)
+                                                  tracker_R, table_dt, cache, guesses)
             elif trajectory is not None:
                 raise PendubotError("a trajectory is followed only by swingup='trajopt'")
             swingup = EnergySwingUp.design(plant, **SWINGUP_GAINS)

@@ -41,7 +41,7 @@ from ..errors import PendubotError, require_positive
 from ..model import Pendubot, PendubotParams
 from .state_feedback import wrap_angle
 
-__all__ = ["CRITERIA", "SwingUpTrajectory", "optimize_swingup", "tvlqr_tables", "DEFECT_TOL",
+__all__ = ["CRITERIA", "GUESSES", "SwingUpTrajectory", "optimize_swingup", "tvlqr_tables", "DEFECT_TOL",
            "default_cache_dir",
            "tvlqr_command", "effort_cost", "TRACKER_Q", "TRACKER_R", "FORMAT"]
 
@@ -233,10 +233,18 @@ def _solve(plant: Pendubot, cost: Callable, u_max: float, duration: float, knots
     return X, U, float(res.fun), feasible, res
 
 
-def _guess(plant: Pendubot, duration: float, knots: int, x_start: np.ndarray):
-    """The first guess: the angles along a cubic from the start to the upright (zero slope at
-    both ends), the torque that holds the shoulder's acceleration to it (eq. (2)'s first row
-    with ``q2`` along the cubic too), clipped to nothing larger than needed."""
+#: The first guesses :func:`optimize_swingup` can start from (:func:`_guess`).
+GUESSES = ("direct", "backswing")
+_BACKSWING = 1.0  # [rad] how far the backswing guess first swings the shoulder back
+
+
+def _guess(kind: str, duration: float, knots: int, x_start: np.ndarray):
+    """A first guess of the knots, the torques zero.  ``"direct"``: the angles along a cubic
+    from the start to the upright (zero slope at both ends); ``"backswing"``: that cubic with
+    a swing back first, ``q1`` less ``2 b sin^2(pi s) (1 - s)`` and ``q2`` along
+    ``0.6 b sin(2 pi s) (1 - s)`` (``s = t / T``, ``b`` = 1 rad), the velocities their
+    derivatives (so ``dq2`` is not zero at the start: the start's constraint fixes it).  A
+    local solver finds the optimum near its guess: the two lead to different swing-ups."""
     t = np.linspace(0.0, duration, knots)
     s = t / duration
     r = s * s * (3 - 2 * s)
@@ -246,8 +254,15 @@ def _guess(plant: Pendubot, duration: float, knots: int, x_start: np.ndarray):
     X[:, 1] = x_start[1] * (1 - r)
     X[:, 2] = (_HALF_PI - x_start[0]) * dr
     X[:, 3] = -x_start[1] * dr
-    U = np.zeros(knots)
-    return X, U
+    if kind == "backswing":
+        b, ps = _BACKSWING, math.pi * s
+        X[:, 0] -= 2 * b * np.sin(ps) ** 2 * (1 - s)
+        X[:, 1] += 0.6 * b * np.sin(2 * ps) * (1 - s)
+        X[:, 2] -= 2 * b * (2 * math.pi * np.sin(ps) * np.cos(ps) * (1 - s)
+                            - np.sin(ps) ** 2) / duration
+        X[:, 3] += 0.6 * b * (2 * math.pi * np.cos(2 * ps) * (1 - s)
+                              - np.sin(2 * ps)) / duration
+    return X, np.zeros(knots)
 
 
 @dataclass(frozen=True, eq=False)
@@ -349,9 +364,12 @@ class SwingUpTrajectory:
 
 
 def _key(params: PendubotParams, u_max: float, cost_name: str, durations, knots: int,
-         x_start) -> str:
-    text = json.dumps([FORMAT, params.to_dict(), u_max, cost_name, list(durations), knots,
-                       list(map(float, x_start))], sort_keys=True)
+         x_start, guesses) -> str:
+    what = [FORMAT, params.to_dict(), u_max, cost_name, list(durations), knots,
+            list(map(float, x_start))]
+    if tuple(guesses) != ("direct",):  # the keys of the first designs stay valid
+        what.append(list(guesses))
+    text = json.dumps(what, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -364,7 +382,7 @@ def default_cache_dir() -> Path:
 
 def optimize_swingup(plant: Pendubot, u_max: float, *, cost: Callable | None = None,
                      cost_name: str | None = None, durations=(2.0, 2.5, 3.0), knots: int = 81,
-                     x_start=_HANGING, max_iter: int = 1500,
+                     x_start=_HANGING, max_iter: int = 1500, guesses=("direct",),
                      cache: str | Path | None | bool = True) -> SwingUpTrajectory:
     """The best swing-up over ``durations`` (module docstring).
 
@@ -384,7 +402,9 @@ def optimize_swingup(plant: Pendubot, u_max: float, *, cost: Callable | None = N
     x_start : array_like, shape (4,)
         Start (hanging at rest by default).
     max_iter : int
-        SLSQP iterations per duration.
+        SLSQP iterations per duration and guess.
+    guesses : sequence of str
+        First guesses tried for each duration (:data:`GUESSES`).
     cache : True, a folder, or False (or None)
         Reuse and keep designs in :func:`default_cache_dir` (True) or this folder, keyed by
         the plant, ``u_max``, the cost's name, the durations, the knots and the start.
@@ -402,20 +422,24 @@ def optimize_swingup(plant: Pendubot, u_max: float, *, cost: Callable | None = N
     if not (isinstance(knots, int) and knots >= 11):
         raise PendubotError(f"knots must be an integer >= 11, got {knots!r}")
     durations = tuple(require_positive("duration", d) for d in durations)
+    guesses = tuple(guesses)
+    bad = [g for g in guesses if g not in GUESSES]
+    if bad or not guesses:
+        raise PendubotError(f"guesses must be some of {', '.join(GUESSES)}, got {guesses!r}")
     x_start = np.asarray(x_start, dtype=float)
     folder = (None if cache is False or cache is None else
               default_cache_dir() if cache is True else Path(cache))
     path = None
     if folder is not None:
-        path = folder / f"{_key(plant.params, u_max, cost_name, durations, knots, x_start)}.npz"
+        path = folder / f"{_key(plant.params, u_max, cost_name, durations, knots, x_start, guesses)}.npz"
         if path.exists():
             try:
                 return SwingUpTrajectory.load(path, params=plant.params, u_max=u_max)
             except PendubotError:
                 pass  # a damaged cache entry: design again
     best = None
-    for duration in durations:
-        X0, U0 = _guess(plant, duration, knots, x_start)
+    for duration, kind in ((d, g) for d in durations for g in guesses):
+        X0, U0 = _guess(kind, duration, knots, x_start)
         X, U, f, defect, _ = _solve(plant, cost, u_max, duration, knots, X0, U0, x_start,
                                     max_iter)
         if defect < DEFECT_TOL and np.max(np.abs(U)) <= u_max * (1 + 1e-9):
