@@ -40,7 +40,7 @@ def add_commands(sub) -> None:
 
 def _add_leaderboard(lb: argparse.ArgumentParser) -> None:
     from ..analysis.leaderboard import VERSIONS
-    from ..control import CONTROLLERS
+    from ..control import CONTROLLERS, SwingUpSupervisor
 
     lb.add_argument("--version", required=True, choices=list(VERSIONS),
                     help="leaderboard: its plant (params_v1/v2) and its score formula")
@@ -53,7 +53,7 @@ def _add_leaderboard(lb: argparse.ArgumentParser) -> None:
                            f"with this controller ({', '.join(CONTROLLERS)}, "
                            "path/to/file.py:NAME, package.module:NAME), designed on the "
                            "leaderboard plant")
-    lb.add_argument("--swingup", choices=["energy", "trajopt"], default=None,
+    lb.add_argument("--swingup", choices=list(SwingUpSupervisor.SWINGUPS), default=None,
                     help="with --controller swingup: its swing-up law (trajopt: the trajectory "
                          "is optimised for this leaderboard's score, its torque limit and "
                          "durations of 1.0-2.2 s, or the design shipped for it)")

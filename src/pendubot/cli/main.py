@@ -167,7 +167,7 @@ def _controller_help() -> str:
 
 
 def _add_model_options(p: argparse.ArgumentParser) -> None:
-    from ..control import SWITCHING
+    from ..control import SWITCHING, SwingUpSupervisor
 
     g = p.add_argument_group("controller, plant and reference")
     g.add_argument("--controller", required=True, metavar="NAME", help=_controller_help())
@@ -176,7 +176,7 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
                         "omitted)")
     g.add_argument("--phi", type=float, default=None, metavar="W",
                    help="boundary-layer width of sat/tanh switching [1/s]")
-    g.add_argument("--swingup", choices=["energy", "trajopt"], default=None,
+    g.add_argument("--swingup", choices=list(SwingUpSupervisor.SWINGUPS), default=None,
                    help="swing-up law of --controller swingup (energy: Fantoni, Lozano and "
                         "Spong 2000, the default; trajopt: an optimised trajectory with a "
                         "time-varying LQR, designed once and kept in the cache)")
