@@ -19,8 +19,10 @@ angles, the TS law of eqs. (3)-(5) (:func:`pendubot.control.ts_fuzzy.ts_law`), e
 (:func:`pendubot.model.kernels.accelerations_trig`), one explicit Euler step, the exosystem
 ``w <- Phi w`` and the sum of ``|q2 - y_ref|``; nothing else (no imperfections, recording,
 divergence test or other metrics).  One numba function with the package's kernels inlined,
-compiled before timing, called once per run from Python, on one thread, the nominal plant in
-every run.
+on borrowed views of its arrays as the package's loop has them (without, the reference counts
+of the inlined calls make it about 1.8x slower than the package's own loop, which would flatter
+the ratio), compiled before timing, called once per run from Python, on one thread, the
+nominal plant in every run.
 """
 
 from __future__ import annotations
@@ -92,6 +94,7 @@ def minimal_loop():
     import numpy as np
 
     import pendubot as pb
+    from pendubot._jit import borrowed
     from pendubot.control.ts_fuzzy import ts_law
     from pendubot.model.kernels import accelerations_trig, angle_trig_bounded
 
@@ -99,8 +102,12 @@ def minimal_loop():
     def loop(p, theta, z, w0, Phi, Q, x0, dt, n):
         q1, q2, v1, v2 = x0[0], x0[1], x0[2], x0[3]
         w0_, w1_, w2_ = w0[0], w0[1], w0[2]
-        x = np.empty(4)
-        w = np.empty(3)
+        xs = np.empty(4)
+        ws = np.empty(3)
+        # borrowed views, as the package's loop takes them: no atomic reference counting at
+        # each inlined call (pendubot._jit.borrowed); without them this loop runs ~1.8x slower
+        p, theta, z, Phi, Q = borrowed(p), borrowed(theta), borrowed(z), borrowed(Phi), borrowed(Q)
+        x, w = borrowed(xs), borrowed(ws)
         sum_abs_e = 0.0
         for k in range(n):
             trig = angle_trig_bounded(q1, q2)

@@ -67,6 +67,24 @@ def test_batch_runs_equal_single_runs_bit_for_bit(plant, ts, scenario):
                            for i in range(5)])
 
 
+def test_a_batch_runs_the_single_runs_compiled_loop(plant, scenario):
+    # the batch loop calls the single run's loop with its argument types, so a law's loop
+    # compiles once (a second signature is a second compile of the whole loop, ~1 min cold)
+    from pendubot.control.protocol import bind
+    from pendubot.simulation.loops import loops_for
+
+    plants, x0, dist, imps = scenario
+    smc = pb.SlidingModeController.paper(plant)  # a law no other test of this module batches
+    pb.simulate(plant, smc, duration=DURATION, dt=DT)
+    pb.simulate_batch(plants, smc, duration=DURATION, dt=DT, x0=x0, disturbance=dist,
+                      imperfections=imps, lockstep=False)
+    pb.simulate_batch(plants[:2], [smc, pb.SlidingModeController.paper(plants[1])],
+                      duration=DURATION, dt=DT, lockstep=False)  # one theta per run
+    b = bind(smc)
+    loops = loops_for(b.law, b.lane_law, b.arity)
+    assert len(loops.advance.signatures) == 1, loops.advance.signatures
+
+
 def test_run_depends_only_on_itself(plant, ts, scenario):
     """Batch size, order and thread count do not change a run's bits."""
     plants, x0, dist, imps = scenario

@@ -54,6 +54,31 @@ def test_import_pendubot_imports_no_numba_until_a_name_is_used():
     assert "numba" in loaded
 
 
+def test_the_simulator_and_the_campaigns_import_no_python_control_until_a_design_needs_it():
+    # python-control (and SciPy's signal package under it) takes about 1 s to import; only a
+    # design step calls it (an LQR, transmission zeros), never the import of the packages
+    loaded = _modules_after("""
+        import pendubot.control, pendubot.simulation, pendubot.analysis.campaign
+        import pendubot.analysis as a
+        a.mean_abs_error
+    """)
+    assert "numba" in loaded
+    assert "control" not in loaded
+
+
+def test_lazy_analysis_names_are_the_real_ones_and_listed():
+    import pendubot.analysis as a
+    from pendubot.analysis.internal import InternalDynamicsAnalysis
+    from pendubot.analysis.metrics import mean_abs_error
+
+    assert a.InternalDynamicsAnalysis is InternalDynamicsAnalysis
+    assert a.mean_abs_error is mean_abs_error
+    for name in a.__all__:
+        assert getattr(a, name) is not None and name in dir(a)
+    with pytest.raises(AttributeError, match="no_such_name"):
+        a.no_such_name  # noqa: B018
+
+
 def test_lazy_names_are_the_real_ones_and_listed():
     from pendubot.simulation import simulate
     from pendubot.control import TSFuzzyRegulator

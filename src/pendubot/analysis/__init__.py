@@ -1,37 +1,52 @@
-"""Layer 5: analysis of results (metrics over windows; campaigns and robustness in submodules)."""
+"""Layer 5: analysis of results (metrics over windows; campaigns and robustness in submodules).
 
-from .internal import (
-    InternalDynamicsAnalysis,
-    OperatingPoint,
-    analyze_internal_dynamics,
-    simulate_paper_smc,
-    zero_dynamics_jacobian,
-)
-from .metrics import (
-    TRAJECTORY_METRICS,
-    chattering,
-    control_energy,
-    max_abs_error,
-    max_abs_tau,
-    mean_abs_error,
-    result_metrics,
-    rms_error,
-    trajectory_metrics,
-)
+The names below are imported on first use (PEP 562), as in :mod:`pendubot`: importing a
+submodule (``pendubot.analysis.campaign``, say) does not load python-control and SciPy's
+signal package for :mod:`pendubot.analysis.internal`.
+"""
 
-__all__ = [
-    "TRAJECTORY_METRICS",
-    "mean_abs_error",
-    "rms_error",
-    "max_abs_error",
-    "max_abs_tau",
-    "control_energy",
-    "chattering",
-    "trajectory_metrics",
-    "result_metrics",
-    "InternalDynamicsAnalysis",
-    "OperatingPoint",
-    "analyze_internal_dynamics",
-    "simulate_paper_smc",
-    "zero_dynamics_jacobian",
-]
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: Public name -> the submodule that defines it (imported on first access).
+_LAZY = {
+    "TRAJECTORY_METRICS": ".metrics",
+    "mean_abs_error": ".metrics",
+    "rms_error": ".metrics",
+    "max_abs_error": ".metrics",
+    "max_abs_tau": ".metrics",
+    "control_energy": ".metrics",
+    "chattering": ".metrics",
+    "trajectory_metrics": ".metrics",
+    "result_metrics": ".metrics",
+    "InternalDynamicsAnalysis": ".internal",
+    "OperatingPoint": ".internal",
+    "analyze_internal_dynamics": ".internal",
+    "simulate_paper_smc": ".internal",
+    "zero_dynamics_jacobian": ".internal",
+}
+
+__all__ = list(_LAZY)
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from .internal import (InternalDynamicsAnalysis, OperatingPoint, analyze_internal_dynamics,
+                           simulate_paper_smc, zero_dynamics_jacobian)
+    from .metrics import (TRAJECTORY_METRICS, chattering, control_energy, max_abs_error,
+                          max_abs_tau, mean_abs_error, result_metrics, rms_error,
+                          trajectory_metrics)
+
+
+def __getattr__(name: str) -> Any:
+    """Import the submodule that defines ``name`` and cache the value in this package."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

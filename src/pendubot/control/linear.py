@@ -7,7 +7,6 @@ Conventions are python-control's: ``u = -K x``; ``lqr`` and ``place`` come from
 from __future__ import annotations
 
 import numpy as np
-import control as ct
 
 from ..errors import PendubotError, array, show
 
@@ -89,6 +88,8 @@ def is_stabilizable(A, B, tol: float = 1e-9) -> bool:
 
 def transmission_zeros(A, B, C, D=None) -> np.ndarray:
     """Transmission zeros of ``(A, B, C, D)`` (python-control's ``StateSpace.zeros``)."""
+    import control as ct  # python-control on first use: `import pendubot.control` stays light
+
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float).reshape(A.shape[0], -1)
     C = np.asarray(C, dtype=float).reshape(-1, A.shape[0])
@@ -108,6 +109,8 @@ def state_feedback_gain(A, B, method: str = "lqr", *, Q=None, R=None, poles=None
     poles : array_like
         Desired closed-loop eigenvalues for ``"place"``, shape (n,).
     """
+    import control as ct  # python-control on first use: `import pendubot.control` stays light
+
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float).reshape(A.shape[0], -1)
     if method == "lqr":

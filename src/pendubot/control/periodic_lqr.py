@@ -11,7 +11,6 @@ import time
 
 import numpy as np
 import scipy.integrate
-import control as ct
 
 from ..errors import PendubotError
 from ..model import Pendubot
@@ -151,6 +150,8 @@ def periodic_lqr(plant: Pendubot, orbit: ZeroDynamicsOrbit, Qw: np.ndarray,
         A nearly uncontrollable linearisation (:data:`MAX_CTRB_COND`), a sweep past
         :data:`TIME_LIMIT` or :data:`MAX_RHS_EVALS`, or no periodic Riccati solution.
     """
+    import control as ct  # python-control on first use: `import pendubot.control` stays light
+
     a = orbit.omega
     T = 2.0 * math.pi / a
     Rinv = 1.0 / R

@@ -33,7 +33,7 @@ class LawBinding:
     arity : int
         7 for the full law protocol, 2 for a numba ``law(t, x)``.
     theta : ndarray, (ntheta,)
-        Law parameters.
+        Law parameters (read-only, so that every run passes the law one array type).
     z0 : ndarray, (NZ,)
         Initial law state.
     python : callable or None
@@ -130,6 +130,9 @@ def bind(controller: Any) -> LawBinding:
         else:
             (law, lane), user, arity = controller.law_functions(), False, 7
         theta = np.ascontiguousarray(controller.law_params(), dtype=np.float64)
+        if theta.flags.writeable:  # read-only for every law: one type, so one compile
+            theta = theta.copy()
+            theta.setflags(write=False)
         z0 = np.ascontiguousarray(controller.initial_law_state(), dtype=np.float64)
         return LawBinding(name, controller.reference, law, lane, arity, theta, z0, None, None,
                           user, dparams)

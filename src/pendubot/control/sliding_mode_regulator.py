@@ -102,7 +102,6 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
-import control as ct
 
 from .._jit import kernel
 from ..errors import PendubotError, array, choice, require_positive
@@ -300,6 +299,8 @@ def sliding_surface_vector(A, B, poles) -> tuple[np.ndarray, np.ndarray, np.ndar
     PendubotError
         If ``B`` acts on the positions, is zero, or the reduced pair is not controllable.
     """
+    import control as ct  # python-control on first use: `import pendubot.control` stays light
+
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float).reshape(4)
     pl = np.asarray(poles, dtype=complex).ravel()

@@ -54,7 +54,9 @@ def _batch_state(setups, first: LawBinding, theta, z0, w0) -> list[np.ndarray]:
     X0 = np.stack([s.x0 for s in setups])
     S[:, :4] = X0
     W = np.tile(w0, (n, 1))
-    Z = np.array(np.broadcast_to(z0, (n, z0.shape[1])))  # a writable copy per run
+    # a writable copy per run, C-ordered as a single run's arrays are (so the batch calls the
+    # compiled single-run loop with its own argument types)
+    Z = np.broadcast_to(z0, (n, z0.shape[1])).copy()
     nd = max(int(s.imp[_imp.IMP_DELAY_STEPS]) for s in setups)
     RING = np.zeros((n, max(nd, 1)))
     RNG = np.stack([s.rng for s in setups])
@@ -353,6 +355,7 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     loops = loops_for(first.law, first.lane_law, first.arity)
     old_threads = numba.get_num_threads()
     theta_c, z0_c = np.ascontiguousarray(theta), np.ascontiguousarray(z0)
+    theta_c.setflags(write=False)  # read-only, as a single run's theta (the same loop types)
     Phi, w0, Q = ref.transition(dt_f), ref.w0.copy(), ref.Q.copy()
     try:
         if threads is not None:
@@ -407,8 +410,8 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                 with numba.parallel_chunksize(1):
                     loops.advance_batch(P, theta_c, Phi, Q, dt_f, s0.method, Pulses,
                                         s0.max_speed, Imp, r_loop, n // 2, k_end,
-                                        r is not None and k_end == n, Rec, S, I, XM, W, WN, Z,
-                                        RING, RNG, Acc)
+                                        r is not None and k_end == n, False, Rec, S, I, XM, W,
+                                        WN, Z, RING, RNG, Acc)
                 if not np.any(I[:, _k.I_STATUS] == _k.STATUS_OK):
                     break
             Out = np.stack([I[:, _k.I_NREC], I[:, _k.I_STATUS], I[:, _k.I_KDIV]], axis=1)

@@ -53,13 +53,15 @@ def advance(p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_every, 
 
 @njit(cache={cache}, error_model="numpy", parallel=True)
 def advance_batch(P, Theta, Phi, Q, dt, method, Pulses, max_speed, Imp, record_every, half,
-                  k_end, final, Rec, S, I, XM, W, WN, Z, RING, RNG, ACC):
+                  k_end, final, external, Rec, S, I, XM, W, WN, Z, RING, RNG, ACC):
+    # ``external`` (False) comes from Python, so that ``advance`` is called here with the
+    # argument types of a single run (a literal False would compile it a second time)
     n = P.shape[0]
     shared = Theta.shape[0] == 1
     for i in prange(n):
         it = i - i if shared else i  # (i - i keeps the index's integer type)
         advance(P[i], Theta[it], Phi, Q, dt, method, Pulses[i], max_speed, Imp[i],
-                record_every, half, k_end, final, False, Rec[i], S[i], I[i], XM[i], W[i],
+                record_every, half, k_end, final, external, Rec[i], S[i], I[i], XM[i], W[i],
                 WN[i], Z[i], RING[i], RNG[i], ACC[i])
 
 
