@@ -18,7 +18,7 @@ from numba import config, njit
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["kernel", "body_kernel", "loop_kernel", "parallel_kernel", "borrowed", "CACHE_DIR",
+__all__ = ["kernel", "body_kernel", "cold_kernel", "loop_kernel", "parallel_kernel", "borrowed", "CACHE_DIR",
            "INLINE"]
 
 
@@ -78,11 +78,19 @@ config.CACHE_DIR = CACHE_DIR
 
 kernel = njit(cache=True, error_model="numpy", inline=INLINE)
 
-#: The decorator of a loop body that takes its law (and other kernels) as arguments: always
-#: inlined into the small loop generated for each law (:mod:`pendubot.simulation.loops`), where
-#: the law is a global, so that the law is a direct call (a function passed as a value is a
-#: first-class function, which numba does not cache).
-body_kernel = njit(cache=True, error_model="numpy", inline="always")
+def body_kernel(fn):
+    """The marker of a loop body: a plain Python function whose source each law's generated
+    module compiles with the law a global there (:mod:`pendubot.simulation.loops`), so that
+    the law is a direct call, inlined, and the loop is cached (a function passed as a value is
+    a first-class function, which numba does not cache).  Never compiled by itself."""
+    return fn
+
+
+#: The decorator of a kernel off the ideal loop's path (the RK4 step, the observer): compiled
+#: once and called, never inlined in numba's IR, whatever :data:`INLINE` says.  Inlining copies
+#: the callee's IR into every law's loop, and these are the largest callees (measured: the RK4
+#: step took 5 of a law's 27 s of compile); the runs that use them pay one call per step.
+cold_kernel = njit(cache=True, error_model="numpy")
 
 #: The decorator of the closed loop itself (one call per run): the same options, but not
 #: inlined into its callers, so that the batch loop compiles it as one ordinary function call.

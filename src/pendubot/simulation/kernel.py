@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from .._jit import body_kernel, borrowed, kernel
+from .._jit import body_kernel, borrowed, cold_kernel, kernel
 
 from ..model.kernels import (accelerations, accelerations_trig, angle_trig, angle_trig_bounded,
                              friction_torques)
@@ -194,7 +194,7 @@ def _advance_exosystem(Phi, w, wn, nw):
         w[i] = wn[i]
 
 
-@kernel
+@cold_kernel
 def _observe(po, n_o, ho, L, xh1, xh2, xh3, xh4, ubar, y1, y2):
     """One sample of the "kalman" observer (:mod:`pendubot.simulation.imperfections`, step
     3): predict ``x^`` by ``n_o`` explicit Euler steps ``ho = h / n_o`` of eq. (2) of the
@@ -220,6 +220,13 @@ def _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric):
     if method == METHOD_EULER:
         a1, a2 = _accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, imp, fric)
         return q1 + dt * v1, q2 + dt * v2, v1 + dt * a1, v2 + dt * a2
+    return _rk4_step(p, dt, q1, q2, v1, v2, s1, c1, s2, c2, tau, imp, fric)
+
+
+@cold_kernel
+def _rk4_step(p, dt, q1, q2, v1, v2, s1, c1, s2, c2, tau, imp, fric):
+    """The classical RK4 step of :func:`_step` (``tau`` held; ``s1 .. c2`` the sines and
+    cosines at the start); a call, not inlined (:data:`pendubot._jit.cold_kernel`)."""
     h2 = 0.5 * dt
     k1a, k1b = _accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, imp, fric)
     v1b, v2b = v1 + h2 * k1a, v2 + h2 * k1b
@@ -266,7 +273,8 @@ def _load_step_sums(acc):
 def loop_body(law, p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_every, half,
               k_end, final, external, rec, S, I, xm, w, wn, z, ring, rng, acc):
     """Advance one closed loop from its state to step ``k_end`` (the steps of the module
-    docstring); the compiled law ``law`` is a parameter, so that one body serves every law.
+    docstring).  The source of one body for every law: each law's generated module compiles it
+    with ``law`` bound to that law (:mod:`pendubot.simulation.loops`).
 
     Parameters
     ----------

@@ -164,9 +164,9 @@ def finish_pack(runs, count, W, Acc, Out):
 def pack_loop_body(law, lane_law, has_lanes, runs, W, PT, Z, xm, w, wn, Theta, shared_theta, Phi,
                    Q, dt, k0, k1, n_steps, Pulses, max_speed, imp):
     """Steps ``k0 .. k1 - 1`` of the lockstep loop of a pack (state from :func:`init_pack`,
-    results by :func:`finish_pack`), on borrowed views (inlined into a function of its own in
-    the law's generated module, so that the views are valid, see
-    :func:`pendubot._jit.borrowed`).  A run of ``n_steps`` steps in pieces gives the bits of one
+    results by :func:`finish_pack`), on borrowed views (valid: it runs as a function of its
+    own in the law's generated module, where ``law``, ``lane_law`` and ``has_lanes`` are bound,
+    see :mod:`pendubot.simulation.loops` and :func:`pendubot._jit.borrowed`).  A run of ``n_steps`` steps in pieces gives the bits of one
     piece.  ``imp`` is any lane's imperfection row (only its friction switch, off, is read).
     ``law`` is the law's scalar kernel; ``lane_law`` its kernel across the lanes if
     ``has_lanes`` (protocol in :mod:`pendubot.control.base`).  Returns the number of lanes
