@@ -33,7 +33,7 @@ from .imperfections import Imperfections
 from . import imperfections as _imp
 from .chunks import Chunks
 from .loops import loops_for
-from .pack import LANES, N_ROWS, finish_pack, init_pack, pack_eligible
+from .pack import LANES, N_ROWS, PackInputs, PackState, finish_pack, init_pack, pack_eligible
 from .result import METRIC_NAMES, Result, metrics_from_accumulators
 from .simulate import DEFAULTS, ROW_BYTES, _record_every, prepare_run, result_from_arrays, step_count
 
@@ -379,39 +379,37 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
             for j in range(n_packs):
                 init_pack(Runs[j], P, z0_c, w0, X0, Imp, W[j], PT[j], Zp[j], Wx[j])
             Alive = np.full(n_packs, LANES, dtype=np.int64)
-            # no steps: compiles the pack loop from Python (see above)
-            loops.pack_loop(Runs[0], W[0].copy(), PT[0], Zp[0].copy(), np.empty(4),
-                            Wx[0].copy(), np.empty_like(w0), theta_c, theta_c.shape[0] == 1,
-                            Phi, Q, dt_f, 0, 0, n, Pulses, s0.max_speed, Imp[0])
+            packs = PackState(W, PT, Zp, Wx, np.empty((n_packs, 4)), np.empty_like(Wx))
+            inputs = PackInputs(theta_c, Phi, Q, dt_f, n, Pulses, s0.max_speed, Imp)
+            # no steps, on copies of pack 0: compiles the pack loop from Python (see above)
+            loops.pack_loop(Runs[0], PackState(*(a[0].copy() for a in packs)), inputs, 0, 0)
             # the steps in pieces of about Chunks.period seconds (the same bits), so that
             # Ctrl-C is seen in between
             chunks = Chunks(max(100, 2_000_000 // (n_packs * LANES)), least=100)
             for k, k_end in chunks.pieces(n):
                 with numba.parallel_chunksize(1):
-                    loops.run_packs(Runs, W, PT, Zp, Wx, Alive, theta_c, Phi, Q, dt_f, k,
-                                    k_end, n, Pulses, s0.max_speed, Imp)
+                    loops.run_packs(Runs, packs, Alive, inputs, k, k_end)
                 if not np.any(Alive > 0):
                     break
             for j in range(n_packs):
                 finish_pack(Runs[j], counts[j], W[j], Acc, Out)
         else:
-            st = _batch_state(setups, first, theta_c, z0_c, w0)
-            one = [a[0].copy() for a in st]
-            loops.advance(P[0], theta_c[0], Phi, Q, dt_f, s0.method, Pulses[0], s0.max_speed,
-                          Imp[0], r_loop, n // 2, 0, False, False,
-                          Rec[0].copy(), *one[:4], np.empty_like(w0), *one[4:], Acc[0].copy())
-            S, I, XM, W, Z, RING, RNG = st
-            WN = np.empty_like(W)
+            S, I, XM, W, Z, RING, RNG = _batch_state(setups, first, theta_c, z0_c, w0)
             Acc[:] = np.stack([_k.initial_accumulators(x) for x in X0])
+            inputs = _k.LoopInputs(P, theta_c, Phi, Q, dt_f, s0.method, Pulses, s0.max_speed,
+                                   Imp, r_loop, n // 2)
+            state = _k.LoopState(Rec, S, I, XM, W, np.empty_like(W), Z, RING, RNG, Acc)
+            # run 0's records, on copies of its state: no steps
+            loops.advance(_k.LoopInputs(P[0], theta_c[0], Phi, Q, dt_f, s0.method, Pulses[0],
+                                        s0.max_speed, Imp[0], r_loop, n // 2),
+                          _k.LoopState(*(a[0].copy() for a in state)), 0, False, False)
             # the steps in pieces of about Chunks.period seconds, resumed where they stopped
             # (the same bits), so that Ctrl-C is seen in between
             chunks = Chunks(max(100, 2_000_000 // n_runs), least=100)
             for _, k_end in chunks.pieces(n):
                 with numba.parallel_chunksize(1):
-                    loops.advance_batch(P, theta_c, Phi, Q, dt_f, s0.method, Pulses,
-                                        s0.max_speed, Imp, r_loop, n // 2, k_end,
-                                        r is not None and k_end == n, False, Rec, S, I, XM, W,
-                                        WN, Z, RING, RNG, Acc)
+                    loops.advance_batch(inputs, state, k_end, r is not None and k_end == n,
+                                        False)
                 if not np.any(I[:, _k.I_STATUS] == _k.STATUS_OK):
                     break
             Out = np.stack([I[:, _k.I_NREC], I[:, _k.I_STATUS], I[:, _k.I_KDIV]], axis=1)

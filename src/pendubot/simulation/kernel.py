@@ -32,6 +32,7 @@ the controller last used, ``q1_m, q2_m, dq1_m, dq2_m`` (``REC_COLUMNS``).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from .._jit import body_kernel, borrowed, cold_kernel, kernel
@@ -44,6 +45,8 @@ from .imperfections import standard_normal
 
 __all__ = [
     "loop_body",
+    "LoopInputs",
+    "LoopState",
     "REC_COLUMNS",
     "N_ACC",
     "N_REC",
@@ -83,6 +86,77 @@ ACC_STEPS_2ND = 10
 N_ACC = 11
 #: The step sums of :func:`accumulate_step` before the first step.
 ACC_STEP_ZERO = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+class LoopInputs(NamedTuple):
+    """What a run's loop reads and never writes, one record for every call of the loop
+    (:func:`loop_body`; in a batch, each array with a leading axis of runs, see
+    :func:`run_inputs`)."""
+
+    #: (8,) plant parameters (may differ from the design's inside ``theta``).
+    p: np.ndarray
+    #: (ntheta,) law parameters (read-only).
+    theta: np.ndarray
+    #: (nw, nw) exact exosystem transition ``expm(S dt)``.
+    Phi: np.ndarray
+    #: (nw,) exosystem output row.
+    Q: np.ndarray
+    #: Step [s].
+    dt: float
+    #: ``METHOD_EULER`` or ``METHOD_RK4``.
+    method: int
+    #: (npulse, 3) disturbance pulses ``[t_on, t_off, amplitude N m]``.
+    pulses: np.ndarray
+    #: Divergence threshold on ``|dq1|`` and ``|dq2|`` [rad/s].
+    max_speed: float
+    #: (N_IMP,) imperfections (layout in :mod:`pendubot.simulation.imperfections`).
+    imp: np.ndarray
+    #: Record rows at ``k = 0, r, 2r, ...`` (``rec`` must have room for them, or 0 rows).
+    record_every: int
+    #: First step of the "second half" accumulators.
+    half: int
+
+
+class LoopState(NamedTuple):
+    """A run's loop state, read and written back by every call (the slots below); with
+    :class:`LoopInputs` it is everything a run carries from one call to the next."""
+
+    #: (nrec, N_REC) trajectory rows (columns ``REC_COLUMNS``).
+    rec: np.ndarray
+    #: (N_S,) float64: the run's floats (slots ``S_*``).
+    S: np.ndarray
+    #: (N_I,) int64: the run's integers (slots ``I_*``).
+    I: np.ndarray
+    #: (4,) the measured state of the last controller sample.
+    xm: np.ndarray
+    #: (nw,) exosystem state.
+    w: np.ndarray
+    #: (nw,) scratch of the exosystem update.
+    wn: np.ndarray
+    #: (NZ,) law state.
+    z: np.ndarray
+    #: (max(nd, 1),) delay line of the commands.
+    ring: np.ndarray
+    #: (2, 4) uint64: the noise generators.
+    rng: np.ndarray
+    #: (N_ACC,) accumulators.
+    acc: np.ndarray
+
+
+@kernel
+def run_inputs(batch, i, it):
+    """Run ``i``'s :class:`LoopInputs` from a batch's (arrays with a leading axis of runs;
+    its law parameters in row ``it``: 0 when the batch shares one design)."""
+    return LoopInputs(batch.p[i], batch.theta[it], batch.Phi, batch.Q, batch.dt, batch.method,
+                      batch.pulses[i], batch.max_speed, batch.imp[i], batch.record_every,
+                      batch.half)
+
+
+@kernel
+def run_state(batch, i):
+    """Run ``i``'s :class:`LoopState` from a batch's (arrays with a leading axis of runs)."""
+    return LoopState(batch.rec[i], batch.S[i], batch.I[i], batch.xm[i], batch.w[i],
+                     batch.wn[i], batch.z[i], batch.ring[i], batch.rng[i], batch.acc[i])
 
 
 @kernel
@@ -270,8 +344,7 @@ def _load_step_sums(acc):
 
 
 @body_kernel
-def loop_body(law, p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_every, half,
-              k_end, final, external, rec, S, I, xm, w, wn, z, ring, rng, acc):
+def loop_body(law, inputs, state, k_end, final, external):
     """Advance one closed loop from its state to step ``k_end`` (the steps of the module
     docstring).  The source of one body for every law: each law's generated module compiles it
     with ``law`` bound to that law (:mod:`pendubot.simulation.loops`).
@@ -280,27 +353,10 @@ def loop_body(law, p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_
     ----------
     law : numba dispatcher
         ``law(theta, t, x, trig, w, z, h) -> u`` (:mod:`pendubot.control.base`).
-    p : (8,) float64
-        Plant parameters (may differ from the design's inside ``theta``).
-    theta : (ntheta,) float64
-        Law parameters.
-    Phi : (nw, nw), Q : (nw,)
-        Exact exosystem transition ``expm(S dt)`` and output row.
-    dt : float
-        Step [s].
-    method : int
-        ``METHOD_EULER`` or ``METHOD_RK4``.
-    pulses : (npulse, 3)
-        Disturbance pulses ``[t_on, t_off, amplitude N m]``.
-    max_speed : float
-        Divergence threshold on ``|dq1|`` and ``|dq2|`` [rad/s].
-    imp : (N_IMP,) float64
-        Imperfections (layout in :mod:`pendubot.simulation.imperfections`).
-    record_every : int
-        Record rows at ``k = 0, r, 2r, ...`` into ``rec`` (which must have room for them, or
-        0 rows to record nothing).
-    half : int
-        First step of the "second half" accumulators.
+    inputs : LoopInputs
+        What the run reads.
+    state : LoopState
+        The run's state, read and written back.
     k_end : int
         Step to stop at: the steps ``k < k_end`` are taken.  With ``final`` the row of state
         ``k_end`` is then recorded (its controller sample and actuator included) and the
@@ -310,19 +366,14 @@ def loop_body(law, p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_
     external : bool
         The law is evaluated outside: at a controller sample, return ``CODE_NEED_U`` with the
         measured state in ``xm``; the next call takes the command from ``S[S_U]``.
-    rec : (nrec, N_REC) float64
-        Trajectory rows (columns ``REC_COLUMNS``).
-    S : (N_S,) float64, I : (N_I,) int64
-        The run's scalars (slots ``S_*``, ``I_*``), read and written back.
-    xm : (4,), w : (nw,), wn : (nw,) scratch, z : (NZ,), ring : (max(nd, 1),),
-    rng : (2, 4) uint64, acc : (N_ACC,)
-        Measured state, exosystem, law state, delay line, generators, accumulators.
 
     Returns
     -------
     int
         ``CODE_REACHED``, ``CODE_DIVERGED`` or ``CODE_NEED_U``.
     """
+    p, theta, Phi, Q, dt, method, pulses, max_speed, imp, record_every, half = inputs
+    rec, S, I, xm, w, wn, z, ring, rng, acc = state
     nw = w.shape[0]
     if I[I_STATUS] != STATUS_OK:
         return CODE_DIVERGED

@@ -51,17 +51,14 @@ has_lanes = {has_lanes}
 
 
 @njit(cache={cache}, error_model="numpy", parallel=True)
-def advance_batch(P, Theta, Phi, Q, dt, method, Pulses, max_speed, Imp, record_every, half,
-                  k_end, final, external, Rec, S, I, XM, W, WN, Z, RING, RNG, ACC):
-    # ``external`` (False) comes from Python, so that ``advance`` is called here with the
-    # argument types of a single run (a literal False would compile it a second time)
-    n = P.shape[0]
-    shared = Theta.shape[0] == 1
-    for i in prange(n):
+def advance_batch(inputs, state, k_end, final, external):
+    # ``inputs`` and ``state`` hold the runs' arrays stacked; ``external`` (False) comes from
+    # Python, so that ``advance`` is called here with the argument types of a single run (a
+    # literal False would compile it a second time)
+    shared = inputs.theta.shape[0] == 1
+    for i in prange(inputs.p.shape[0]):
         it = i - i if shared else i  # (i - i keeps the index's integer type)
-        advance(P[i], Theta[it], Phi, Q, dt, method, Pulses[i], max_speed, Imp[i],
-                record_every, half, k_end, final, external, Rec[i], S[i], I[i], XM[i], W[i],
-                WN[i], Z[i], RING[i], RNG[i], ACC[i])
+        advance(run_inputs(inputs, i, it), run_state(state, i), k_end, final, external)
 
 
 @njit(cache={cache}, error_model="numpy")
@@ -69,17 +66,11 @@ def advance_batch(P, Theta, Phi, Q, dt, method, Pulses, max_speed, Imp, record_e
 
 
 @njit(cache={cache}, error_model="numpy", parallel=True)
-def run_packs(Runs, W, PT, Z, Wx, Alive, Theta, Phi, Q, dt, k0, k1, n_steps, Pulses, max_speed,
-              Imp):
-    shared_theta = Theta.shape[0] == 1
-    nw = Wx.shape[1]
+def run_packs(Runs, packs, Alive, inputs, k0, k1):
+    # ``packs``: the packs' PackState arrays stacked (a leading axis of packs)
     for j in prange(Runs.shape[0]):
         if Alive[j] > 0:
-            xm = np.empty(4)
-            wn = np.empty(nw)
-            Alive[j] = pack_loop(Runs[j], W[j], PT[j], Z[j], xm, Wx[j], wn, Theta,
-                                 shared_theta, Phi, Q, dt, k0, k1, n_steps, Pulses,
-                                 max_speed, Imp[Runs[j, 0]])
+            Alive[j] = pack_loop(Runs[j], pack_state(packs, j), inputs, k0, k1)
 '''
 
 

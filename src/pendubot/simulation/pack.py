@@ -38,6 +38,7 @@ of shape (8, LANES), so that each lane's column ``PT[:, l]`` is the ``p`` of the
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -48,7 +49,8 @@ from .kernel import (ACC_STEP_ZERO, METHOD_EULER, STATUS_DIVERGED, STATUS_OK, _a
                      _disturbance, _state_ok, _step, accumulate_state, accumulate_step,
                      saturate, store_accumulators)
 
-__all__ = ["LANES", "N_ROWS", "init_pack", "finish_pack", "pack_loop_body", "pack_eligible",
+__all__ = ["LANES", "N_ROWS", "PackInputs", "PackState", "init_pack", "finish_pack",
+           "pack_loop_body", "pack_eligible",
            "no_lane_law"]
 
 #: Runs per pack.  32 lanes: eight 256-bit vectors of four doubles per row, enough
@@ -160,17 +162,67 @@ def finish_pack(runs, count, W, Acc, Out):
         Out[i, 2] = k_div
 
 
+class PackInputs(NamedTuple):
+    """What the packs of a batch read and never write, one record for every call."""
+
+    #: (N or 1, ntheta) law parameters (read-only): one row per run, or one for all.
+    Theta: np.ndarray
+    #: (nw, nw) exact exosystem transition ``expm(S dt)``.
+    Phi: np.ndarray
+    #: (nw,) exosystem output row.
+    Q: np.ndarray
+    #: Step [s].
+    dt: float
+    #: Steps of the whole run (the second half starts at ``n_steps // 2``).
+    n_steps: int
+    #: (N, npulse, 3) disturbance pulses of each run.
+    Pulses: np.ndarray
+    #: Divergence threshold on ``|dq1|`` and ``|dq2|`` [rad/s].
+    max_speed: float
+    #: (N, N_IMP) imperfection rows (a pack reads its first run's friction switch, off).
+    Imp: np.ndarray
+
+
+class PackState(NamedTuple):
+    """One pack's state (:func:`init_pack`), read and written back by every call; in
+    :func:`run_packs <pendubot.simulation.loops>` each array with a leading axis of packs."""
+
+    #: (N_ROWS * LANES,) the lanes' working rows.
+    W: np.ndarray
+    #: (8, LANES) the lanes' plant parameters.
+    PT: np.ndarray
+    #: (LANES, nz) the lanes' law states.
+    Z: np.ndarray
+    #: (nw,) the exosystem state (one for the pack).
+    w: np.ndarray
+    #: (4,) scratch: one lane's state for a law evaluated lane by lane.
+    xm: np.ndarray
+    #: (nw,) scratch of the exosystem update.
+    wn: np.ndarray
+
+
+@kernel
+def pack_state(packs, j):
+    """Pack ``j``'s :class:`PackState` from the stacked states of a batch's packs."""
+    return PackState(packs.W[j], packs.PT[j], packs.Z[j], packs.w[j], packs.xm[j], packs.wn[j])
+
+
 @body_kernel
-def pack_loop_body(law, lane_law, has_lanes, runs, W, PT, Z, xm, w, wn, Theta, shared_theta, Phi,
-                   Q, dt, k0, k1, n_steps, Pulses, max_speed, imp):
+def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     """Steps ``k0 .. k1 - 1`` of the lockstep loop of a pack (state from :func:`init_pack`,
     results by :func:`finish_pack`), on borrowed views (valid: it runs as a function of its
     own in the law's generated module, where ``law``, ``lane_law`` and ``has_lanes`` are bound,
-    see :mod:`pendubot.simulation.loops` and :func:`pendubot._jit.borrowed`).  A run of ``n_steps`` steps in pieces gives the bits of one
-    piece.  ``imp`` is any lane's imperfection row (only its friction switch, off, is read).
-    ``law`` is the law's scalar kernel; ``lane_law`` its kernel across the lanes if
+    see :mod:`pendubot.simulation.loops` and :func:`pendubot._jit.borrowed`).  A run of
+    ``n_steps`` steps in pieces gives the bits of one piece.  ``runs`` (LANES,) are the lanes'
+    runs, ``pack`` its :class:`PackState`, ``inputs`` the batch's :class:`PackInputs` (of
+    the imperfections, only the first run's friction switch, off, is read).  ``law`` is the
+    law's scalar kernel; ``lane_law`` its kernel across the lanes if
     ``has_lanes`` (protocol in :mod:`pendubot.control.base`).  Returns the number of lanes
     still running (0: the pack is done)."""
+    W, PT, Z, w, xm, wn = pack
+    Theta, Phi, Q, dt, n_steps, Pulses, max_speed, Imp = inputs
+    shared_theta = Theta.shape[0] == 1
+    imp = Imp[runs[0]]  # (a view of the caller's array: valid borrowed)
     nw = w.shape[0]
     W = borrowed(W)
     PT = borrowed(PT)

@@ -239,10 +239,11 @@ class Simulator:
         rec, S, I, xm, w, z, ring, rng, acc = (
             (self._rec, self._S, self._I, self._xm, self._w, self._z, self._ring, self._rng,
              self._acc) if state is None else state)
-        return (self._p, self._b.theta, self._Phi, self._Q, s.dt, s.method, self._pulses,
-                s.max_speed, s.imp, 1 if s.record_every is None else s.record_every,
-                self._half, k_end, final, external, rec, S, I, xm, w, self._wn, z, ring, rng,
-                acc)
+        inputs = _k.LoopInputs(self._p, self._b.theta, self._Phi, self._Q, s.dt, s.method,
+                               self._pulses, s.max_speed, s.imp,
+                               1 if s.record_every is None else s.record_every, self._half)
+        return (inputs, _k.LoopState(rec, S, I, xm, w, self._wn, z, ring, rng, acc), k_end,
+                final, external)
 
     def _call(self, args: tuple) -> int:
         try:
