@@ -18,8 +18,8 @@ from numba import config, njit
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["kernel", "body_kernel", "cold_kernel", "loop_kernel", "parallel_kernel", "borrowed", "CACHE_DIR",
-           "INLINE"]
+__all__ = ["kernel", "body_kernel", "called_kernel", "loop_kernel", "parallel_kernel", "borrowed",
+           "CACHE_DIR", "INLINE"]
 
 
 def _inline_mode() -> str:
@@ -41,7 +41,8 @@ _COMPILED_PACKAGES = ("model", "control", "simulation")
 
 
 _COMPILED = re.compile(
-    r"^\s*@(kernel|body_kernel|loop_kernel|parallel_kernel|njit|numba\.njit)\b|njit\(", re.M)
+    r"^\s*@(kernel|body_kernel|called_kernel|loop_kernel|parallel_kernel|njit|numba\.njit)\b"
+    r"|njit\(", re.M)
 
 
 def _compiles(path: Path) -> bool:
@@ -86,11 +87,14 @@ def body_kernel(fn):
     return fn
 
 
-#: The decorator of a kernel off the ideal loop's path (the RK4 step, the observer): compiled
-#: once and called, never inlined in numba's IR, whatever :data:`INLINE` says.  Inlining copies
-#: the callee's IR into every law's loop, and these are the largest callees (measured: the RK4
-#: step took 5 of a law's 27 s of compile); the runs that use them pay one call per step.
-cold_kernel = njit(cache=True, error_model="numpy")
+#: The decorator of a large kernel that its callers call rather than inline (in numba's IR,
+#: whatever :data:`INLINE` says): the RK4 step and the "kalman" observer (off the ideal
+#: loop's path) and the swing-up supervisor's laws and mode switch.  Inlining copies the
+#: callee's IR into every caller, block by block (numba issue #8989), and these are the
+#: largest callees: measured, the RK4 step took 5 of a law's 27 s of compile and inlining the
+#: supervisor's hand-off to exact 19 of its 82 s (docs/design/infrastructure.md).  Each is
+#: compiled once and cached; a step that uses one pays a call.
+called_kernel = njit(cache=True, error_model="numpy")
 
 #: The decorator of the closed loop itself (one call per run): the same options, but not
 #: inlined into its callers, so that the batch loop compiles it as one ordinary function call.

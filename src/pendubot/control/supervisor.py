@@ -34,7 +34,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import called_kernel, kernel
 from ..errors import PendubotError, require_number, require_positive
 from ..model import Pendubot, PendubotParams, upright_angle_errors
 from ..reference import Exosystem
@@ -100,7 +100,7 @@ def _cost_to_go(theta, e0, e1, e2, e3):
     return v
 
 
-@kernel
+@called_kernel
 def _supervise(theta, t, x, trig, z):
     """Mode switch of swing-up (``z[0] = 0``) and balance (``z[0] = 1``, entered at ``z[1]``
     [s]) on ``V = e^T P e`` with hysteresis, and that mode's command (unsaturated) [N m]."""
@@ -127,7 +127,7 @@ def _saturate(theta, u):
     return min(max(u, -u_max), u_max)
 
 
-@kernel
+@called_kernel
 def supervisor_law(theta, t, x, trig, w, z, h):
     """Swing-up, catch and balance (module docstring): ``law(theta, t, x, trig, w, z, h)``
     [N m]; ``z[0]`` the mode, ``z[1]`` when balance began [s]; ``w, h`` unused."""
@@ -171,7 +171,7 @@ def _turns_removed(x):
     return xr
 
 
-@kernel
+@called_kernel
 def supervisor_ts_law(theta, t, x, trig, w, z, h):
     """:func:`supervisor_law`, then the TS regulator (:func:`pendubot.control.ts_fuzzy.ts_law`)
     on the reference whose sinusoidal modes ``w_s, w_c`` are scaled by :func:`ramp` from the
@@ -196,7 +196,7 @@ def _final_mode(theta, t, z):
     return z[0] == _FINAL
 
 
-@kernel
+@called_kernel
 def supervisor_smr_law(theta, t, x, trig, w, z, h):
     """:func:`supervisor_ts_law` (the bridge), then the sliding-mode regulator
     (:func:`pendubot.control.sliding_mode_regulator.smr_law`) on the full reference and the
@@ -207,7 +207,7 @@ def supervisor_smr_law(theta, t, x, trig, w, z, h):
     return supervisor_ts_law(theta, t, x, trig, w, z, h)
 
 
-@kernel
+@called_kernel
 def supervisor_exact_law(theta, t, x, trig, w, z, h):
     """:func:`supervisor_ts_law` (the bridge), then the exact regulator
     (:func:`pendubot.control.exact.exact_law`) on the full reference and the state with

@@ -35,7 +35,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from .._jit import body_kernel, borrowed, cold_kernel, kernel
+from .._jit import body_kernel, borrowed, called_kernel, kernel
 
 from ..model.kernels import (accelerations, accelerations_trig, angle_trig, angle_trig_bounded,
                              friction_torques)
@@ -268,7 +268,7 @@ def _advance_exosystem(Phi, w, wn, nw):
         w[i] = wn[i]
 
 
-@cold_kernel
+@called_kernel
 def _observe(po, n_o, ho, L, xh1, xh2, xh3, xh4, ubar, y1, y2):
     """One sample of the "kalman" observer (:mod:`pendubot.simulation.imperfections`, step
     3): predict ``x^`` by ``n_o`` explicit Euler steps ``ho = h / n_o`` of eq. (2) of the
@@ -297,10 +297,10 @@ def _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric):
     return _rk4_step(p, dt, q1, q2, v1, v2, s1, c1, s2, c2, tau, imp, fric)
 
 
-@cold_kernel
+@called_kernel
 def _rk4_step(p, dt, q1, q2, v1, v2, s1, c1, s2, c2, tau, imp, fric):
     """The classical RK4 step of :func:`_step` (``tau`` held; ``s1 .. c2`` the sines and
-    cosines at the start); a call, not inlined (:data:`pendubot._jit.cold_kernel`)."""
+    cosines at the start); a call, not inlined (:data:`pendubot._jit.called_kernel`)."""
     h2 = 0.5 * dt
     k1a, k1b = _accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, imp, fric)
     v1b, v2b = v1 + h2 * k1a, v2 + h2 * k1b
