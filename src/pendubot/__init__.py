@@ -10,8 +10,9 @@ command line's ``--help`` and ``--version`` do not load numba, SciPy and python-
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from ._lazy import lazy_names
 
 __version__ = "0.1.0"
 
@@ -59,15 +60,4 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
                              TorquePulse, simulate, simulate_batch)
 
 
-def __getattr__(name: str) -> Any:
-    """Import the submodule that defines ``name`` and cache the value in this module."""
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module, __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(globals(), _LAZY)

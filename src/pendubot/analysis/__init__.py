@@ -7,8 +7,9 @@ signal package for :mod:`pendubot.analysis.internal`.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_names
 
 #: Public name -> the submodule that defines it (imported on first access).
 _LAZY = {
@@ -38,15 +39,4 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
                           trajectory_metrics)
 
 
-def __getattr__(name: str) -> Any:
-    """Import the submodule that defines ``name`` and cache the value in this package."""
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module, __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(globals(), _LAZY)

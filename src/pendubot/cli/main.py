@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib
 import inspect
 import re
 import shlex
@@ -46,6 +45,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterator, Sequence
 
 from .. import __version__
+from .._lazy import lazy_names
 from ..errors import PendubotError, require_memory, require_positive
 from ..progress import Progress
 
@@ -307,13 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
 _LAZY = {"simulate": "..simulation"}
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module, __package__), name)
-    globals()[name] = value
-    return value
+__getattr__, _ = lazy_names(globals(), _LAZY)
 
 
 def _lazy(name: str) -> Any:
