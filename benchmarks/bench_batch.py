@@ -1,7 +1,8 @@
 """Single-run and batch throughput of the compiled closed loop (issue 3's targets).
 
 Run with ``.venv/bin/python benchmarks/bench_batch.py`` (``--quick`` for a short check,
-``--runs N``, ``--duration S`` to choose the batch).  Prints one table:
+``--runs N``, ``--duration S`` to choose the batch, ``--controller NAME`` for another design
+than TS).  Prints one table:
 
 - ns per Euler step of the TS closed loop, single run (the paper's 20 s scenario at
   dt = 5e-5, no trajectory), after compilation, best of several runs;
@@ -66,12 +67,16 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--dt", type=float, default=5e-5)
     ap.add_argument("--quick", action="store_true", help="100 runs of 2 s, fewer repeats")
+    ap.add_argument("--controller", default="ts",
+                    help="the design to time (a name of pendubot.control.registry; ts by default)")
     args = ap.parse_args()
     if args.quick:
         args.runs, args.duration = 100, 2.0
     repeats = 3 if args.quick else 5
     plant = pb.Pendubot()
-    ts = pb.TSFuzzyRegulator.paper(plant)
+    from pendubot.control.registry import make_controller
+
+    ts = make_controller(args.controller, plant)  # (the TS design unless --controller)
     n_single = pb.simulation.step_count(20.0, 5e-5)
     cores = numba.config.NUMBA_NUM_THREADS
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
@@ -84,7 +89,7 @@ def main() -> None:
     first = time.perf_counter() - t0
     single = best_of(lambda: pb.simulate(plant, ts, duration=20.0, record_every=10 ** 6),
                      repeats) / n_single * 1e9
-    rows.append(("single run, TS, paper scenario", f"{single:.1f} ns/step",
+    rows.append((f"single run, {args.controller}, paper scenario", f"{single:.1f} ns/step",
                  "<= 50 ns/step", single <= 50))
     real = pb.Imperfections(torque_limit=5.0, actuator_lag=0.002, input_delay=1e-3,
                             controller_rate=1000.0, encoder_counts=4096, velocity_cutoff=100.0,
@@ -93,7 +98,8 @@ def main() -> None:
     pb.simulate(plant, ts, duration=0.01, imperfections=real)
     imperfect = best_of(lambda: pb.simulate(plant, ts, duration=20.0, record_every=10 ** 6,
                                             imperfections=real), repeats) / n_single * 1e9
-    rows.append(("single run, TS, every imperfection", f"{imperfect:.1f} ns/step", "", None))
+    rows.append((f"single run, {args.controller}, every imperfection", f"{imperfect:.1f} ns/step",
+                 "", None))
 
     # -- batch -----------------------------------------------------------------------------
     plants = drawn_plants(plant.params, args.runs, 0.10, seed=2021)

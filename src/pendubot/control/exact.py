@@ -7,12 +7,13 @@ exosystems: ``docs/design/control.md``, exact output regulator.
 Law parameter array ``theta`` (flat float64)::
 
     [0:8]   design-model parameters            [8]  nw     [9] s   [10] c   (mode indices)
-    [11]    a [rad/s]    [12] Nq (harmonics of q1*)    [13] NK (harmonics of K), equal:
-            both series are zero-padded to the larger count (a branch-free loop, 40 % faster)
+    [11]    a [rad/s]    [12] N    [13] N: the harmonics of every series below, those of q1*
+            and K zero-padded to the larger count rounded up to a multiple of 4 (the blocks
+            of orbit_and_gain, one pass for the five series)
     [14]    b1, the shoulder's viscous friction estimate [N m s/rad] (feed-forward b1 dq1*)
     [15 : 15+nw] Q    [15+nw : 15+2nw] Q S    [15+2nw : 15+3nw] Q S^2
-    then q1* coefficients (2 Nq + 1): c0, a_1..a_Nq, b_1..b_Nq                 [rad]
-    then for j = 0..3 the gain K_j (2 NK + 1): K0, Ka_1..Ka_NK, Kb_1..Kb_NK    [N m / state unit]
+    then (2 N + 1 each: c0, a_1..a_N, b_1..b_N) the series of q1* [rad] and of the gains
+    K_0..K_3 [N m / state unit]
 """
 
 from __future__ import annotations
@@ -30,12 +31,14 @@ from ..model.kernels import inverse_dynamics
 from ..reference import Exosystem
 from ._inputs import checked_options, design_inputs, finite_law
 from .base import ControllerDesign
-from .orbit import ZeroDynamicsOrbit, _pad, find_periodic_orbit, orbit_series, oscillator_modes
+from .orbit import (ZeroDynamicsOrbit, _pad, _pad4, block_series, block_value, find_periodic_orbit,
+                    harmonics_next, harmonics_start, oscillator_modes, phase_sincos)
 from .periodic_lqr import floquet_multipliers, gain_at, periodic_lqr
 
 __all__ = [
     "ExactRegulator",
     "exact_law",
+    "exact_law_lanes",
     "DEFAULT_LQR_Q",
     "DEFAULT_LQR_R",
 ]
@@ -48,12 +51,103 @@ _HDR = 15  # start of Q in theta
 
 # --- the law ----------------------------------------------------------------------------------
 @kernel
+def orbit_and_gain(theta, base, n, s1, c1, a):
+    """The orbit ``q1*`` and its time derivatives, and the periodic gain ``K(psi)``, in one
+    pass over the harmonics (the blocks of :func:`pendubot.control.orbit.orbit_series`,
+    shared by the five series).
+
+    Parameters
+    ----------
+    theta : ndarray, shape (ntheta,)
+        Law parameters: at ``theta[base:]`` the coefficients ``[c0, a_1..a_n, b_1..b_n]``
+        (2 n + 1 each) of ``q1*``, ``K_0``, .., ``K_3`` (module docstring).
+    base, n : int
+        Where the series start; their number of harmonics, a multiple of 4.
+    s1, c1 : float
+        ``sin psi``, ``cos psi`` (:func:`pendubot.control.orbit.phase_sincos`).
+    a : float
+        ``dpsi/dt`` [rad/s].
+
+    Returns
+    -------
+    q1, dq1, ddq1 : float
+        ``q1*(psi)`` and its first two time derivatives [rad, rad/s, rad/s^2]
+        (``df/dt = a df/dpsi``, ``d2f/dt2 = a^2 d2f/dpsi2``).
+    k0, k1, k2, k3 : float
+        ``K(psi)`` [N m per state unit].
+    """
+    c, s, c_prev, s_prev = harmonics_start(s1, c1)
+    t4 = 2.0 * c[3]
+    sk = 2 * n + 1
+    f = d1 = d2 = 0.0
+    g0 = g1 = g2 = g3 = 0.0
+    for b in range(n // 4):
+        k = 4 * b + 1
+        i = base + k
+        fb, d1b, d2b = block_series(theta, i, i + n, k, c, s)
+        f += fb
+        d1 += d1b
+        d2 += d2b
+        g0 += block_value(theta, i + sk, i + sk + n, c, s)
+        g1 += block_value(theta, i + 2 * sk, i + 2 * sk + n, c, s)
+        g2 += block_value(theta, i + 3 * sk, i + 3 * sk + n, c, s)
+        g3 += block_value(theta, i + 4 * sk, i + 4 * sk + n, c, s)
+        c, c_prev = harmonics_next(t4, c, c_prev), c
+        s, s_prev = harmonics_next(t4, s, s_prev), s
+    return (theta[base] + f, a * d1, -(a * a) * d2, theta[base + sk] + g0,
+            theta[base + 2 * sk] + g1, theta[base + 3 * sk] + g2, theta[base + 4 * sk] + g3)
+
+
+@kernel
+def exact_feedforward(theta, w):
+    """The part of :func:`exact_law` that depends on the exosystem state ``w`` (nw,) alone:
+    the steady state ``x*(psi)``, the feed-forward ``u*(psi)`` and ``K(psi)``.
+
+    ``q2* = Q w``, ``dq2* = Q S w``, ``ddq2* = Q S^2 w`` (the reference and its derivatives);
+    ``q1*`` and ``K`` from their Fourier series (:func:`orbit_and_gain`) at ``psi`` of
+    :func:`pendubot.control.orbit.phase_sincos`; ``u*`` the first row of eq. (1) along the
+    orbit (:func:`pendubot.model.kernels.inverse_dynamics` on the design model
+    ``theta[0:8]``) plus ``b1 dq1*``.
+
+    Returns
+    -------
+    u_ff : float
+        ``u*`` [N m].
+    q1, q2, dq1, dq2 : float
+        ``x*`` [rad, rad, rad/s, rad/s].
+    k0, k1, k2, k3 : float
+        ``K(psi)``.
+    """
+    nw = int(theta[8])
+    s1, c1 = phase_sincos(w, int(theta[9]), int(theta[10]))
+    q2s = 0.0
+    dq2s = 0.0
+    ddq2s = 0.0
+    for j in range(nw):
+        q2s += theta[_HDR + j] * w[j]
+        dq2s += theta[_HDR + nw + j] * w[j]
+        ddq2s += theta[_HDR + 2 * nw + j] * w[j]
+    q1s, dq1s, ddq1s, k0, k1, k2, k3 = orbit_and_gain(theta, _HDR + 3 * nw, int(theta[12]), s1,
+                                                      c1, theta[11])
+    u_ff, _ = inverse_dynamics(theta, q1s, q2s, dq1s, dq2s, ddq1s, ddq2s)
+    return u_ff + theta[14] * dq1s, q1s, q2s, dq1s, dq2s, k0, k1, k2, k3
+
+
+@kernel
+def exact_command(ff, q1, q2, dq1, dq2):
+    """``u = u* - K (x - x*)`` from ``ff`` of :func:`exact_feedforward` and the state."""
+    u_ff, q1s, q2s, dq1s, dq2s, k0, k1, k2, k3 = ff
+    return u_ff - (k0 * (q1 - q1s) + k1 * (q2 - q2s) + k2 * (dq1 - dq1s) + k3 * (dq2 - dq2s))
+
+
+@kernel
 def exact_law(theta, t, x, trig, w, z, h):
     """``u = u*(psi) - K(psi) (x - x*(psi))`` on the ``theta`` layout of this module.
 
     ``x*`` is the periodic orbit of the zero dynamics (Z) (second row of eq. (1)) and ``u*``
     the first row of eq. (1) along it (:func:`pendubot.model.kernels.inverse_dynamics`); ``K``
-    the periodic LQR gain (:mod:`pendubot.control.periodic_lqr`).
+    the periodic LQR gain (:mod:`pendubot.control.periodic_lqr`): :func:`exact_feedforward`,
+    then :func:`exact_command`.
 
     Parameters
     ----------
@@ -63,6 +157,8 @@ def exact_law(theta, t, x, trig, w, z, h):
         Time [s]; unused: the phase ``psi`` comes from the exosystem state.
     x : ndarray, shape (4,)
         Measured state ``[q1, q2, dq1, dq2]`` [rad, rad, rad/s, rad/s].
+    trig : tuple of 4 floats
+        Sines and cosines of ``x[0], x[1]``; unused (the law needs those of ``x*``).
     w : ndarray, shape (nw,)
         Exosystem state.
     z : ndarray, shape (NZ,)
@@ -75,34 +171,23 @@ def exact_law(theta, t, x, trig, w, z, h):
     float
         Shoulder torque command [N m].
     """
-    nw = int(theta[8])
-    i_s = int(theta[9])
-    i_c = int(theta[10])
-    a = theta[11]
-    nq = int(theta[12])
-    nk = int(theta[13])
-    r = math.hypot(w[i_s], w[i_c])
-    s1 = w[i_s] / r
-    c1 = w[i_c] / r
-    q2s = 0.0
-    dq2s = 0.0
-    ddq2s = 0.0
-    for j in range(nw):
-        q2s += theta[_HDR + j] * w[j]
-        dq2s += theta[_HDR + nw + j] * w[j]
-        ddq2s += theta[_HDR + 2 * nw + j] * w[j]
-    bq = _HDR + 3 * nw
-    bk = bq + 2 * nq + 1
-    sk = 2 * nk + 1
-    q1s, dq1s, ddq1s = orbit_series(theta, bq, nq, s1, c1, a)
-    k0 = orbit_series(theta, bk, nk, s1, c1, a)[0]
-    k1 = orbit_series(theta, bk + sk, nk, s1, c1, a)[0]
-    k2 = orbit_series(theta, bk + 2 * sk, nk, s1, c1, a)[0]
-    k3 = orbit_series(theta, bk + 3 * sk, nk, s1, c1, a)[0]
-    u_ff, _ = inverse_dynamics(theta, q1s, q2s, dq1s, dq2s, ddq1s, ddq2s)
-    u_ff += theta[14] * dq1s
-    return u_ff - (k0 * (x[0] - q1s) + k1 * (x[1] - q2s) + k2 * (x[2] - dq1s)
-                   + k3 * (x[3] - dq2s))
+    return exact_command(exact_feedforward(theta, w), x[0], x[1], x[2], x[3])
+
+
+@kernel
+def exact_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
+    """:func:`exact_law` for the ``L`` lanes of a lockstep pack
+    (:mod:`pendubot.simulation.pack`; ``W`` holds rows of ``L`` values, the states at rows
+    ``o_x .. o_x + 3``, the torques go to row ``o_u``).
+
+    The lanes share ``theta`` and the exosystem state ``w``, so :func:`exact_feedforward` is
+    evaluated once; then :func:`exact_command` lane by lane (a vectorizable loop): the
+    operations of :func:`exact_law` in its order, so the same bits (``tests/test_fast_laws.py``).
+    """
+    ff = exact_feedforward(theta, w)
+    for l in range(L):
+        W[o_u * L + l] = exact_command(ff, W[o_x * L + l], W[(o_x + 1) * L + l],
+                                       W[(o_x + 2) * L + l], W[(o_x + 3) * L + l])
 
 
 # --- the design ---------------------------------------------------------------------------------
@@ -132,6 +217,7 @@ class ExactRegulator(ControllerDesign):
     """
 
     LAW: ClassVar[Any] = exact_law
+    LANE_LAW: ClassVar[Any] = exact_law_lanes
     NAME: ClassVar[str] = "exact"
 
     params: PendubotParams
@@ -203,12 +289,11 @@ class ExactRegulator(ControllerDesign):
     def __post_init__(self) -> None:
         i_s, i_c, a = oscillator_modes(self.reference)
         S, Q = self.reference.S, self.reference.Q
-        n = max((self.K_coeffs.shape[1] - 1) // 2, self.orbit.harmonics)
-        Kc = np.array([_pad(c, n) for c in self.K_coeffs])
+        n = _pad4(max((self.K_coeffs.shape[1] - 1) // 2, self.orbit.harmonics))
         theta = np.concatenate([
             self.params.as_array(),
             [self.reference.nw, i_s, i_c, a, n, n, self.orbit.friction[0]],
-            Q, Q @ S, Q @ S @ S, _pad(self.orbit.coeffs, n), Kc.ravel()])
+            Q, Q @ S, Q @ S @ S, *[_pad(c, n) for c in (self.orbit.coeffs, *self.K_coeffs)]])
         finite_law("exact regulator", theta)
         theta.setflags(write=False)
         object.__setattr__(self, "_theta", theta)

@@ -31,12 +31,16 @@ import numpy as np
 
 from .._jit import kernel
 
-__all__ = ["triangle", "slopes", "membership", "membership_slope", "interval", "fall_rule",
-           "rise_rule", "active_rules", "blend_weights", "normalised_weights", "memberships",
-           "normalised_memberships"]
+__all__ = ["triangle", "slopes", "membership", "membership_slope", "triangle_slope", "interval",
+           "fall_rule", "rise_rule", "active_rules", "blend_weights", "normalised_weights",
+           "normalised_pair", "memberships", "normalised_memberships"]
 
 
 # --- compiled kernels ------------------------------------------------------------------------
+_U1 = np.uint64(1)
+_U2 = np.uint64(2)
+
+
 @kernel
 def triangle(lo, hi, x1, r_rise, r_fall):
     """The triangle of section III-A (step 2) rising from ``lo`` and falling to ``hi`` [rad],
@@ -68,7 +72,13 @@ def membership(a, i, x1):
 @kernel
 def membership_slope(a, i, x1):
     """``dM_i/dx1`` of :func:`membership` [1/rad] (0 outside its support)."""
-    lo, mid, hi = a[i], a[i + 1], a[i + 2]
+    return triangle_slope(a[i], a[i + 1], a[i + 2], x1)
+
+
+@kernel
+def triangle_slope(lo, mid, hi, x1):
+    """``dM/dx1`` [1/rad] of the triangle on ``lo < mid < hi`` (:func:`triangle`) at ``x1``
+    (0 outside its support)."""
     rise = (x1 - lo) / (mid - lo)
     fall = (hi - x1) / (hi - mid)
     if min(rise, fall) <= 0.0:
@@ -136,13 +146,30 @@ def normalised_weights(a, off, nr, x1):
     ``mu_i = M_i / sum M`` of eq. (3) and the ``x1``-derivatives ``dmu_i/dx1`` [1/rad];
     outside every support ``mu_fall = 1`` (the nearest rule alone) and the rest is zero."""
     i_fall, i_rise = active_rules(a, off, nr, x1)
-    m_f = membership(a, off + i_fall, x1)
-    dm_f = membership_slope(a, off + i_fall, x1)
+    mu_f, mu_r, dmu_f, dmu_r = normalised_pair(a, off, x1, i_fall, i_rise)
+    return i_fall, i_rise, mu_f, mu_r, dmu_f, dmu_r
+
+
+@kernel
+def normalised_pair(a, off, x1, i_fall, i_rise):
+    """``(mu_fall, mu_rise, dmu_fall, dmu_rise)`` of :func:`normalised_weights` for its active
+    rules ``i_fall``, ``i_rise`` (:func:`active_rules`, or :func:`fall_rule` and
+    :func:`rise_rule` of the interval counted across the lanes of
+    :func:`pendubot.control.sliding_mode_regulator.smr_law_lanes`)."""
+    # (the breakpoints by unsigned indices: no view, no check for a negative index)
+    j = np.uint64(off + i_fall)
+    lo, mid, hi = a[j], a[j + _U1], a[j + _U2]
+    r_rise, r_fall = slopes(lo, mid, hi)
+    m_f = triangle(lo, hi, x1, r_rise, r_fall)
+    dm_f = triangle_slope(lo, mid, hi, x1)
     m_r = 0.0
     dm_r = 0.0
     if i_rise != i_fall:
-        m_r = membership(a, off + i_rise, x1)
-        dm_r = membership_slope(a, off + i_rise, x1)
+        j = np.uint64(off + i_rise)
+        lo, mid, hi = a[j], a[j + _U1], a[j + _U2]
+        r_rise, r_fall = slopes(lo, mid, hi)
+        m_r = triangle(lo, hi, x1, r_rise, r_fall)
+        dm_r = triangle_slope(lo, mid, hi, x1)
     tot = m_f + m_r
     if tot <= 0.0:  # outside every support: the nearest rule alone
         mu_f, mu_r, dmu_f, dmu_r = 1.0, 0.0, 0.0, 0.0
@@ -152,7 +179,7 @@ def normalised_weights(a, off, nr, x1):
         mu_r = m_r / tot
         dmu_f = (dm_f * tot - m_f * dtot) / (tot * tot)
         dmu_r = (dm_r * tot - m_r * dtot) / (tot * tot)
-    return i_fall, i_rise, mu_f, mu_r, dmu_f, dmu_r
+    return mu_f, mu_r, dmu_f, dmu_r
 
 
 # --- NumPy twins -----------------------------------------------------------------------------

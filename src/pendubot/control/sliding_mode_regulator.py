@@ -64,7 +64,8 @@ a design whose gain falls below ``MIN_INPUT_GAIN = 0.2``.
         + dq2 dlambda/dq2^T e,                                    e = x - x_ss
     u = (-F - kappa s - eta psi(s)) / (lambda^T B(x))
 
-with ``f0 = [dq1, dq2, ddq(tau = 0)]`` (:func:`pendubot.model.kernels.accelerations`) and
+(the compiled law leaves out the division: ``lambda^T B(x) = 1`` for every state) with
+``f0 = [dq1, dq2, ddq(tau = 0)]`` (:func:`pendubot.model.kernels.accelerations`) and
 ``dx_ss/dt|_q1`` the exosystem-driven rate (orbit: ``[dq1*, dy, ddq1*, ddy]``; blend:
 ``sum mu_i Pi_i S w``), so that on the design model ``ds/dt = -kappa s - eta psi(s)`` and
 ``s ds/dt < 0`` off the surface (outside the boundary layer ``|s| < phi`` for ``sat``).  A
@@ -88,7 +89,8 @@ Law parameter array ``theta`` (flat float64)::
 
     [0:8] design-model parameters   [8] nr   [9] nw   [10] kappa   [11] eta   [12] phi
     [13] switching id   [14] k1   [15] k2   [16] steady-state id (STEADY_STATES)
-    [17] i_s   [18] i_c   (sine/cosine modes of w)   [19] a [rad/s]   [20] nq (harmonics)
+    [17] i_s   [18] i_c   (sine/cosine modes of w)   [19] a [rad/s]
+    [20] nq (harmonics of q1*, zero-padded to a multiple of 4: the blocks of orbit_series)
     [21 : 23+nr] breakpoints a [rad]
     then per rule (stride 7 + 8 nw): x0 (4), k (3), Pi (4 x nw, row-major),
     Pi S (4 x nw, row-major)
@@ -106,19 +108,22 @@ import numpy as np
 from .._jit import kernel
 from ..errors import PendubotError, array, choice, require_positive
 from ..model import Pendubot, PendubotParams
-from ..model.kernels import accelerations_trig, mass_matrix_terms, regular_form_terms
+from ..model.kernels import accelerations_trig, mass_matrix_terms_trig, regular_form_terms
+from ..model.trig import sincos
 from ..reference import Exosystem
 from ._inputs import checked_options, design_inputs, finite_law
 from .base import ControllerDesign
-from .orbit import ZeroDynamicsOrbit, find_periodic_orbit, orbit_series, oscillator_modes
+from .orbit import (ZeroDynamicsOrbit, _pad, _pad4, find_periodic_orbit, orbit_series,
+                    oscillator_modes, phase_sincos)
 from .sliding_mode import SUPER_TWISTING, SWITCHING, ST_RISE_TIME, super_twisting, \
     super_twisting_gains, switching_function
-from .fuzzy import normalised_memberships, normalised_weights
+from .fuzzy import (fall_rule, normalised_memberships, normalised_pair, normalised_weights,
+                    rise_rule)
 from .ts_fuzzy import PAPER_BREAKPOINTS_DEG, TSFuzzyRegulator
 
-__all__ = ["SlidingModeRegulator", "SMRRule", "smr_law", "sliding_surface_vector",
-           "input_direction", "DEFAULT_SLIDING_POLES", "MIN_INPUT_GAIN",
-           "STEADY_STATES"]
+__all__ = ["SlidingModeRegulator", "SMRRule", "smr_law", "smr_law_lanes",
+           "sliding_surface_vector", "input_direction", "input_direction_trig",
+           "DEFAULT_SLIDING_POLES", "MIN_INPUT_GAIN", "STEADY_STATES"]
 
 #: Default poles of the sliding motion [1/s] (module docstring).
 DEFAULT_SLIDING_POLES = (-8.0, -10.0, -12.0)
@@ -129,35 +134,181 @@ _OFF = 21  # start of the breakpoints in theta
 #: Steady-state kinds -> id in the compiled law.
 STEADY_STATES = {"orbit": 0, "francis": 1}
 _SS_ORBIT = 0
+_U4, _U5, _U6 = np.uint64(4), np.uint64(5), np.uint64(6)
 
 
 @kernel
-def input_direction(p, q2):
-    """Input direction ``b = D^-1 [1, 0]^T = (g3, g4)`` of section III-B and ``db/dq2``.
+def input_direction_trig(p, s2, c2):
+    """Input direction ``b = D^-1 [1, 0]^T = (g3, g4)`` of section III-B and ``db/dq2``, from
+    ``s2 = sin q2``, ``c2 = cos q2``.
 
-    ``g3, g4`` come from :func:`pendubot.model.kernels.regular_form_terms`.  The derivative uses
-    that ``D`` of eq. (1) is affine in ``cos q2``: ``D(q2) = D(pi/2) + cos(q2) M``, so
-    ``dD/dq2 = -sin(q2) M = D(q2 + pi/2) - D(pi/2)`` (both from
-    :func:`pendubot.model.kernels.mass_matrix_terms`), and ``db/dq2 = -D^-1 (dD/dq2) b``.
+    ``g3 = D22 / det D``, ``g4 = -D12 / det D`` (the ``g3, g4`` of
+    :func:`pendubot.model.kernels.regular_form_terms`).  ``D`` of eq. (1) is affine in
+    ``cos q2``, ``D(q2) = D(pi/2) + cos(q2) m2 l1 lc2 [[2, 1], [1, 0]]``
+    (:func:`pendubot.model.kernels.mass_matrix_terms_trig`), so
+    ``dD/dq2 = -sin(q2) m2 l1 lc2 [[2, 1], [1, 0]]`` and ``db/dq2 = -D^-1 (dD/dq2) b``.
 
     Returns
     -------
     g3, g4, dg3, dg4 : float
         [rad/s^2 per N m] and their ``q2``-derivatives [per rad].
+    d12, d22, det : float
+        ``D12``, ``D22`` and ``det D`` (for ``|b|^2 = (D12^2 + D22^2) / det^2``).
     """
-    g3, g4, _, _ = regular_form_terms(p, 0.0, q2, 0.0, 0.0)
-    d11, d12, d22 = mass_matrix_terms(p, q2)
-    e11, e12, e22 = mass_matrix_terms(p, q2 + 0.5 * math.pi)
-    c11, c12, c22 = mass_matrix_terms(p, 0.5 * math.pi)
-    r1 = (e11 - c11) * g3 + (e12 - c12) * g4  # (dD/dq2) b
-    r2 = (e12 - c12) * g3 + (e22 - c22) * g4
+    d11, d12, d22 = mass_matrix_terms_trig(p, c2)
     det = d11 * d22 - d12 * d12
-    return g3, g4, -(d22 * r1 - d12 * r2) / det, -(d11 * r2 - d12 * r1) / det
+    inv = 1.0 / det
+    g3 = d22 * inv
+    g4 = -d12 * inv
+    e = -p[1] * p[2] * p[4] * s2  # dD12/dq2; dD11/dq2 = 2 e, dD22/dq2 = 0
+    r1 = 2.0 * e * g3 + e * g4  # (dD/dq2) b
+    r2 = e * g3
+    return (g3, g4, -(d22 * r1 - d12 * r2) * inv, -(d11 * r2 - d12 * r1) * inv, d12, d22,
+            det)
+
+
+@kernel
+def input_direction(p, q2):
+    """:func:`input_direction_trig` at the elbow angle ``q2`` [rad]: ``(g3, g4, dg3, dg4)``."""
+    s2, c2 = sincos(q2)
+    return input_direction_trig(p, s2, c2)[:4]
+
+
+@kernel
+def orbit_steady_state(theta, w):
+    """The orbit steady state of the law (``steady_state="orbit"``) at the exosystem state
+    ``w`` (nw,), with its rates: ``x* = [q1*, y, dq1*, dy]`` (``y = Q w``, ``dy = Q S w``,
+    ``ddy = Q S^2 w``; ``q1*`` by :func:`pendubot.control.orbit.orbit_series` at the phase of
+    :func:`pendubot.control.orbit.phase_sincos`).
+
+    Returns
+    -------
+    tuple of 12 floats
+        ``x_ss`` (4), ``dx_ss/dq1`` (4, zero: the orbit does not depend on ``q1``) and
+        ``dx_ss/dt|_q1 = [dq1*, dy, ddq1*, ddy]`` (4).
+    """
+    nr = int(theta[8])
+    nw = int(theta[9])
+    ob = _OFF + nr + 2 + (7 + 8 * nw) * nr  # Q, Q S, Q S^2, then the q1* coefficients
+    o1 = 0.0
+    o3 = 0.0
+    v3 = 0.0
+    for m in range(nw):
+        o1 += theta[ob + m] * w[m]
+        o3 += theta[ob + nw + m] * w[m]
+        v3 += theta[ob + 2 * nw + m] * w[m]
+    s1, c1 = phase_sincos(w, int(theta[17]), int(theta[18]))
+    o0, o2, v2 = orbit_series(theta, ob + 3 * nw, int(theta[20]), s1, c1, theta[19])
+    return o0, o1, o2, o3, 0.0, 0.0, 0.0, 0.0, o2, o3, v2, v3
+
+
+@kernel
+def francis_steady_state(theta, bf, br, mu_f, mu_r, dmu_f, dmu_r, w):
+    """The blended Francis steady state (``steady_state="francis"``), ``x_ss = sum mu_i(q1)
+    (x0_i + Pi_i w)``, over the active rules at ``theta[bf:]``, ``theta[br:]`` with their
+    normalised memberships and ``q1``-derivatives
+    (:func:`pendubot.control.fuzzy.normalised_weights`).
+
+    Returns
+    -------
+    tuple of 12 floats
+        ``x_ss`` (4), ``dx_ss/dq1 = sum dmu_i (x0_i + Pi_i w)`` (4) and
+        ``dx_ss/dt|_q1 = sum mu_i Pi_i S w`` (4).
+    """
+    nw = int(theta[9])
+    xs0 = xs1 = xs2 = xs3 = 0.0
+    dq0 = dq1 = dq2 = dq3 = 0.0
+    dt0 = dt1 = dt2 = dt3 = 0.0
+    for k in range(4):
+        xs_f = theta[bf + k]
+        xs_r = theta[br + k]
+        pw_f = 0.0  # Pi S w
+        pw_r = 0.0
+        for m in range(nw):
+            xs_f += theta[bf + 7 + k * nw + m] * w[m]
+            xs_r += theta[br + 7 + k * nw + m] * w[m]
+            pw_f += theta[bf + 7 + 4 * nw + k * nw + m] * w[m]
+            pw_r += theta[br + 7 + 4 * nw + k * nw + m] * w[m]
+        xs = mu_f * xs_f + mu_r * xs_r
+        dq = dmu_f * xs_f + dmu_r * xs_r
+        dt = mu_f * pw_f + mu_r * pw_r
+        if k == 0:
+            xs0, dq0, dt0 = xs, dq, dt
+        elif k == 1:
+            xs1, dq1, dt1 = xs, dq, dt
+        elif k == 2:
+            xs2, dq2, dt2 = xs, dq, dt
+        else:
+            xs3, dq3, dt3 = xs, dq, dt
+    return xs0, xs1, xs2, xs3, dq0, dq1, dq2, dq3, dt0, dt1, dt2, dt3
+
+
+@kernel
+def surface_terms(theta, bf, br, mu_f, mu_r, dmu_f, dmu_r, ss, q1, q2, dq1, dq2, s1, c1, s2,
+                  c2):
+    """The sliding variable ``s`` and the drift ``F`` of ``ds/dt = F + lambda^T B u``
+    (module docstring) at the state ``(q1, q2, dq1, dq2)`` with ``(s1, c1, s2, c2)`` the sines
+    and cosines of ``q1, q2``.
+
+    ``k(q1) = mu_f k_f + mu_r k_r`` and ``dk/dq1`` over the active rules at ``theta[bf:]``,
+    ``theta[br:]`` (normalised memberships of eq. (3) and their ``q1``-derivatives);
+    ``lambda = [k_1, k_2, k_3 g4 + g3 / |b|^2, -k_3 g3 + g4 / |b|^2]`` with ``b = (g3, g4)(q2)``
+    of :func:`input_direction_trig` and ``1 / |b|^2 = det^2 / (D12^2 + D22^2)``; ``ss`` the
+    12 values of :func:`orbit_steady_state` or :func:`francis_steady_state`; ``f0 = [dq1, dq2,
+    ddq(tau = 0)]`` (:func:`pendubot.model.kernels.accelerations_trig`)::
+
+        s = lambda^T e,   e = x - x_ss
+        F = lambda^T (f0 - dx_ss/dt|_q1) + dq1 (dlambda/dq1^T e - lambda^T dx_ss/dq1)
+            + dq2 dlambda/dq2^T e
+
+    Returns
+    -------
+    s : float
+        [N m s].
+    F : float
+        [N m].
+    """
+    f = np.uint64(bf)  # (unsigned: no check for a negative index)
+    r = np.uint64(br)
+    kf0, kf1, kf2 = theta[f + _U4], theta[f + _U5], theta[f + _U6]
+    kr0, kr1, kr2 = theta[r + _U4], theta[r + _U5], theta[r + _U6]
+    k0 = mu_f * kf0 + mu_r * kr0
+    k1 = mu_f * kf1 + mu_r * kr1
+    k2 = mu_f * kf2 + mu_r * kr2
+    dk0 = dmu_f * kf0 + dmu_r * kr0
+    dk1 = dmu_f * kf1 + dmu_r * kr1
+    dk2 = dmu_f * kf2 + dmu_r * kr2
+    g3, g4, dg3, dg4, d12, d22, det = input_direction_trig(theta, s2, c2)
+    inb = (det * det) / (d12 * d12 + d22 * d22)  # 1 / |b|^2
+    dnb = 2.0 * (g3 * dg3 + g4 * dg4)  # d|b|^2/dq2
+    lam2 = k2 * g4 + g3 * inb
+    lam3 = -k2 * g3 + g4 * inb
+    dl2_dq2 = k2 * dg4 + dg3 * inb - g3 * dnb * (inb * inb)
+    dl3_dq2 = -k2 * dg3 + dg4 * inb - g4 * dnb * (inb * inb)
+    a1, a2 = accelerations_trig(theta, s1, c1, s2, c2, dq1, dq2, 0.0, 0.0)
+    e0 = q1 - ss[0]
+    e1 = q2 - ss[1]
+    e2 = dq1 - ss[2]
+    e3 = dq2 - ss[3]
+    s = (k0 * e0 + k1 * e1) + (lam2 * e2 + lam3 * e3)
+    f_lam = ((k0 * (dq1 - ss[8]) + k1 * (dq2 - ss[9]))
+             + (lam2 * (a1 - ss[10]) + lam3 * (a2 - ss[11])))
+    dlq1_e = (dk0 * e0 + dk1 * e1) + (dk2 * g4 * e2 - dk2 * g3 * e3)
+    lam_dxss = (k0 * ss[4] + k1 * ss[5]) + (lam2 * ss[6] + lam3 * ss[7])
+    dlq2_e = dl2_dq2 * e2 + dl3_dq2 * e3
+    return s, f_lam + dq1 * (dlq1_e - lam_dxss) + dq2 * dlq2_e
 
 
 @kernel
 def smr_law(theta, t, x, trig, w, z, h):
-    """The sliding-mode regulator's law (module docstring) on the ``theta`` layout above.
+    """The sliding-mode regulator's law (module docstring) on the ``theta`` layout above::
+
+        u = -F - kappa s - eta psi(s)          (or -F - kappa s + v, super-twisting)
+
+    the module docstring's ``u = (-F - kappa s - eta psi(s)) / (lambda^T B(x))`` with the
+    input gain ``lambda^T B(x) = (g3^2 + g4^2) / |b|^2 = 1`` for every state, so not divided by;
+    ``s``, ``F`` from :func:`surface_terms` on the steady state of :func:`orbit_steady_state`
+    or :func:`francis_steady_state`.
 
     Parameters
     ----------
@@ -167,6 +318,8 @@ def smr_law(theta, t, x, trig, w, z, h):
         Time [s] (unused: the law is time-invariant given ``w``).
     x : (4,) float64
         State ``[q1, q2, dq1, dq2]`` [rad, rad, rad/s, rad/s].
+    trig : tuple of 4 floats
+        ``(sin q1, cos q1, sin q2, cos q2)`` of ``x``.
     w : (nw,) float64
         Exosystem state.
     z : (NZ,) float64
@@ -181,7 +334,6 @@ def smr_law(theta, t, x, trig, w, z, h):
     """
     nr = int(theta[8])
     nw = int(theta[9])
-    kappa, eta, phi = theta[10], theta[11], theta[12]
     kind = int(theta[13])
     r0 = _OFF + nr + 2
     stride = 7 + 8 * nw
@@ -190,86 +342,72 @@ def smr_law(theta, t, x, trig, w, z, h):
     i_f, i_r, mu_f, mu_r, dmu_f, dmu_r = normalised_weights(theta, _OFF, nr, x[0])
     bf = r0 + stride * i_f
     br = r0 + stride * i_r
-    # blended surface gains k(q1) and dk/dq1
-    k0 = mu_f * theta[bf + 4] + mu_r * theta[br + 4]
-    k1 = mu_f * theta[bf + 5] + mu_r * theta[br + 5]
-    k2 = mu_f * theta[bf + 6] + mu_r * theta[br + 6]
-    dk0 = dmu_f * theta[bf + 4] + dmu_r * theta[br + 4]
-    dk1 = dmu_f * theta[bf + 5] + dmu_r * theta[br + 5]
-    dk2 = dmu_f * theta[bf + 6] + dmu_r * theta[br + 6]
-    # lambda(q1, q2) and its partial derivatives (module docstring)
-    g3, g4, dg3, dg4 = input_direction(theta, x[1])
-    nb = g3 * g3 + g4 * g4
-    dnb = 2.0 * (g3 * dg3 + g4 * dg4)
-    lam0, lam1 = k0, k1
-    lam2 = k2 * g4 + g3 / nb
-    lam3 = -k2 * g3 + g4 / nb
-    dl2_dq2 = k2 * dg4 + dg3 / nb - g3 * dnb / (nb * nb)
-    dl3_dq2 = -k2 * dg3 + dg4 / nb - g4 * dnb / (nb * nb)
-    # the steady state: x_ss and its time derivative at fixed q1 (x_ss, dx_ss/dt|_q1)
-    orbit = int(theta[16]) == _SS_ORBIT
-    o0 = o1 = o2 = o3 = 0.0  # orbit x* = [q1*, y, dq1*, dy]
-    v2 = v3 = 0.0  # ddq1*, ddy
-    if orbit:
-        i_s = int(theta[17])
-        i_c = int(theta[18])
-        rr = math.hypot(w[i_s], w[i_c])
-        ob = r0 + stride * nr  # Q, Q S, Q S^2, then the q1* coefficients
-        for m in range(nw):
-            o1 += theta[ob + m] * w[m]
-            o3 += theta[ob + nw + m] * w[m]
-            v3 += theta[ob + 2 * nw + m] * w[m]
-        o0, o2, v2 = orbit_series(theta, ob + 3 * nw, int(theta[20]), w[i_s] / rr, w[i_c] / rr,
-                              theta[19])
-    a1, a2 = accelerations_trig(theta, trig[0], trig[1], trig[2], trig[3], x[2], x[3], 0.0, 0.0)
-    s = 0.0
-    f_lam = 0.0  # lambda^T (f0 - dx_ss/dt at fixed q1)
-    dlq1_e = 0.0  # dlambda/dq1^T e
-    dlq2_e = 0.0  # dlambda/dq2^T e
-    lam_dxss = 0.0  # lambda^T dx_ss/dq1
-    for k in range(4):
-        if orbit:  # x_ss = x*(psi(w)), independent of q1
-            if k == 0:
-                xs, dxs_dq1, dxs_dt = o0, 0.0, o2
-            elif k == 1:
-                xs, dxs_dq1, dxs_dt = o1, 0.0, o3
-            elif k == 2:
-                xs, dxs_dq1, dxs_dt = o2, 0.0, v2
-            else:
-                xs, dxs_dq1, dxs_dt = o3, 0.0, v3
-        else:  # x_ss = sum mu_i (x0_i + Pi_i w): blend of the rules' Francis solutions
-            xs_f = theta[bf + k]
-            xs_r = theta[br + k]
-            pw_f = 0.0  # Pi S w
-            pw_r = 0.0
-            for m in range(nw):
-                xs_f += theta[bf + 7 + k * nw + m] * w[m]
-                xs_r += theta[br + 7 + k * nw + m] * w[m]
-                pw_f += theta[bf + 7 + 4 * nw + k * nw + m] * w[m]
-                pw_r += theta[br + 7 + 4 * nw + k * nw + m] * w[m]
-            xs = mu_f * xs_f + mu_r * xs_r
-            dxs_dq1 = dmu_f * xs_f + dmu_r * xs_r
-            dxs_dt = mu_f * pw_f + mu_r * pw_r
-        e = x[k] - xs
-        if k == 0:
-            lam, dlq1, dlq2, f0 = lam0, dk0, 0.0, x[2]
-        elif k == 1:
-            lam, dlq1, dlq2, f0 = lam1, dk1, 0.0, x[3]
-        elif k == 2:
-            lam, dlq1, dlq2, f0 = lam2, dk2 * g4, dl2_dq2, a1
-        else:
-            lam, dlq1, dlq2, f0 = lam3, -dk2 * g3, dl3_dq2, a2
-        s += lam * e
-        f_lam += lam * (f0 - dxs_dt)
-        dlq1_e += dlq1 * e
-        dlq2_e += dlq2 * e
-        lam_dxss += lam * dxs_dq1
-    F = f_lam + x[2] * (dlq1_e - lam_dxss) + x[3] * dlq2_e
-    gain = lam2 * g3 + lam3 * g4  # lambda^T B(x) (= 1 by construction)
+    if int(theta[16]) == _SS_ORBIT:
+        ss = orbit_steady_state(theta, w)
+    else:
+        ss = francis_steady_state(theta, bf, br, mu_f, mu_r, dmu_f, dmu_r, w)
+    s, F = surface_terms(theta, bf, br, mu_f, mu_r, dmu_f, dmu_r, ss, x[0], x[1], x[2], x[3],
+                         trig[0], trig[1], trig[2], trig[3])
     if kind == SUPER_TWISTING:
-        v = super_twisting(s, z, theta[14], theta[15], h)
-        return (-F - kappa * s + v) / gain
-    return (-F - kappa * s - eta * switching_function(kind, s, phi)) / gain
+        return -F - theta[10] * s + super_twisting(s, z, theta[14], theta[15], h)
+    return -F - theta[10] * s - theta[11] * switching_function(kind, s, theta[12])
+
+
+@kernel
+def smr_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
+    """:func:`smr_law` for the ``L`` lanes of a lockstep pack (:mod:`pendubot.simulation.pack`),
+    for the switching functions ``sat`` and ``sign`` (:meth:`SlidingModeRegulator.law_functions`).
+
+    ``W`` holds rows of ``L`` values: the states at rows ``o_x .. o_x + 3``, their
+    ``(sin q1, cos q1, sin q2, cos q2)`` at rows ``o_trig .. o_trig + 3``; the torques go to row
+    ``o_u``; row ``o_tmp`` is scratch.  The lanes share ``theta`` and ``w``: the orbit steady
+    state (:func:`orbit_steady_state`) is evaluated once.  The interval of ``q1`` among the
+    breakpoints is counted as in :func:`pendubot.control.ts_fuzzy.ts_law_lanes` (the same
+    ``j`` as :func:`pendubot.control.fuzzy.interval`); then one loop over the lanes, with no
+    loop inside (in the default steady state), does the operations of :func:`smr_law` in its
+    order (:func:`pendubot.control.fuzzy.normalised_pair`, :func:`surface_terms`, the rules'
+    data read at each lane's indices), so the same bits (``tests/test_fast_laws.py``).
+    """
+    nr = int(theta[8])
+    nw = int(theta[9])
+    kind = int(theta[13])
+    kappa, eta, phi = theta[10], theta[11], theta[12]
+    r0 = _OFF + nr + 2
+    stride = 7 + 8 * nw
+    jj = o_tmp * L
+    q1r, q2r, v1r, v2r = o_x * L, (o_x + 1) * L, (o_x + 2) * L, (o_x + 3) * L
+    s1r, c1r, s2r, c2r = o_trig * L, (o_trig + 1) * L, (o_trig + 2) * L, (o_trig + 3) * L
+    for l in range(L):
+        W[jj + l] = -1.0
+    for b in range(nr + 2):  # j = (number of breakpoints <= q1) - 1
+        ab = theta[_OFF + b]
+        for l in range(L):
+            W[jj + l] += 1.0 if ab <= W[q1r + l] else 0.0
+    fnr = float(nr)
+    if int(theta[16]) == _SS_ORBIT:
+        ss = orbit_steady_state(theta, w)
+        for l in range(L):
+            q1 = W[q1r + l]
+            i_f = int(fall_rule(W[jj + l], fnr))
+            i_r = int(rise_rule(W[jj + l], fnr))
+            mu_f, mu_r, dmu_f, dmu_r = normalised_pair(theta, _OFF, q1, i_f, i_r)
+            s, F = surface_terms(theta, r0 + stride * i_f, r0 + stride * i_r, mu_f, mu_r,
+                                 dmu_f, dmu_r, ss, q1, W[q2r + l], W[v1r + l], W[v2r + l],
+                                 W[s1r + l], W[c1r + l], W[s2r + l], W[c2r + l])
+            W[o_u * L + l] = -F - kappa * s - eta * switching_function(kind, s, phi)
+    else:
+        for l in range(L):
+            q1 = W[q1r + l]
+            i_f = int(fall_rule(W[jj + l], fnr))
+            i_r = int(rise_rule(W[jj + l], fnr))
+            mu_f, mu_r, dmu_f, dmu_r = normalised_pair(theta, _OFF, q1, i_f, i_r)
+            bf = r0 + stride * i_f
+            br = r0 + stride * i_r
+            ss = francis_steady_state(theta, bf, br, mu_f, mu_r, dmu_f, dmu_r, w)
+            s, F = surface_terms(theta, bf, br, mu_f, mu_r, dmu_f, dmu_r, ss, q1, W[q2r + l],
+                                 W[v1r + l], W[v2r + l], W[s1r + l], W[c1r + l], W[s2r + l],
+                                 W[c2r + l])
+            W[o_u * L + l] = -F - kappa * s - eta * switching_function(kind, s, phi)
 
 
 def sliding_surface_vector(A, B, poles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -401,6 +539,7 @@ class SlidingModeRegulator(ControllerDesign):
     """
 
     LAW: ClassVar[Any] = smr_law
+    LANE_LAW: ClassVar[Any] = smr_law_lanes
     NAME: ClassVar[str] = "smr"
 
     params: PendubotParams
@@ -513,8 +652,8 @@ class SlidingModeRegulator(ControllerDesign):
         Q = self.reference.Q
         if self.orbit is not None:
             i_s, i_c, a = oscillator_modes(self.reference)
-            coeffs = self.orbit.coeffs
-            nq = self.orbit.harmonics
+            nq = _pad4(self.orbit.harmonics)  # blocks of 4 harmonics (orbit_series)
+            coeffs = _pad(self.orbit.coeffs, nq)
         else:
             i_s = i_c = nq = 0
             a = 0.0
@@ -556,6 +695,14 @@ class SlidingModeRegulator(ControllerDesign):
     def law_params(self) -> np.ndarray:
         """Flat ``theta`` of the compiled law (layout in the module docstring)."""
         return self._theta
+
+    def law_functions(self) -> tuple[Any, Any]:
+        """``(smr_law, smr_law_lanes)`` for ``sat`` and ``sign``; no lane law with
+        super-twisting (its integrator ``zeta`` is law state, which the lanes' law does not
+        see) nor with ``tanh`` (a vector library's ``tanh`` across the lanes, where numba
+        finds one, need not round as the C library's of the single law)."""
+        cls = type(self)
+        return cls.LAW, (cls.LANE_LAW if self.switching in ("sat", "sign") else None)
 
     def steady_state_at(self, q1, w) -> np.ndarray:
         """Steady state ``x_ss(q1, w)``, shape (4,) [rad, rad, rad/s, rad/s].
