@@ -32,7 +32,8 @@ from ..reference import Exosystem
 from ._inputs import checked_options, design_inputs, finite_law
 from .base import ControllerDesign
 from .orbit import (ZeroDynamicsOrbit, _pad, _pad4, block_series, block_value, find_periodic_orbit,
-                    harmonics_next, harmonics_start, oscillator_modes, phase_sincos)
+                    harmonics_next, harmonics_start, oscillator_modes, output_derivatives,
+                    phase_sincos)
 from .periodic_lqr import floquet_multipliers, gain_at, periodic_lqr
 
 __all__ = [
@@ -120,13 +121,7 @@ def exact_feedforward(theta, w):
     """
     nw = int(theta[8])
     s1, c1 = phase_sincos(w, int(theta[9]), int(theta[10]))
-    q2s = 0.0
-    dq2s = 0.0
-    ddq2s = 0.0
-    for j in range(nw):
-        q2s += theta[_HDR + j] * w[j]
-        dq2s += theta[_HDR + nw + j] * w[j]
-        ddq2s += theta[_HDR + 2 * nw + j] * w[j]
+    q2s, dq2s, ddq2s = output_derivatives(theta, _HDR, nw, w)
     q1s, dq1s, ddq1s, k0, k1, k2, k3 = orbit_and_gain(theta, _HDR + 3 * nw, int(theta[12]), s1,
                                                       c1, theta[11])
     u_ff, _ = inverse_dynamics(theta, q1s, q2s, dq1s, dq2s, ddq1s, ddq2s)

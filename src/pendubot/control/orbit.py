@@ -57,6 +57,21 @@ def phase_sincos(w, i_s, i_c):
 
 
 @kernel
+def output_derivatives(theta, off, nw, w):
+    """``(Q w, Q S w, Q S^2 w)``: the reference ``y = q2*`` and its first two time derivatives
+    from the exosystem state ``w`` (nw,) (``dw/dt = S w``, section II), with the rows ``Q``,
+    ``Q S``, ``Q S^2`` stored one after the other in ``theta[off : off + 3 nw]``."""
+    y = 0.0
+    dy = 0.0
+    ddy = 0.0
+    for j in range(nw):
+        y += theta[off + j] * w[j]
+        dy += theta[off + nw + j] * w[j]
+        ddy += theta[off + 2 * nw + j] * w[j]
+    return y, dy, ddy
+
+
+@kernel
 def harmonics_start(s1, c1):
     """The first block of harmonics from ``s1 = sin psi``, ``c1 = cos psi``.
 

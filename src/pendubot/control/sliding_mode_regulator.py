@@ -114,7 +114,7 @@ from ..reference import Exosystem
 from ._inputs import checked_options, design_inputs, finite_law
 from .base import ControllerDesign
 from .orbit import (ZeroDynamicsOrbit, _pad, _pad4, find_periodic_orbit, orbit_series,
-                    oscillator_modes, phase_sincos)
+                    oscillator_modes, output_derivatives, phase_sincos)
 from .sliding_mode import SUPER_TWISTING, SWITCHING, ST_RISE_TIME, super_twisting, \
     super_twisting_gains, switching_function
 from .fuzzy import (fall_rule, normalised_memberships, normalised_pair, normalised_weights,
@@ -190,13 +190,7 @@ def orbit_steady_state(theta, w):
     nr = int(theta[8])
     nw = int(theta[9])
     ob = _OFF + nr + 2 + (7 + 8 * nw) * nr  # Q, Q S, Q S^2, then the q1* coefficients
-    o1 = 0.0
-    o3 = 0.0
-    v3 = 0.0
-    for m in range(nw):
-        o1 += theta[ob + m] * w[m]
-        o3 += theta[ob + nw + m] * w[m]
-        v3 += theta[ob + 2 * nw + m] * w[m]
+    o1, o3, v3 = output_derivatives(theta, ob, nw, w)
     s1, c1 = phase_sincos(w, int(theta[17]), int(theta[18]))
     o0, o2, v2 = orbit_series(theta, ob + 3 * nw, int(theta[20]), s1, c1, theta[19])
     return o0, o1, o2, o3, 0.0, 0.0, 0.0, 0.0, o2, o3, v2, v3
