@@ -399,9 +399,9 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
             inputs = _k.LoopInputs(P, theta_c, Phi, Q, dt_f, s0.method, Pulses, s0.max_speed,
                                    Imp, r_loop, n // 2)
             state = _k.LoopState(Rec, S, I, XM, W, np.empty_like(W), Z, RING, RNG, Acc)
-            # run 0's records, on copies of its state: no steps
-            loops.advance(_k.LoopInputs(P[0], theta_c[0], Phi, Q, dt_f, s0.method, Pulses[0],
-                                        s0.max_speed, Imp[0], r_loop, n // 2),
+            # run 0's records (its rows of the batch's, the state on copies): no steps
+            loops.advance(inputs._replace(p=P[0], theta=theta_c[0], pulses=Pulses[0],
+                                          imp=Imp[0]),
                           _k.LoopState(*(a[0].copy() for a in state)), 0, False, False)
             # the steps in pieces of about Chunks.period seconds, resumed where they stopped
             # (the same bits), so that Ctrl-C is seen in between
