@@ -267,14 +267,90 @@ def test_lockstep_is_chosen_only_where_it_applies(plant, ts):
     assert pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=3, lockstep=True).lockstep
     assert not pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=40,
                                  lockstep=False).lockstep
-    for kw in (dict(method="rk4"), dict(record_every=10),
-               dict(imperfections=pb.Imperfections(torque_noise=0.1)),
+    for kw in (dict(imperfections=pb.Imperfections(torque_noise=0.1)),
                dict(imperfections=pb.Imperfections(controller_rate=1000.0))):
+        assert pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=40, **kw).lockstep
+    for kw in (dict(method="rk4"), dict(record_every=10)):
         assert not pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=40, **kw).lockstep
         with pytest.raises(pb.PendubotError, match="lockstep packs need"):
             pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=40, lockstep=True, **kw)
+    # 32 ideal runs fill a pack; the 3 noisy ones (another signature) go one by one
+    imps = [None] * 32 + [pb.Imperfections(torque_noise=0.1, seed=i) for i in range(3)]
+    assert not pb.simulate_batch(plant, ts, duration=0.01, dt=DT, imperfections=imps).lockstep
     with pytest.raises(pb.PendubotError, match="lockstep must be"):
         pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=2, lockstep="yes")
+
+
+def _imperfect_runs(n):
+    """``n`` runs with every imperfection in turn (sensing, the two velocity estimators, a
+    sampled controller at two rates, delays of their own, lag, responsiveness, noise on both
+    streams, friction), each with its own seed: several pack signatures."""
+    kinds = [
+        dict(torque_limit=5.0, controller_rate=1000.0, encoder_counts=4096,
+             velocity_cutoff=200.0, angle_noise=1e-3, velocity_noise=1e-2, torque_noise=0.05,
+             viscous_friction=(0.002, 0.001), coulomb_friction=(0.002, 0.0),
+             input_delay=1e-3, actuator_lag=2e-3, torque_responsiveness=0.7),
+        dict(controller_rate=1000.0, encoder_counts=4096, velocity_observer="kalman",
+             torque_noise=0.05, input_delay=2e-3),
+        dict(velocity_noise=0.05, angle_noise=1e-3),
+        dict(controller_rate=500.0, encoder_counts=2048, velocity_cutoff=float("inf")),
+        dict(input_delay=3e-3, torque_responsiveness=1.5, torque_limit=6.0),
+        dict(viscous_friction=(0.0, 0.004)),
+    ]
+    return [pb.Imperfections(**kinds[i % len(kinds)], seed=i)
+            for i in range(n)]
+
+
+@pytest.mark.parametrize("name", ["ts", "smr", "exact"])
+def test_lockstep_packs_with_every_imperfection_equal_single_runs_bit_for_bit(plant, name):
+    from pendubot.control.registry import make_controller
+
+    design = make_controller(name, plant)
+    n = 40
+    rng = np.random.default_rng(4)
+    plants = [pb.Pendubot(plant.params.scaled({"m2": float(f)}))
+              for f in rng.uniform(0.9, 1.1, n)]
+    imps = _imperfect_runs(n)
+    kwargs = dict(duration=0.15, dt=DT, disturbance=pb.Disturbance.paper())
+    batch = pb.simulate_batch(plants, design, imperfections=imps, lockstep=True, **kwargs)
+    assert batch.lockstep
+    for i in range(n):
+        res = pb.simulate(plants[i], design, imperfections=imps[i], **kwargs)
+        assert _same_metrics(batch.run_metrics(i), res.metrics()), (i, imps[i])
+
+
+def test_lockstep_packs_with_imperfections_in_many_pieces_give_the_bits_of_one(
+        plant, ts, seven_step_pieces):
+    """The sensors', actuator's, delay lines', generators' and sample countdown's state carry
+    over from one piece to the next: pieces of 7 steps (not a multiple of the controller's
+    20 steps per sample) give the bits of the default pieces."""
+    import pendubot.simulation.batch as batch_module
+
+    imps = _imperfect_runs(36)
+    kwargs = dict(duration=0.03, dt=DT, imperfections=imps, lockstep=True)
+    whole = pb.simulate_batch(plant, ts, **kwargs)
+    pieces = seven_step_pieces(batch_module)
+    cut = pb.simulate_batch(plant, ts, **kwargs)
+    assert whole.lockstep and cut.lockstep
+    assert len(pieces) > 30 and set(pieces[:-1]) == {7}
+    for k in whole.metrics:
+        np.testing.assert_array_equal(cut.metrics[k], whole.metrics[k])
+
+
+def test_a_batch_in_packs_and_one_by_one_equals_its_single_runs(plant, ts):
+    """Groups of at least 32 runs of one signature go in packs, the others one by one; each
+    run's result lands in its own row."""
+    n = 70
+    imps = [pb.Imperfections(torque_noise=0.05, seed=i) if i % 2 else
+            (pb.Imperfections(controller_rate=1000.0, input_delay=1e-3) if i % 5 == 0 else None)
+            for i in range(n)]
+    x0 = [(math.pi / 2 + 0.01 * (i % 7), 0.0, 0.0, 0.0) for i in range(n)]
+    kwargs = dict(duration=0.05, dt=DT)
+    batch = pb.simulate_batch(plant, ts, x0=x0, imperfections=imps, **kwargs)
+    assert not batch.lockstep  # the 7 sampled runs went one by one
+    for i in range(n):
+        res = pb.simulate(plant, ts, x0=x0[i], imperfections=imps[i], **kwargs)
+        assert _same_metrics(batch.run_metrics(i), res.metrics()), i
 
 
 def test_lockstep_packs_in_many_pieces_give_the_bits_of_one(plant, ts, seven_step_pieces):

@@ -18,8 +18,6 @@ import pendubot as pb
 from pendubot.cli.main import main
 from pendubot.simulation.imperfections import (DEFAULT_PROCESS_COVARIANCE, IMP_OBS_GAIN,
                                                IMP_OBS_P, IMP_OBSERVER, kalman_gain)
-from pendubot.simulation.pack import pack_eligible
-from pendubot.simulation.kernel import METHOD_EULER
 
 RATE = 1000.0  # Hz: the controller of a real Pendubot
 M = 20  # controller period in steps of the default dt = 5e-5 s
@@ -150,15 +148,15 @@ def test_a_python_controller_gets_the_observer_as_a_numba_law_does(plant):
     assert seen[0][2] == 0.0 and seen[-1][2] != 0.0  # the observer's velocity, from 0
 
 
-def test_kalman_runs_never_go_to_lockstep_packs(plant, ts):
-    imp = kalman(encoder_counts=4096)
-    arr = imp.as_array(5e-5, 1000, plant.params)
-    assert arr[IMP_OBSERVER] == 1
-    assert not pack_eligible(arr[None, :], METHOD_EULER, False)
-    assert pack_eligible(pb.Imperfections(torque_limit=3.0).as_array(5e-5)[None, :],
-                         METHOD_EULER, False)
-    with pytest.raises(pb.PendubotError, match="lockstep"):
-        pb.simulate_batch(plant, ts, duration=0.01, imperfections=imp, runs=2, lockstep=True)
+def test_kalman_runs_in_lockstep_packs_equal_their_single_runs(plant, ts):
+    imps = [kalman(encoder_counts=4096, angle_noise=1e-3, seed=i) for i in range(3)]
+    kwargs = dict(duration=0.05, dt=5e-5, imperfections=imps)
+    b = pb.simulate_batch(plant, ts, lockstep=True, **kwargs)
+    one = pb.simulate_batch(plant, ts, lockstep=False, **kwargs)
+    assert b.lockstep and not one.lockstep
+    for k in b.metrics:
+        np.testing.assert_array_equal(b.metrics[k], one.metrics[k])
+    assert imps[0].as_array(5e-5, 1000, plant.params)[IMP_OBSERVER] == 1
 
 
 # -- the gain and the model ------------------------------------------------------------------------

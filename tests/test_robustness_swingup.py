@@ -179,7 +179,7 @@ def test_responsiveness_outside_0_2_is_refused(k):
         pb.Imperfections(torque_responsiveness=k)
 
 
-def test_a_responsive_batch_is_not_packed_and_equals_its_single_runs(v2):
+def test_a_recorded_responsive_batch_is_not_packed_and_equals_its_single_runs(v2):
     task, design = v2
     plant = pb.Pendubot(task.params)
     imps = [pb.Imperfections(torque_limit=6.0, torque_responsiveness=k) for k in (0.5, 1.5)]
@@ -190,9 +190,9 @@ def test_a_responsive_batch_is_not_packed_and_equals_its_single_runs(v2):
         r = pb.simulate(plant, design, duration=0.5, dt=task.dt, method="euler", x0="hanging",
                         imperfections=imp)
         assert np.array_equal(b.result(i).tau, r.tau)
-    with pytest.raises(PendubotError, match="lockstep"):
+    with pytest.raises(PendubotError, match="lockstep"):  # (trajectories: never packed)
         pb.simulate_batch([plant] * 2, design, duration=0.1, dt=task.dt, imperfections=imps,
-                          lockstep=True)
+                          record_every=1, lockstep=True)
 
 
 def test_final_state_of_run_many_is_the_single_runs(v2):

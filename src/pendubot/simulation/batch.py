@@ -3,9 +3,9 @@ r"""Batches: many independent closed-loop runs in one compiled, parallel loop.
 :func:`simulate_batch` validates every run as :func:`pendubot.simulate` does (the same
 :func:`~pendubot.simulation.simulate.prepare_run`) and runs them with the law's loops
 (:mod:`pendubot.simulation.loops`): ``advance_batch``, a ``numba.prange`` loop over runs
-(threads without the GIL) whose body is the loop of a single run, or, for batches that need
-none of the loop's imperfections (Euler, no trajectories, at most a torque limit),
-``run_packs``, the same over lockstep packs of ``LANES`` runs (:mod:`pendubot.simulation.pack`).
+(threads without the GIL) whose body is the loop of a single run, or, for Euler runs without
+trajectories, ``run_packs``, the same over lockstep packs of ``LANES`` runs
+(:mod:`pendubot.simulation.pack`).
 Either way a run of a batch equals the single run of the same scenario bit for bit, whatever
 the batch size, order, packing or number of threads.  Python controllers run one run after
 another.
@@ -33,7 +33,8 @@ from .imperfections import Imperfections
 from . import imperfections as _imp
 from .chunks import Chunks
 from .loops import loops_for
-from .pack import LANES, N_ROWS, PackInputs, PackState, finish_pack, init_pack, pack_eligible
+from .pack import (LANES, N_ROWS, PackInputs, PackState, finish_pack, init_pack, pack_eligible,
+                   pack_signature)
 from .result import METRIC_NAMES, Result, metrics_from_accumulators
 from .simulate import DEFAULTS, ROW_BYTES, _record_every, prepare_run, result_from_arrays, step_count
 
@@ -142,7 +143,7 @@ class BatchResult:
     configs : tuple of dict
         Each run's configuration (as ``Result.config``).
     lockstep : bool
-        True if the runs went in lockstep packs (:mod:`pendubot.simulation.pack`).
+        True if every run went in lockstep packs (:mod:`pendubot.simulation.pack`).
     """
 
     metrics: dict
@@ -198,6 +199,106 @@ def _per_run(name: str, value: Any, kinds: tuple[type, ...]) -> list | None:
                         f"{type(value).__name__}")
 
 
+def _pack_plan(setups, dt: float, recording: bool, lockstep: bool | None) -> list[list[int]]:
+    """The runs of each lockstep pack of a batch (at most ``LANES`` each; runs of one
+    :func:`~pendubot.simulation.pack.pack_signature` together, in their order).  ``lockstep``
+    None packs the groups of at least ``LANES`` runs (a smaller group's lanes would be mostly
+    padding) and leaves the rest to run one by one; True packs every run (refused where the
+    batch cannot be packed); False none."""
+    if lockstep is not None and lockstep is not True and lockstep is not False:
+        raise PendubotError(f"lockstep must be True, False or None, got {lockstep!r}")
+    if not pack_eligible(setups[0].method, recording):
+        if lockstep:
+            raise PendubotError("lockstep packs need the Euler method and no record_every")
+        return []
+    if lockstep is False:
+        return []
+    groups: dict[tuple, list[int]] = {}
+    for i, s in enumerate(setups):
+        groups.setdefault(pack_signature(_k.imperfection_constants(s.imp, dt)), []).append(i)
+    packs = []
+    for runs in groups.values():
+        if lockstep or len(runs) >= LANES:
+            packs += [runs[j:j + LANES] for j in range(0, len(runs), LANES)]
+    return packs
+
+
+def _run_in_packs(loops, packs, setups, batch, Acc, Out) -> None:
+    """Run the packs ``packs`` (run indices, from :func:`_pack_plan`) of a batch with the
+    law's ``run_packs``; their results go to their rows of ``Acc`` and ``Out``."""
+    P, X0, Pulses, Imp, theta_c, z0_c, Phi, w0, Q, n, dt, max_speed = batch
+    n_packs = len(packs)
+    Runs = np.empty((n_packs, LANES), dtype=np.int64)
+    counts = np.array([len(runs) for runs in packs], dtype=np.int64)
+    for j, runs in enumerate(packs):
+        Runs[j] = runs[0]  # lanes beyond the pack's own runs repeat its first run
+        Runs[j, : len(runs)] = runs
+    nd = max(int(s.imp[_imp.IMP_DELAY_STEPS]) for s in setups)
+    RNG0 = np.stack([s.rng for s in setups])
+    state = PackState(np.empty((n_packs, N_ROWS * LANES)), np.empty((n_packs, 8, LANES)),
+                      np.empty((n_packs, LANES, z0_c.shape[1])), np.empty((n_packs, w0.shape[0])),
+                      np.empty((n_packs, 4)), np.empty((n_packs, w0.shape[0])),
+                      np.empty((n_packs, LANES, _k.N_C)),
+                      np.empty((n_packs, Imp.shape[1], LANES)),
+                      np.empty((n_packs, LANES, max(nd, 1))),
+                      np.empty((n_packs, LANES, 2, 4), dtype=np.uint64))
+    for j in range(n_packs):
+        init_pack(Runs[j], P, z0_c, w0, X0, Imp, RNG0, dt, state.W[j], state.PT[j], state.Z[j],
+                  state.w[j], state.C[j], state.IT[j], state.ring[j], state.rng[j])
+    Alive = np.full(n_packs, LANES, dtype=np.int64)
+    inputs = PackInputs(theta_c, Phi, Q, dt, n, Pulses, max_speed, Imp)
+    # Compile the pack loop by a call from Python that does nothing first (no steps, on
+    # copies of pack 0): compiled on its first call from inside the parallel kernel it takes
+    # 3-4 times longer (measured: 132 s against 38 s).
+    loops.pack_loop(Runs[0], PackState(*(a[0].copy() for a in state)), inputs, 0, 0)
+    # the steps in pieces of about Chunks.period seconds (the same bits), so that Ctrl-C is
+    # seen in between
+    chunks = Chunks(max(100, 2_000_000 // (n_packs * LANES)), least=100)
+    for k, k_end in chunks.pieces(n):
+        with numba.parallel_chunksize(1):
+            loops.run_packs(Runs, state, Alive, inputs, k, k_end)
+        if not np.any(Alive > 0):
+            break
+    for j in range(n_packs):
+        finish_pack(Runs[j], counts[j], state.W[j], Acc, Out)
+
+
+def _run_one_by_one(loops, rest, setups, first, batch, method, r, Rec, Acc, Out) -> None:
+    """Run the runs ``rest`` of a batch one by one with the law's ``advance_batch`` (in
+    parallel over the runs); their results go to their rows of ``Rec``, ``Acc`` and ``Out``."""
+    P, X0, Pulses, Imp, theta_c, z0_c, Phi, w0, Q, n, dt, max_speed = batch
+    idx = np.asarray(rest)
+    every = len(rest) == len(setups)
+    sub = (lambda a: a) if every else (lambda a: a[idx])  # noqa: E731
+    theta_r = theta_c if theta_c.shape[0] == 1 else sub(theta_c)
+    theta_r.setflags(write=False)
+    z0_r = z0_c if z0_c.shape[0] == 1 else sub(z0_c)
+    S, I, XM, W, Z, RING, RNG = _batch_state([setups[i] for i in rest], first, theta_r, z0_r, w0)
+    acc = np.stack([_k.initial_accumulators(X0[i]) for i in rest])
+    rec = sub(Rec)
+    r_loop = 1 if r is None else min(r, n + 1)  # the same rows; a count the loop can hold
+    inputs = _k.LoopInputs(sub(P), theta_r, Phi, Q, dt, method, sub(Pulses), max_speed,
+                           sub(Imp), r_loop, n // 2)
+    state = _k.LoopState(rec, S, I, XM, W, np.empty_like(W), Z, RING, RNG, acc)
+    # Compile the per-run function by a call from Python that does nothing first (see
+    # _run_in_packs): run 0's records (its rows of the batch's, the state on copies), no steps
+    loops.advance(inputs._replace(p=inputs.p[0], theta=theta_r[0], pulses=inputs.pulses[0],
+                                  imp=inputs.imp[0]),
+                  _k.LoopState(*(a[0].copy() for a in state)), 0, False, False)
+    # the steps in pieces of about Chunks.period seconds, resumed where they stopped (the
+    # same bits), so that Ctrl-C is seen in between
+    chunks = Chunks(max(100, 2_000_000 // len(rest)), least=100)
+    for _, k_end in chunks.pieces(n):
+        with numba.parallel_chunksize(1):
+            loops.advance_batch(inputs, state, k_end, r is not None and k_end == n, False)
+        if not np.any(I[:, _k.I_STATUS] == _k.STATUS_OK):
+            break
+    Acc[idx] = acc
+    Out[idx] = np.stack([I[:, _k.I_NREC], I[:, _k.I_STATUS], I[:, _k.I_KDIV]], axis=1)
+    if not every:
+        Rec[idx] = rec
+
+
 def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                    controller: Any,
                    duration: float = DEFAULTS["duration"], dt: float = DEFAULTS["dt"],
@@ -240,9 +341,11 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     lockstep : bool, optional
         Run the batch in packs of ``LANES`` = 32 runs stepped together, the plant vectorized
         across them (:mod:`pendubot.simulation.pack`): about twice the throughput, the same
-        bits.  Possible for Euler runs without trajectories whose only imperfection is the
-        torque limit.  None (default) packs such batches of at least ``LANES`` runs; True
-        packs a smaller one too (and refuses a batch that cannot be packed); False never packs.
+        bits.  Possible for Euler runs without trajectories (any imperfections); runs are packed
+        with runs of the same :func:`~pendubot.simulation.pack.pack_signature`.  None
+        (default) packs each such group of at least ``LANES`` runs and runs the rest one by
+        one; True packs every run (and refuses a batch that cannot be packed); False never
+        packs.
 
     Returns
     -------
@@ -338,81 +441,26 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
         Pulses[i, : s.pulses.shape[0]] = s.pulses
     Imp = np.stack([s.imp for s in setups])
     nrec = 0 if r is None else n // r + 1
-    r_loop = 1 if r is None else min(r, n + 1)  # the same rows; a count the loop can hold
     Rec = np.empty((n_runs, nrec, _k.N_REC))
     Acc = np.zeros((n_runs, _k.N_ACC))
-    packable = pack_eligible(Imp, s0.method, r is not None)
-    if lockstep is None:
-        packed = packable and n_runs >= LANES
-    elif lockstep is True or lockstep is False:
-        if lockstep and not packable:
-            raise PendubotError("lockstep packs need the Euler method, no record_every and no "
-                                "imperfection but torque_limit")
-        packed = lockstep
-    else:
-        raise PendubotError(f"lockstep must be True, False or None, got {lockstep!r}")
+    Out = np.zeros((n_runs, 3), dtype=np.int64)
+    packs = _pack_plan(setups, dt_f, r is not None, lockstep)
+    packed = {i for runs_j in packs for i in runs_j}
+    rest = [i for i in range(n_runs) if i not in packed]
 
     loops = loops_for(first.law, first.lane_law, first.arity)
     old_threads = numba.get_num_threads()
     theta_c, z0_c = np.ascontiguousarray(theta), np.ascontiguousarray(z0)
     theta_c.setflags(write=False)  # read-only, as a single run's theta (the same loop types)
     Phi, w0, Q = ref.transition(dt_f), ref.w0.copy(), ref.Q.copy()
+    batch = (P, X0, Pulses, Imp, theta_c, z0_c, Phi, w0, Q, n, dt_f, s0.max_speed)
     try:
         if threads is not None:
             numba.set_num_threads(int(threads))
-        # Compile the per-run function by a call from Python that does nothing first: compiled
-        # on its first call from inside the parallel kernel it takes 3-4 times longer
-        # (measured: 132 s against 38 s).
-        if packed:
-            Out = np.zeros((n_runs, 3), dtype=np.int64)
-            n_packs = (n_runs + LANES - 1) // LANES
-            Runs = np.empty((n_packs, LANES), dtype=np.int64)
-            counts = np.empty(n_packs, dtype=np.int64)
-            for j in range(n_packs):
-                first_run, counts[j] = j * LANES, min(LANES, n_runs - j * LANES)
-                Runs[j] = first_run  # lanes beyond the pack's own runs repeat its first run
-                Runs[j, : counts[j]] += np.arange(counts[j])
-            W = np.empty((n_packs, N_ROWS * LANES))
-            PT = np.empty((n_packs, 8, LANES))
-            Zp = np.empty((n_packs, LANES, z0_c.shape[1]))
-            Wx = np.empty((n_packs, w0.shape[0]))
-            for j in range(n_packs):
-                init_pack(Runs[j], P, z0_c, w0, X0, Imp, W[j], PT[j], Zp[j], Wx[j])
-            Alive = np.full(n_packs, LANES, dtype=np.int64)
-            packs = PackState(W, PT, Zp, Wx, np.empty((n_packs, 4)), np.empty_like(Wx))
-            inputs = PackInputs(theta_c, Phi, Q, dt_f, n, Pulses, s0.max_speed, Imp)
-            # no steps, on copies of pack 0: compiles the pack loop from Python (see above)
-            loops.pack_loop(Runs[0], PackState(*(a[0].copy() for a in packs)), inputs, 0, 0)
-            # the steps in pieces of about Chunks.period seconds (the same bits), so that
-            # Ctrl-C is seen in between
-            chunks = Chunks(max(100, 2_000_000 // (n_packs * LANES)), least=100)
-            for k, k_end in chunks.pieces(n):
-                with numba.parallel_chunksize(1):
-                    loops.run_packs(Runs, packs, Alive, inputs, k, k_end)
-                if not np.any(Alive > 0):
-                    break
-            for j in range(n_packs):
-                finish_pack(Runs[j], counts[j], W[j], Acc, Out)
-        else:
-            S, I, XM, W, Z, RING, RNG = _batch_state(setups, first, theta_c, z0_c, w0)
-            Acc[:] = np.stack([_k.initial_accumulators(x) for x in X0])
-            inputs = _k.LoopInputs(P, theta_c, Phi, Q, dt_f, s0.method, Pulses, s0.max_speed,
-                                   Imp, r_loop, n // 2)
-            state = _k.LoopState(Rec, S, I, XM, W, np.empty_like(W), Z, RING, RNG, Acc)
-            # run 0's records (its rows of the batch's, the state on copies): no steps
-            loops.advance(inputs._replace(p=P[0], theta=theta_c[0], pulses=Pulses[0],
-                                          imp=Imp[0]),
-                          _k.LoopState(*(a[0].copy() for a in state)), 0, False, False)
-            # the steps in pieces of about Chunks.period seconds, resumed where they stopped
-            # (the same bits), so that Ctrl-C is seen in between
-            chunks = Chunks(max(100, 2_000_000 // n_runs), least=100)
-            for _, k_end in chunks.pieces(n):
-                with numba.parallel_chunksize(1):
-                    loops.advance_batch(inputs, state, k_end, r is not None and k_end == n,
-                                        False)
-                if not np.any(I[:, _k.I_STATUS] == _k.STATUS_OK):
-                    break
-            Out = np.stack([I[:, _k.I_NREC], I[:, _k.I_STATUS], I[:, _k.I_KDIV]], axis=1)
+        if packs:
+            _run_in_packs(loops, packs, setups, batch, Acc, Out)
+        if rest:
+            _run_one_by_one(loops, rest, setups, first, batch, s0.method, r, Rec, Acc, Out)
     finally:
         numba.set_num_threads(old_threads)
 
@@ -420,5 +468,5 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                   for i in range(n_runs))
     return BatchResult(metrics=_stack_metrics(dicts), dt=dt_f, record_every=r,
                        trajectories=None if r is None else Rec, n_rec=Out[:, 0].copy(),
-                       configs=tuple(s.config for s in setups), lockstep=packed,
+                       configs=tuple(s.config for s in setups), lockstep=not rest,
                        _metric_dicts=dicts)

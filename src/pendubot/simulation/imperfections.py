@@ -61,7 +61,7 @@ of :func:`pendubot.simulation.kernel.loop_body` does:
      (the estimated angles stay inside the observer).  ``x^`` and the torque sum are loop
      state like the differentiator's (slots ``S_XH1 .. S_XH4``, ``S_USUM`` of
      :mod:`pendubot.simulation.kernel`): a run in pieces gives the bits of one run.  Such
-     runs never go to lockstep packs.  ``Result.config["observer"]`` records the model,
+     runs go to lockstep packs like any other (lane by lane there).  ``Result.config["observer"]`` records the model,
      ``L``, ``n_o`` and the covariances.
 
    then ``dq_m = v + sigma_v n``;

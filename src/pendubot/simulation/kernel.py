@@ -343,6 +343,169 @@ def _load_step_sums(acc):
             acc[STEP_SLOTS[8]])
 
 
+# The constants of a run's imperfections (slots ``C_*`` of the tuple ``c`` of
+# :func:`imperfection_constants`), derived from its imperfection row once per call of a loop,
+# for the sensing and actuation kernels below (flags are 1.0 or 0.0).
+(C_LIM, C_KRESP, C_RESP_ON, C_LAG_ON, C_ALAG, C_CLAG, C_ND, C_M, C_H, C_DL1, C_DL2, C_VEL,
+ C_AV, C_KAL, C_NO, C_HO, C_SQ1, C_SQ2, C_SV1, C_SV2, C_NOISY, C_SENSING, C_STAU, C_FRIC,
+ C_ACTUATING) = range(25)
+N_C = 25
+
+
+@kernel
+def imperfection_constants(imp, dt):
+    """The constants of the imperfection row ``imp`` at step ``dt``, a tuple of ``N_C``
+    floats in the order of the slots ``C_*``: the lag's ``a = exp(-dt / T)`` and mean factor
+    ``(T / dt)(1 - a)``, the controller period ``h = m dt``, the encoder steps
+    ``2 pi / counts``, the differentiator's ``exp(-2 pi f_c h)``, the observer's sub-step
+    ``h / n_o`` (equations in :mod:`pendubot.simulation.imperfections`), and which stages are
+    on (1.0 or 0.0): ``C_SENSING`` (the measured state is not the state), ``C_ACTUATING``
+    (the applied torque is not the saturated command), ``C_FRIC`` (joint friction)."""
+    lag = imp[_imp.IMP_LAG]
+    a_lag = 0.0
+    c_lag = 0.0
+    if lag > 0.0:
+        a_lag = math.exp(-dt / lag)
+        c_lag = -(lag / dt) * math.expm1(-dt / lag)
+    m = int(imp[_imp.IMP_CTRL_STEPS])
+    h = m * dt
+    counts1 = imp[_imp.IMP_COUNTS1]
+    counts2 = imp[_imp.IMP_COUNTS2]
+    dl1 = 2.0 * math.pi / counts1 if counts1 > 0.0 else 0.0
+    dl2 = 2.0 * math.pi / counts2 if counts2 > 0.0 else 0.0
+    fc = imp[_imp.IMP_VEL_CUTOFF]
+    vel_est = fc > 0.0
+    a_v = 0.0
+    if vel_est and not math.isinf(fc):
+        a_v = math.exp(-2.0 * math.pi * fc * h)
+    kal = imp[_imp.IMP_OBSERVER] == _imp.OBS_KALMAN
+    n_o = int(imp[_imp.IMP_OBS_SUBSTEPS])
+    sq1 = imp[_imp.IMP_SIGMA_Q1]
+    sq2 = imp[_imp.IMP_SIGMA_Q2]
+    sv1 = imp[_imp.IMP_SIGMA_V1]
+    sv2 = imp[_imp.IMP_SIGMA_V2]
+    noisy = sq1 > 0.0 or sq2 > 0.0 or sv1 > 0.0 or sv2 > 0.0
+    k_resp = imp[_imp.IMP_RESPONSIVENESS]
+    nd = int(imp[_imp.IMP_DELAY_STEPS])
+    stau = imp[_imp.IMP_SIGMA_TAU]
+    sensing = noisy or dl1 > 0.0 or dl2 > 0.0 or vel_est or kal
+    fric = (imp[_imp.IMP_VISCOUS1] > 0.0 or imp[_imp.IMP_VISCOUS2] > 0.0
+            or imp[_imp.IMP_COULOMB1] > 0.0 or imp[_imp.IMP_COULOMB2] > 0.0)
+    actuating = nd > 0 or k_resp != 1.0 or lag > 0.0 or stau > 0.0 or kal
+    return (imp[_imp.IMP_TORQUE_LIMIT], k_resp, 1.0 if k_resp != 1.0 else 0.0,
+            1.0 if lag > 0.0 else 0.0, a_lag, c_lag, float(nd), float(m), h, dl1, dl2,
+            1.0 if vel_est else 0.0, a_v, 1.0 if kal else 0.0, float(n_o),
+            h / n_o if kal else 0.0, sq1, sq2, sv1, sv2, 1.0 if noisy else 0.0,
+            1.0 if sensing else 0.0, stau, 1.0 if fric else 0.0, 1.0 if actuating else 0.0)
+
+
+@kernel
+def constants_of_row(r):
+    """The tuple of :func:`imperfection_constants` stored in the row ``r`` (N_C,)."""
+    return (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12],
+            r[13], r[14], r[15], r[16], r[17], r[18], r[19], r[20], r[21], r[22], r[23], r[24])
+
+
+@kernel
+def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, rng):
+    """The measured state at the controller sample of step ``k`` (steps 1-3 of
+    :mod:`pendubot.simulation.imperfections`: noise, encoder quantization, the differentiator
+    or the "kalman" observer, velocity noise) from the state ``(q1, q2, v1, v2)``.
+
+    ``c`` the run's constants (the tuple of :func:`imperfection_constants`), ``po`` and ``Lo`` the
+    observer's model and gain (slices of the imperfection row), ``f = (qp1, qp2, vh1, vh2,
+    xh1, xh2, xh3, xh4)`` the sensors' state (the differentiator's last angles and estimate,
+    the observer's ``x^``), ``usum`` the applied torques summed since the last sample, ``rng``
+    the run's generators (advanced).  Returns ``((q1m, q2m, v1m, v2m), f, usum)``, the
+    sensors' new state and the sum (0 after an observer's sample).
+    """
+    qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4 = f
+    noisy = c[C_NOISY] != 0.0
+    q1m = q1
+    q2m = q2
+    v1m = v1
+    v2m = v2
+    n3 = 0.0
+    n4 = 0.0
+    if noisy:
+        q1m += c[C_SQ1] * standard_normal(rng, _imp.STREAM_MEASUREMENT)
+        q2m += c[C_SQ2] * standard_normal(rng, _imp.STREAM_MEASUREMENT)
+        n3 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
+        n4 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
+    dl1 = c[C_DL1]
+    dl2 = c[C_DL2]
+    if dl1 > 0.0:
+        q1m = dl1 * math.floor(q1m / dl1 + 0.5)
+    if dl2 > 0.0:
+        q2m = dl2 * math.floor(q2m / dl2 + 0.5)
+    if c[C_VEL] != 0.0:
+        if k == 0:
+            qp1 = q1m
+            qp2 = q2m
+        h = c[C_H]
+        a_v = c[C_AV]
+        r1 = (q1m - qp1) / h
+        r2 = (q2m - qp2) / h
+        vh1 = r1 + a_v * (vh1 - r1)
+        vh2 = r2 + a_v * (vh2 - r2)
+        qp1 = q1m
+        qp2 = q2m
+        v1m = vh1
+        v2m = vh2
+    elif c[C_KAL] != 0.0:
+        if k == 0:
+            xh1, xh2, xh3, xh4 = q1m, q2m, 0.0, 0.0
+        else:
+            xh1, xh2, xh3, xh4 = _observe(po, int(c[C_NO]), c[C_HO], Lo, xh1, xh2, xh3, xh4,
+                                          usum / c[C_M], q1m, q2m)
+        usum = 0.0
+        v1m = xh3
+        v2m = xh4
+    if noisy:
+        v1m += c[C_SV1] * n3
+        v2m += c[C_SV2] * n4
+    return (q1m, q2m, v1m, v2m), (qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4), usum
+
+
+@kernel
+def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, rng):
+    """The torque the actuator applies over a step for the command ``u`` (the "actuator" of
+    :mod:`pendubot.simulation.imperfections`: delay line, torque responsiveness and
+    saturation, first-order lag, torque noise; not the disturbance pulses), for a run whose
+    constants ``c`` say ``C_ACTUATING`` (otherwise it is ``saturate(u, c[C_LIM])``).
+
+    ``ring`` the delay line and ``i_ring`` its position, ``s_resp`` and ``s_lag`` the
+    responsiveness' and the lag's state, ``usum`` the observer's torque sum, ``rng`` the
+    run's generators (``ring`` and ``rng`` advanced in place).  Returns ``(tau_m, i_ring,
+    s_resp, s_lag, usum)``.
+    """
+    ud = u
+    nd = int(c[C_ND])
+    if nd > 0:
+        ud = ring[i_ring]
+        ring[i_ring] = u
+        i_ring += 1
+        if i_ring == nd:
+            i_ring = 0
+    lim = c[C_LIM]
+    if c[C_RESP_ON] != 0.0:
+        ud = saturate(s_resp + c[C_KRESP] * (ud - s_resp), lim)
+        s_resp = ud
+    else:
+        ud = saturate(ud, lim)
+    if c[C_KAL] != 0.0:
+        usum += ud
+    if c[C_LAG_ON] != 0.0:
+        tm = ud + (s_lag - ud) * c[C_CLAG]
+        s_lag = ud + (s_lag - ud) * c[C_ALAG]
+    else:
+        tm = ud
+    stau = c[C_STAU]
+    if stau > 0.0:
+        tm += stau * standard_normal(rng, _imp.STREAM_TORQUE)
+    return tm, i_ring, s_resp, s_lag, usum
+
+
 @body_kernel
 def loop_body(law, inputs, state, k_end, final, external):
     """Advance one closed loop from its state to step ``k_end`` (the steps of the module
@@ -392,43 +555,16 @@ def loop_body(law, inputs, state, k_end, final, external):
     wn = borrowed(wn)
     z = borrowed(z)
     ring = borrowed(ring)
-    # -- imperfections (module imperfections) --------------------------------------------
-    lim = imp[_imp.IMP_TORQUE_LIMIT]
-    k_resp = imp[_imp.IMP_RESPONSIVENESS]
-    resp_on = k_resp != 1.0
-    lag = imp[_imp.IMP_LAG]
-    lag_on = lag > 0.0
-    a_lag = 0.0
-    c_lag = 0.0
-    if lag_on:
-        a_lag = math.exp(-dt / lag)
-        c_lag = -(lag / dt) * math.expm1(-dt / lag)
-    nd = int(imp[_imp.IMP_DELAY_STEPS])
-    m = int(imp[_imp.IMP_CTRL_STEPS])
-    h = m * dt
-    counts1 = imp[_imp.IMP_COUNTS1]
-    counts2 = imp[_imp.IMP_COUNTS2]
-    dl1 = 2.0 * math.pi / counts1 if counts1 > 0.0 else 0.0
-    dl2 = 2.0 * math.pi / counts2 if counts2 > 0.0 else 0.0
-    fc = imp[_imp.IMP_VEL_CUTOFF]
-    vel_est = fc > 0.0
-    a_v = 0.0
-    if vel_est and not math.isinf(fc):
-        a_v = math.exp(-2.0 * math.pi * fc * h)
-    kal = imp[_imp.IMP_OBSERVER] == _imp.OBS_KALMAN
-    n_o = int(imp[_imp.IMP_OBS_SUBSTEPS])
-    ho = h / n_o if kal else 0.0
+    # -- imperfections (module imperfections): the run's constants ------------------------
+    c = imperfection_constants(imp, dt)
+    lim = c[C_LIM]
+    m = int(c[C_M])
+    h = c[C_H]
     po = imp[_imp.IMP_OBS_P:_imp.IMP_OBS_P + 8]
     Lo = imp[_imp.IMP_OBS_GAIN:_imp.IMP_OBS_GAIN + 8]
-    sq1 = imp[_imp.IMP_SIGMA_Q1]
-    sq2 = imp[_imp.IMP_SIGMA_Q2]
-    sv1 = imp[_imp.IMP_SIGMA_V1]
-    sv2 = imp[_imp.IMP_SIGMA_V2]
-    noisy = sq1 > 0.0 or sq2 > 0.0 or sv1 > 0.0 or sv2 > 0.0
-    sensing = noisy or dl1 > 0.0 or dl2 > 0.0 or vel_est or kal
-    stau = imp[_imp.IMP_SIGMA_TAU]
-    fric = (imp[_imp.IMP_VISCOUS1] > 0.0 or imp[_imp.IMP_VISCOUS2] > 0.0
-            or imp[_imp.IMP_COULOMB1] > 0.0 or imp[_imp.IMP_COULOMB2] > 0.0)
+    sensing = c[C_SENSING] != 0.0
+    actuating = c[C_ACTUATING] != 0.0
+    fric = c[C_FRIC] != 0.0
     do_rec = rec.shape[0] > 0
     # -- the run's state: in scalars (registers) during the loop ---------------------------
     q1 = S[S_Q1]
@@ -474,45 +610,10 @@ def loop_body(law, inputs, state, k_end, final, external):
                 to_sample = m
             else:
                 if sensing:
-                    q1m = q1
-                    q2m = q2
-                    v1m = v1
-                    v2m = v2
-                    n3 = 0.0
-                    n4 = 0.0
-                    if noisy:
-                        q1m += sq1 * standard_normal(rng, _imp.STREAM_MEASUREMENT)
-                        q2m += sq2 * standard_normal(rng, _imp.STREAM_MEASUREMENT)
-                        n3 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
-                        n4 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
-                    if dl1 > 0.0:
-                        q1m = dl1 * math.floor(q1m / dl1 + 0.5)
-                    if dl2 > 0.0:
-                        q2m = dl2 * math.floor(q2m / dl2 + 0.5)
-                    if vel_est:
-                        if k == 0:
-                            qp1 = q1m
-                            qp2 = q2m
-                        r1 = (q1m - qp1) / h
-                        r2 = (q2m - qp2) / h
-                        vh1 = r1 + a_v * (vh1 - r1)
-                        vh2 = r2 + a_v * (vh2 - r2)
-                        qp1 = q1m
-                        qp2 = q2m
-                        v1m = vh1
-                        v2m = vh2
-                    elif kal:
-                        if k == 0:
-                            xh1, xh2, xh3, xh4 = q1m, q2m, 0.0, 0.0
-                        else:
-                            xh1, xh2, xh3, xh4 = _observe(po, n_o, ho, Lo, xh1, xh2, xh3, xh4,
-                                                          usum / m, q1m, q2m)
-                        usum = 0.0
-                        v1m = xh3
-                        v2m = xh4
-                    if noisy:
-                        v1m += sv1 * n3
-                        v2m += sv2 * n4
+                    xs, fs, usum = sense(c, po, Lo, k, q1, q2, v1, v2,
+                                         (qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4), usum, rng)
+                    q1m, q2m, v1m, v2m = xs
+                    qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4 = fs
                     xm[0] = q1m
                     xm[1] = q2m
                     xm[2] = v1m
@@ -533,27 +634,11 @@ def loop_body(law, inputs, state, k_end, final, external):
         to_sample -= 1
         # actuator: delay, responsiveness and saturation, lag, torque noise; then the
         # disturbance pulses
-        ud = u
-        if nd > 0:
-            ud = ring[i_ring]
-            ring[i_ring] = u
-            i_ring += 1
-            if i_ring == nd:
-                i_ring = 0
-        if resp_on:
-            ud = saturate(s_resp + k_resp * (ud - s_resp), lim)
-            s_resp = ud
+        if actuating:
+            tm, i_ring, s_resp, s_lag, usum = actuate(c, u, ring, i_ring, s_resp, s_lag, usum,
+                                                      rng)
         else:
-            ud = saturate(ud, lim)
-        if kal:
-            usum += ud
-        if lag_on:
-            tm = ud + (s_lag - ud) * c_lag
-            s_lag = ud + (s_lag - ud) * a_lag
-        else:
-            tm = ud
-        if stau > 0.0:
-            tm += stau * standard_normal(rng, _imp.STREAM_TORQUE)
+            tm = saturate(u, lim)
         tau = tm + _disturbance(pulses, t)
         yref = 0.0
         for j in range(nw):

@@ -4,16 +4,21 @@ plant across them (independent runs interleaved in the inner loop).
 One run's steps depend on each other: a single run is bound by the latency of one step's
 chain of operations.  Independent runs are not.  :func:`pack_loop_body` advances ``LANES`` runs
 of a batch together (state set by :func:`init_pack`, results read by :func:`finish_pack`), one
-step of all of them at a time, in three loops over the lanes, for a range of steps (a long run
+step of all of them at a time, in loops over the lanes, for a range of steps (a long run
 goes in pieces, so that Ctrl-C is seen in between):
 
 1. sines and cosines of the angles (:func:`pendubot.model.kernels.angle_trig_bounded`,
    plain arithmetic: the compiler turns the loop into SIMD instructions);
-2. the law: across the lanes too, vectorized, when the design has a lane law (the TS
-   regulator's :func:`pendubot.control.ts_fuzzy.ts_law_lanes`) and every lane has the same
-   design; otherwise lane by lane (scalar code, but the lanes' chains are independent, so
-   the processor overlaps them); then the torque limit and the disturbance pulses;
-3. the accumulators, the Euler step of eq. (2) and the divergence check (vectorized).
+2. at a controller sample, the sensors (lane by lane, :func:`pendubot.simulation.kernel.sense`,
+   if the runs have any) and the law: across the lanes too, vectorized, when the design has
+   a lane law (the TS regulator's :func:`pendubot.control.ts_fuzzy.ts_law_lanes`) and every
+   lane has the same design; otherwise lane by lane (scalar code, but the lanes' chains are
+   independent, so the processor overlaps them);
+3. the actuator (:func:`pendubot.simulation.kernel.actuate`, lane by lane, if the runs have
+   a delay, lag, responsiveness, torque noise or observer; otherwise the torque limit alone,
+   vectorized) and the disturbance pulses;
+4. the accumulators, the Euler step of eq. (2) with the joint friction, and the divergence
+   check (vectorized).
 
 Every lane runs exactly the operations of :func:`pendubot.simulation.kernel.loop_body`
 for its run, in the same order (the same kernels: ``accumulate_step``, ``_step``,
@@ -23,11 +28,12 @@ is contracted or reordered), so a run of a pack equals its single run bit for bi
 on; it goes on stepping from its initial state, its results ignored, until every lane of the
 pack has stopped or the run ends.
 
-A pack covers runs that need none of the loop's per-step branches: the explicit Euler
-method, no recorded trajectory, and no imperfection but the torque limit (and model
-mismatch, the plant parameters being per lane).  :func:`pack_eligible` says which;
-:func:`pendubot.simulate_batch` sends every other batch run by run through
-``loop_body``.
+A pack takes Euler runs without a recorded trajectory (:func:`pack_eligible`), with any
+imperfections, plant parameters and pulses per lane; the lanes of one pack share what decides
+the loop's branches, their :func:`pack_signature` (the controller's period, and whether the
+runs sense, actuate and have friction).  :func:`pendubot.simulate_batch` groups a batch's
+runs by signature and sends the rest (other methods, trajectories, groups too small to fill
+a pack) run by run through ``loop_body``.
 
 Lane data live in one flat scratch array ``W`` of ``N_ROWS`` rows of ``LANES`` values (row
 ``r`` of lane ``l`` at ``W[r * LANES + l]``): constant offsets from one base, which is what
@@ -43,15 +49,16 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import body_kernel, borrowed, kernel, loop_kernel
-from ..model.kernels import angle_trig_bounded
+from ..model.kernels import angle_trig, angle_trig_bounded
 from . import imperfections as _imp
-from .kernel import (ACC_STEP_ZERO, METHOD_EULER, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
-                     _disturbance, _state_ok, _step, accumulate_state, accumulate_step,
-                     saturate, store_accumulators)
+from .kernel import (ACC_STEP_ZERO, C_ACTUATING, C_FRIC, C_H, C_KAL, C_M, C_SENSING, METHOD_EULER,
+                     N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem, _disturbance,
+                     _state_ok, _step, accumulate_state, accumulate_step, actuate,
+                     constants_of_row, imperfection_constants, saturate, sense,
+                     store_accumulators)
 
 __all__ = ["LANES", "N_ROWS", "PackInputs", "PackState", "init_pack", "finish_pack",
-           "pack_loop_body", "pack_eligible",
-           "no_lane_law"]
+           "pack_loop_body", "pack_eligible", "pack_signature", "no_lane_law"]
 
 #: Runs per pack.  32 lanes: eight 256-bit vectors of four doubles per row, enough
 #: independent work per step to hide the latency of the scalar law loop.
@@ -62,13 +69,12 @@ _Q1, _Q2, _V1, _V2, _S1, _C1, _S2, _C2, _U, _UPREV, _TAU, _ALIVE, _KDIV, _LIM = 
 _X0 = 14  # 4 rows: the initial state (a stopped lane restarts from it)
 _A = 18  # 9 rows: step sums (accumulate_step)
 _B = 27  # 2 rows: state extrema (accumulate_state)
-_T = 29  # 4 rows: scratch of ts_law_lanes
-N_ROWS = 33
-
-#: Imperfection slots that a pack can take (anything else needs the general loop).
-_PACK_IMP_SLOTS = (_imp.IMP_TORQUE_LIMIT, _imp.IMP_FRICTION_EPS)
-#: ... and the values every other slot must have ("off").
-_IMP_OFF = {_imp.IMP_CTRL_STEPS: 1.0, _imp.IMP_RESPONSIVENESS: 1.0}
+_F = 29  # 8 rows: the sensors' state (qp1, qp2, vh1, vh2, xh1 .. xh4 of kernel.sense)
+_USUM, _SLAG, _SRESP, _IRING, _TOS = 37, 38, 39, 40, 41  # actuator state, sample countdown
+_M = 42  # 4 rows: the measured state of the last sample
+_MT = 46  # 4 rows: its sines and cosines
+_T = 50  # 4 rows: scratch of the lane laws
+N_ROWS = 54
 
 
 @kernel
@@ -87,19 +93,18 @@ def _state_extrema(W, l):
     return W[_B * L + l], W[(_B + 1) * L + l]
 
 
-def pack_eligible(imp: np.ndarray, method: int, recording: bool) -> bool:
-    """True if runs with imperfection rows ``imp`` (N, N_IMP), integrator ``method`` and no
-    trajectory (``recording`` False) can run in packs (module docstring).  A velocity
-    observer (the differentiator's ``IMP_VEL_CUTOFF``, the "kalman" observer's
-    ``IMP_OBSERVER`` and its model and gain slots) is not "off": such runs go run by run."""
-    if recording or method != METHOD_EULER:
-        return False
-    for slot in range(imp.shape[1]):
-        if slot in _PACK_IMP_SLOTS:
-            continue
-        if not np.all(imp[:, slot] == _IMP_OFF.get(slot, 0.0)):
-            return False
-    return True
+def pack_eligible(method: int, recording: bool) -> bool:
+    """True if runs with integrator ``method`` and no trajectory (``recording`` False) can run
+    in packs (module docstring): the explicit Euler method, whatever the imperfections."""
+    return method == METHOD_EULER and not recording
+
+
+def pack_signature(c: tuple) -> tuple:
+    """What the lanes of one pack share, from a run's constants ``c``
+    (:func:`pendubot.simulation.kernel.imperfection_constants`): the controller's steps per
+    sample and whether it senses, actuates and has friction.  :func:`pendubot.simulate_batch`
+    packs runs of one signature together."""
+    return (c[C_M], c[C_SENSING], c[C_ACTUATING], c[C_FRIC])
 
 
 @kernel
@@ -109,7 +114,7 @@ def no_lane_law(theta, w, W, L, row_q1, row_s1, row_u, row_scratch):
 
 
 @loop_kernel
-def init_pack(runs, P, Z0, w0, X0, Imp, W, PT, Z, w):
+def init_pack(runs, P, Z0, w0, X0, Imp, RNG0, dt, W, PT, Z, w, C, IT, ring, rng):
     """Set the state of a pack whose lanes carry the runs ``runs`` of a batch.
 
     Parameters
@@ -117,9 +122,11 @@ def init_pack(runs, P, Z0, w0, X0, Imp, W, PT, Z, w):
     runs : (LANES,) int64
         Run index of each lane; lanes beyond the pack's own runs repeat a real run (their
         results are discarded).
-    P, Z0, w0, X0, Imp
+    P, Z0, w0, X0, Imp, RNG0
         The batch's plant parameters (N, 8), law states (N or 1, nz), exosystem start (nw,),
-        initial states (N, 4) and imperfection rows (N, N_IMP; only the torque limit is read).
+        initial states (N, 4), imperfection rows (N, N_IMP) and noise generators (N, 2, 4).
+    dt : float
+        Step [s].
     W : (N_ROWS * LANES,) float64
         Written: the pack's working rows (states, accumulators, flags).
     PT : (8, LANES) float64
@@ -128,18 +135,34 @@ def init_pack(runs, P, Z0, w0, X0, Imp, W, PT, Z, w):
         Written: the lanes' law states.
     w : (nw,) float64
         Written: the exosystem state (one for the pack).
+    C : (LANES, N_C) float64
+        Written: the lanes' imperfection constants (``kernel.imperfection_constants``).
+    IT : (N_IMP, LANES) float64
+        Written: the imperfection rows, one column per lane.
+    ring : (LANES, nd) float64
+        Written: the lanes' delay lines (zeros).
+    rng : (LANES, 2, 4) uint64
+        Written: the lanes' noise generators.
     """
     shared_z = Z0.shape[0] == 1
     W[:] = 0.0
     w[:] = w0
+    ring[:] = 0.0
     for l in range(LANES):
         i = runs[l]
         Z[l] = Z0[0] if shared_z else Z0[i]
         for j in range(4):
             W[(_X0 + j) * LANES + l] = X0[i, j]
             W[(_Q1 + j) * LANES + l] = X0[i, j]
+            W[(_M + j) * LANES + l] = X0[i, j]
         for j in range(8):
             PT[j, l] = P[i, j]
+        for j in range(Imp.shape[1]):
+            IT[j, l] = Imp[i, j]
+        c = imperfection_constants(Imp[i], dt)
+        for j in range(N_C):
+            C[l, j] = c[j]
+        rng[l] = RNG0[i]
         for j in range(9):
             W[(_A + j) * LANES + l] = ACC_STEP_ZERO[j]
         W[_B * LANES + l] = X0[i, 0]
@@ -179,7 +202,7 @@ class PackInputs(NamedTuple):
     Pulses: np.ndarray
     #: Divergence threshold on ``|dq1|`` and ``|dq2|`` [rad/s].
     max_speed: float
-    #: (N, N_IMP) imperfection rows (a pack reads its first run's friction switch, off).
+    #: (N, N_IMP) imperfection rows (the observer's model and gain are read from them).
     Imp: np.ndarray
 
 
@@ -199,12 +222,21 @@ class PackState(NamedTuple):
     xm: np.ndarray
     #: (nw,) scratch of the exosystem update.
     wn: np.ndarray
+    #: (LANES, N_C) the lanes' imperfection constants (read-only after init_pack).
+    C: np.ndarray
+    #: (N_IMP, LANES) the lanes' imperfection rows (friction, read by the plant's step).
+    IT: np.ndarray
+    #: (LANES, max(nd, 1)) the lanes' delay lines.
+    ring: np.ndarray
+    #: (LANES, 2, 4) uint64: the lanes' noise generators.
+    rng: np.ndarray
 
 
 @kernel
 def pack_state(packs, j):
     """Pack ``j``'s :class:`PackState` from the stacked states of a batch's packs."""
-    return PackState(packs.W[j], packs.PT[j], packs.Z[j], packs.w[j], packs.xm[j], packs.wn[j])
+    return PackState(packs.W[j], packs.PT[j], packs.Z[j], packs.w[j], packs.xm[j], packs.wn[j],
+                     packs.C[j], packs.IT[j], packs.ring[j], packs.rng[j])
 
 
 @body_kernel
@@ -214,15 +246,13 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     own in the law's generated module, where ``law``, ``lane_law`` and ``has_lanes`` are bound,
     see :mod:`pendubot.simulation.loops` and :func:`pendubot._jit.borrowed`).  A run of
     ``n_steps`` steps in pieces gives the bits of one piece.  ``runs`` (LANES,) are the lanes'
-    runs, ``pack`` its :class:`PackState`, ``inputs`` the batch's :class:`PackInputs` (of
-    the imperfections, only the first run's friction switch, off, is read).  ``law`` is the
-    law's scalar kernel; ``lane_law`` its kernel across the lanes if
-    ``has_lanes`` (protocol in :mod:`pendubot.control.base`).  Returns the number of lanes
-    still running (0: the pack is done)."""
-    W, PT, Z, w, xm, wn = pack
+    runs, of one :func:`pack_signature`; ``pack`` its :class:`PackState`, ``inputs`` the
+    batch's :class:`PackInputs`.  ``law`` is the law's scalar kernel; ``lane_law`` its kernel
+    across the lanes if ``has_lanes`` (protocol in :mod:`pendubot.control.base`).  Returns the
+    number of lanes still running (0: the pack is done)."""
+    W, PT, Z, w, xm, wn, C, IT, ring, rng = pack
     Theta, Phi, Q, dt, n_steps, Pulses, max_speed, Imp = inputs
     shared_theta = Theta.shape[0] == 1
-    imp = Imp[runs[0]]  # (a view of the caller's array: valid borrowed)
     nw = w.shape[0]
     W = borrowed(W)
     PT = borrowed(PT)
@@ -230,18 +260,36 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     xm = borrowed(xm)
     w = borrowed(w)
     wn = borrowed(wn)
+    C = borrowed(C)
+    IT = borrowed(IT)
+    ring = borrowed(ring)
+    rng = borrowed(rng)
     Theta = borrowed(Theta)
     Phi = borrowed(Phi)
     Q = borrowed(Q)
     Pulses = borrowed(Pulses)
-    imp = borrowed(imp)
+    Imp = borrowed(Imp)
     runs = borrowed(runs)
     half = n_steps // 2
     L = LANES
     theta0 = Theta[0]
+    # what the lanes share (one signature): lane 0's constants say it
+    c0 = constants_of_row(C[0])
+    m = int(c0[C_M])
+    h = c0[C_H]
+    sensing = c0[C_SENSING] != 0.0
+    actuating = c0[C_ACTUATING] != 0.0
+    fric = c0[C_FRIC] != 0.0
+    observer = False
+    for l in range(L):
+        observer = observer or C[l, C_KAL] != 0.0
     # a law across the lanes needs one design for all of them and (the TS law) finite
-    # inactive-rule outputs (its zero memberships times them must be zeros: bounded speeds)
-    lanes = has_lanes and shared_theta and max_speed <= 1e100
+    # inactive-rule outputs (its zero memberships times them must be zeros: bounded speeds,
+    # and no observer, whose estimate may grow without bound before a run diverges)
+    lanes = has_lanes and shared_theta and max_speed <= 1e100 and not observer
+    ox = _M if sensing else _Q1  # the law's input rows: the measured state or the state
+    otrig = _MT if sensing else _S1
+    to_sample = int(W[_TOS * L])  # steps until the next controller sample (one for all)
     alive = 0
     for l in range(L):
         alive += 1 if W[_ALIVE * L + l] > 0.0 else 0
@@ -256,26 +304,73 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
             W[_C1 * L + l] = c1
             W[_S2 * L + l] = s2
             W[_C2 * L + l] = c2
-        # 2. the law (across the lanes, vectorized, or lane by lane), the
-        # torque limit and the pulses
-        if lanes:
-            lane_law(theta0, w, W, L, _Q1, _S1, _U, _T)
+        # 2. at a controller sample, the sensors (lane by lane) and the law (across the
+        # lanes, vectorized, or lane by lane)
+        if to_sample == 0:
+            if sensing:
+                for l in range(L):
+                    i = runs[l]
+                    f = (W[_F * L + l], W[(_F + 1) * L + l], W[(_F + 2) * L + l],
+                         W[(_F + 3) * L + l], W[(_F + 4) * L + l], W[(_F + 5) * L + l],
+                         W[(_F + 6) * L + l], W[(_F + 7) * L + l])
+                    xs, fs, usum = sense(constants_of_row(C[l]),
+                                         Imp[i, _imp.IMP_OBS_P:_imp.IMP_OBS_P + 8],
+                                         Imp[i, _imp.IMP_OBS_GAIN:_imp.IMP_OBS_GAIN + 8], k,
+                                         W[_Q1 * L + l], W[_Q2 * L + l], W[_V1 * L + l],
+                                         W[_V2 * L + l], f, W[_USUM * L + l], rng[l])
+                    q1m, q2m, v1m, v2m = xs
+                    W[_M * L + l] = q1m
+                    W[(_M + 1) * L + l] = q2m
+                    W[(_M + 2) * L + l] = v1m
+                    W[(_M + 3) * L + l] = v2m
+                    f1, f2, f3, f4, f5, f6, f7, f8 = fs
+                    W[_F * L + l] = f1
+                    W[(_F + 1) * L + l] = f2
+                    W[(_F + 2) * L + l] = f3
+                    W[(_F + 3) * L + l] = f4
+                    W[(_F + 4) * L + l] = f5
+                    W[(_F + 5) * L + l] = f6
+                    W[(_F + 6) * L + l] = f7
+                    W[(_F + 7) * L + l] = f8
+                    W[_USUM * L + l] = usum
+                    s1, c1, s2, c2 = angle_trig(q1m, q2m)
+                    W[_MT * L + l] = s1
+                    W[(_MT + 1) * L + l] = c1
+                    W[(_MT + 2) * L + l] = s2
+                    W[(_MT + 3) * L + l] = c2
+            if lanes:
+                lane_law(theta0, w, W, L, ox, otrig, _U, _T)
+            else:
+                for l in range(L):
+                    xm[0] = W[ox * L + l]
+                    xm[1] = W[(ox + 1) * L + l]
+                    xm[2] = W[(ox + 2) * L + l]
+                    xm[3] = W[(ox + 3) * L + l]
+                    trig = (W[otrig * L + l], W[(otrig + 1) * L + l], W[(otrig + 2) * L + l],
+                            W[(otrig + 3) * L + l])
+                    theta = theta0 if shared_theta else Theta[runs[l]]
+                    W[_U * L + l] = law(theta, t, xm, trig, w, Z[l], h)
+            to_sample = m
+        to_sample -= 1
+        # 3. the actuator (lane by lane, or the torque limit alone, vectorized) and the pulses
+        if actuating:
+            for l in range(L):
+                tm, i_ring, s_resp, s_lag, usum = actuate(
+                    constants_of_row(C[l]), W[_U * L + l], ring[l], int(W[_IRING * L + l]),
+                    W[_SRESP * L + l], W[_SLAG * L + l], W[_USUM * L + l], rng[l])
+                W[_IRING * L + l] = i_ring
+                W[_SRESP * L + l] = s_resp
+                W[_SLAG * L + l] = s_lag
+                W[_USUM * L + l] = usum
+                W[_TAU * L + l] = tm + _disturbance(Pulses[runs[l]], t)
         else:
             for l in range(L):
-                xm[0] = W[_Q1 * L + l]
-                xm[1] = W[_Q2 * L + l]
-                xm[2] = W[_V1 * L + l]
-                xm[3] = W[_V2 * L + l]
-                trig = (W[_S1 * L + l], W[_C1 * L + l], W[_S2 * L + l], W[_C2 * L + l])
-                theta = theta0 if shared_theta else Theta[runs[l]]
-                W[_U * L + l] = law(theta, t, xm, trig, w, Z[l], dt)
-        for l in range(L):
-            W[_TAU * L + l] = (saturate(W[_U * L + l], W[_LIM * L + l])
-                               + _disturbance(Pulses[runs[l]], t))
+                W[_TAU * L + l] = (saturate(W[_U * L + l], W[_LIM * L + l])
+                                   + _disturbance(Pulses[runs[l]], t))
         yref = 0.0
         for j in range(nw):
             yref += Q[j] * w[j]
-        # 3. accumulators, Euler step, divergence (vectorized)
+        # 4. accumulators, Euler step, divergence (vectorized)
         alive = 0
         for l in range(L):
             tau = W[_TAU * L + l]
@@ -294,7 +389,7 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
             p = PT[:, l]  # (a strided slice of W here would not vectorize)
             n1, n2, n3, n4 = _step(p, METHOD_EULER, dt, q1, q2, v1, v2,
                                    (W[_S1 * L + l], W[_C1 * L + l], W[_S2 * L + l],
-                                    W[_C2 * L + l]), tau, imp, False)
+                                    W[_C2 * L + l]), tau, IT[:, l], fric)
             good = ok and _state_ok(n1, n2, n3, n4, max_speed)
             b = _state_extrema(W, l)
             bn = accumulate_state(b, n1)
@@ -312,4 +407,6 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
         _advance_exosystem(Phi, w, wn, nw)
         if alive == 0:
             break
+    for l in range(L):
+        W[_TOS * L + l] = to_sample
     return alive
