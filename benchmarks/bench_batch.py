@@ -12,6 +12,9 @@ than TS).  Prints one table:
   uniformly, Fig. 8 disturbance) on 1 thread and on every thread, in lockstep packs
   (:mod:`pendubot.simulation.pack`, the default for such a batch), and once run by run:
   wall time, steps per second in total, ns per step per thread, and the speed-up;
+- the same batch with every imperfection on (the ``real`` imperfections of the single run,
+  a seed per run), in lockstep packs and run by run, against the batch without (target of
+  issue 10: at most 1.5x);
 - memory of a batch per run, without trajectories and with ``record_every`` = 1, 100.
 
 Targets (issue 3): <= 50 ns per step single run; 1,000 runs of the 20 s scenario (4e8 steps)
@@ -34,6 +37,7 @@ import numpy as np
 
 import pendubot as pb
 from pendubot.simulation import kernel as K
+from pendubot.simulation.pack import LANES
 
 
 def best_of(fn, repeats: int) -> float:
@@ -136,6 +140,20 @@ def main() -> None:
                  "<= 6 s", 4e8 / rate <= 6))
     ok = int(np.sum(batch.ok))
     rows.append(("runs that stayed bounded", f"{ok} / {args.runs}", "", None))
+
+    # -- the same batch with every imperfection on (issue 10 item 5: at most 1.5x) -----------
+    imps = [dataclasses.replace(real, seed=i) for i in range(args.runs)]
+    pb.simulate_batch(plants[:LANES], ts, duration=0.01, dt=args.dt, imperfections=imps[:LANES])
+    t0 = time.perf_counter()
+    worse = pb.simulate_batch(plants, ts, imperfections=imps, **kw)
+    wall_imp = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    pb.simulate_batch(plants, ts, imperfections=imps, lockstep=False, **kw)
+    wall_imp1 = time.perf_counter() - t0
+    ratio = wall_imp / timing[cores][0]
+    rows.append((f"the batch with every imperfection, {'packs' if worse.lockstep else 'run by run'}",
+                 f"{wall_imp:.2f} s, {ratio:.2f}x the batch without "
+                 f"(run by run: {wall_imp1 / timing[cores][0]:.2f}x)", "<= 1.5x", ratio <= 1.5))
 
     # -- how cost grows with duration (single run) and with the number of runs (batch) ------
     for dur in (1.0, 5.0, 20.0):
