@@ -285,6 +285,18 @@ def test_generator_matches_xoshiro_and_is_standard_normal():
     assert abs(draws.mean()) < 0.03 and abs(draws.std() - 1) < 0.03
 
 
+def test_normal_deviates_are_box_muller_of_the_uniforms():
+    """Each deviate is sqrt(-2 ln(1 - U1)) cos(2 pi U2) of the stream's next two uniforms
+    (NumPy's log and cos of the independent generator's uniforms; the package's cosine is
+    fdlibm's polynomial, within 1 ulp)."""
+    state = rng_state(7)
+    py = PyXoshiro(7)
+    got = np.array([standard_normal(state, 1) for _ in range(3000)])
+    u = np.array([py.uniform(1) for _ in range(6000)])
+    want = np.sqrt(-2.0 * np.log(1.0 - u[0::2])) * np.cos(2.0 * np.pi * u[1::2])
+    np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15)
+
+
 @pytest.mark.parametrize("kwargs, match", [
     (dict(angle_noise=-1e-3), "angle_noise"),
     (dict(velocity_noise=(0.0, -1.0)), "velocity_noise"),
