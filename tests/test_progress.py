@@ -20,11 +20,12 @@ MC = ["montecarlo", "--controller", "ts", "--runs", "3", "--duration", "0.2", "-
       "--chunk-size", "2", "--seed", "1"]
 
 
-def _modules_after(code: str) -> set[str]:
-    """Top-level modules imported by a fresh interpreter running ``code``."""
-    script = textwrap.dedent(code) + textwrap.dedent("""
+def _modules_after(code: str, top_level: bool = True) -> set[str]:
+    """Modules imported by a fresh interpreter running ``code`` (their top-level packages
+    unless ``top_level`` is False)."""
+    script = textwrap.dedent(code) + textwrap.dedent(f"""
         import json, sys
-        print(json.dumps(sorted({m.split(".")[0] for m in sys.modules})))
+        print(json.dumps(sorted({{m.split(".")[0] if {top_level} else m for m in sys.modules}})))
     """)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           timeout=120)
@@ -64,6 +65,76 @@ def test_the_simulator_and_the_campaigns_import_no_python_control_until_a_design
     """)
     assert "numba" in loaded
     assert "control" not in loaded
+
+
+#: What importing the simulator and the campaigns must not load (python-control loads them
+#: itself, when a design that needs it imports it).
+NOT_FOR_A_CAMPAIGN = ("scipy.optimize", "scipy.integrate", "matplotlib")
+
+
+def test_the_simulator_and_the_campaigns_import_no_optimize_integrate_or_matplotlib():
+    # pendubot.simulation.batch imports pendubot.control.protocol: the control package must
+    # not load every controller (exact's orbit search needs scipy.optimize and integrate)
+    loaded = _modules_after("""
+        import pendubot.simulation, pendubot.analysis.campaign, pendubot.analysis.scenario
+        import pendubot.control.protocol
+    """, top_level=False)
+    assert "pendubot.simulation.batch" in loaded
+    assert not loaded & set(NOT_FOR_A_CAMPAIGN), sorted(loaded & set(NOT_FOR_A_CAMPAIGN))
+    controllers = {m for m in loaded if m.startswith("pendubot.control.")}
+    assert controllers <= {"pendubot.control.protocol", "pendubot.control.base",
+                           "pendubot.control.user"}, sorted(controllers)
+
+
+def test_the_control_package_imports_a_controller_when_its_name_is_used():
+    loaded = _modules_after("import pendubot.control", top_level=False)
+    assert not {m for m in loaded if m.startswith("pendubot.control.")}
+    assert not loaded & {"numba", "scipy", "control"}
+    loaded = _modules_after("from pendubot.control import TSFuzzyRegulator", top_level=False)
+    assert "pendubot.control.ts_fuzzy" in loaded
+    assert not loaded & {"pendubot.control.exact", "pendubot.control.orbit",
+                         "scipy.optimize", "control"}
+
+
+def test_the_campaign_reports_import_matplotlib_only_to_draw():
+    # the montecarlo command's parsing and its report module; the figure imports matplotlib
+    loaded = _modules_after(f"""
+        from pendubot.cli.main import build_parser
+        import pendubot.report.campaigns
+        build_parser().parse_args({MC + ["--out", "unused"]!r})
+    """, top_level=False)
+    assert "pendubot.report.campaigns" in loaded
+    assert "matplotlib" not in loaded
+    assert not loaded & {"pendubot.plots.figures", "pendubot.analysis.robustness",
+                         "pendubot.analysis.robustness_swingup"}
+
+
+def test_lazy_control_names_are_the_real_ones_and_listed():
+    import pendubot.control as c
+    from pendubot.control.protocol import bind
+    from pendubot.control.registry import CONTROLLERS
+
+    assert c.bind is bind and c.CONTROLLERS is CONTROLLERS
+    for name in c.__all__:
+        assert getattr(c, name) is not None and name in dir(c)
+    with pytest.raises(AttributeError, match="no_such_name"):
+        c.no_such_name  # noqa: B018
+
+
+def test_the_command_freezes_its_heap_and_a_call_with_arguments_does_not():
+    # gc.freeze: the collector leaves the imported modules alone (each full collection and
+    # the exit went over them again); a caller passing argv keeps its process as it was
+    proc = subprocess.run([sys.executable, "-c", textwrap.dedent("""
+        import contextlib, gc, io, sys
+        from pendubot.cli.main import main
+        with contextlib.redirect_stdout(io.StringIO()):
+            assert main(["--version"]) == 0
+            assert gc.get_freeze_count() == 0
+            sys.argv = ["pendubot", "--version"]
+            assert main() == 0
+        assert gc.get_freeze_count() > 0
+    """)], capture_output=True, text=True, timeout=120, check=False)
+    assert proc.returncode == 0, proc.stderr
 
 
 def test_lazy_analysis_names_are_the_real_ones_and_listed():

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import inspect
 import re
 import shlex
@@ -538,26 +539,37 @@ def _sigterm_raises() -> Iterator[None]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``pendubot`` command with ``argv`` (``sys.argv[1:]`` when None).
 
+    With ``argv`` None (the command itself, in a process of its own) the objects alive once
+    the arguments are parsed, and again at the end, are frozen (:func:`gc.freeze`), so that
+    the collector does not go over the modules of numba, SciPy, python-control and
+    matplotlib again at each full collection and at exit (a 400-run ``montecarlo``: its
+    exit 0.5-0.7 s -> 0.1 s, its full collections 0.4 s -> 0.17 s).  Called with a list
+    (tests, other programs), nothing is frozen.
+
     Returns
     -------
     int
         The exit status: 0 success, 2 bad input (one line on stderr), 1 unavailable
         command, 130 interrupted (SIGINT), 143 terminated (SIGTERM).
     """
+    freeze = argv is None
     argv = list(sys.argv[1:] if argv is None else argv)
     # Warnings (NumPy overflow on the way to a refused design, ...) are held back: after a
     # success they are shown, after an error only its one line is.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("default")
-        code = _run(argv)
+        code = _run(argv, freeze)
+    if freeze:
+        gc.freeze()
     if code == EXIT_OK:
         for w in caught:
             warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     return code
 
 
-def _run(argv: list[str]) -> int:
-    """:func:`main` without the handling of warnings."""
+def _run(argv: list[str], freeze: bool = False) -> int:
+    """:func:`main` without the handling of warnings; ``freeze``: :func:`gc.freeze` once the
+    arguments are parsed."""
     args = None
     try:
         with _sigterm_raises():
@@ -566,6 +578,8 @@ def _run(argv: list[str]) -> int:
                 args = parser.parse_args(argv)
             except SystemExit as exc:  # --help, --version
                 return _exit_code(exc)
+            if freeze:
+                gc.freeze()
             args.started = time.time() - 1.0  # file times may be rounded down
             progress = _progress(args)
             with progress.compiles():

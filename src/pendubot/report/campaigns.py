@@ -12,20 +12,18 @@ from dataclasses import asdict
 import io as _io
 import os
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
 from ..analysis.campaign import RUN_COLUMNS, MonteCarloSpec, run_montecarlo
-from ..analysis.robustness import RobustnessResult, run_robustness
-from ..analysis.robustness_swingup import (SwingUpProtocol, SwingUpRobustnessResult,
-                                           run_swingup_robustness)
 from ..analysis.scenario import Scenario, SuccessCriteria
 from ..io import atomic_write_text, check_out_dir, result_dir, write_json
-from ..plots.campaign import save_histograms
-from ..plots.figures import save_figure
-from ..plots.robustness import robustness_figure, scores_figure
 from ..progress import Progress, as_progress
+
+if TYPE_CHECKING:  # pragma: no cover - each command imports its benchmark and figures
+    from ..analysis.robustness import RobustnessResult
+    from ..analysis.robustness_swingup import SwingUpProtocol, SwingUpRobustnessResult
 
 __all__ = ["montecarlo", "robustness", "robustness_markdown", "run_robustness_all",
            "swingup_robustness"]
@@ -38,6 +36,9 @@ def montecarlo(spec: MonteCarloSpec, out: str | os.PathLike, *,
     progress = as_progress(progress)
     summary = run_montecarlo(spec, out, progress=progress, **options)
     progress.note("montecarlo: drawing histograms.png")
+    # matplotlib is imported here, once there is a figure to draw
+    from ..plots.campaign import save_histograms
+
     rows = np.loadtxt(Path(out) / "runs.csv", delimiter=",", skiprows=1, ndmin=2)
     save_histograms(rows, RUN_COLUMNS, Path(out) / "histograms.png",
                     title=f"{spec.controller}: {spec.runs} runs, spread {spec.spread * 100:g} % "
@@ -78,6 +79,9 @@ def robustness(controllers: Sequence[str], out: str | os.PathLike, *,
     than one, ``robustness_scores.png``; the whole set replaces an earlier one (``force``:
     even another command's results).  ``progress``: a bar over the controllers
     (:func:`pendubot.progress.as_progress`; silent by default)."""
+    from ..plots.figures import save_figure
+    from ..plots.robustness import robustness_figure, scores_figure
+
     check_out_dir(out, "robustness", force=force)  # before the runs
     scenario = Scenario() if scenario is None else scenario
     criteria = SuccessCriteria() if criteria is None else criteria
@@ -102,6 +106,8 @@ def run_robustness_all(controllers: Sequence[str], scenario: Scenario,
                        criteria: SuccessCriteria, seed: int, progress: Progress,
                        **options: Any) -> list[RobustnessResult]:
     """:func:`pendubot.analysis.robustness.run_robustness` for each controller, with a bar."""
+    from ..analysis.robustness import run_robustness
+
     results = []
     with progress.bar(len(controllers), "robustness", unit="controller") as bar:
         for c in controllers:
@@ -127,6 +133,8 @@ def swingup_robustness(controllers: Sequence[str], tasks: Sequence[str],
     passed), ``robustness.json`` (scores and settings), ``robustness.md`` (the score table);
     no figures.  ``options`` go to every controller; ``force`` and ``progress`` as in
     :func:`robustness`."""
+    from ..analysis.robustness_swingup import run_swingup_robustness
+
     check_out_dir(out, "robustness", force=force)  # before the runs
     progress = as_progress(progress)
     pairs = [(c, t) for c in controllers for t in tasks]

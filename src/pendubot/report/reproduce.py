@@ -14,19 +14,21 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Mapping, Sequence, Union
+from typing import TYPE_CHECKING, Callable, Mapping, Sequence, Union
 
 import numpy as np
-from matplotlib.figure import Figure
 
-from ..control import SlidingModeController, TSFuzzyRegulator
 from ..errors import PendubotError
 from ..io import atomic_write_text, check_out_dir, result_dir, write_json
 from ..model import Pendubot
-from ..plots import figures as _fig
 from ..progress import Progress, as_progress
 from ..simulation import DEFAULTS, Disturbance, Result, simulate
 from .sections import FIGURE_FILES, ReportSection, format_metric
+
+if TYPE_CHECKING:  # pragma: no cover - the designs and matplotlib are imported where used
+    from matplotlib.figure import Figure
+
+    from ..control import SlidingModeController, TSFuzzyRegulator
 
 __all__ = [
     "ReportSection",
@@ -108,6 +110,8 @@ def run_section_iv(*, duration: float = 20.0, dt: float = 5e-5, method: str = "e
     ts, smc : TSFuzzyRegulator, SlidingModeController
         The two designs.
     """
+    from ..control import SlidingModeController, TSFuzzyRegulator
+
     plant = Pendubot() if plant is None else plant
     disturbance = Disturbance.paper() if disturbance is None else disturbance
     ts = TSFuzzyRegulator.paper(plant)
@@ -129,6 +133,8 @@ def run_section_iv(*, duration: float = 20.0, dt: float = 5e-5, method: str = "e
 
 def build_figures(runs: Mapping[str, Run], ts: TSFuzzyRegulator) -> dict[str, Figure]:
     """The figures of :data:`FIGURE_FILES` from the runs of :func:`run_section_iv`."""
+    from ..plots import figures as _fig
+
     r = {k: runs[k].result for k in RUN_KEYS}
     return {
         "fig2.png": _fig.fig2_memberships(ts),
@@ -318,6 +324,8 @@ def _smc_paragraph(run: Run) -> str:
 
 
 def _disturbance_paragraph(runs: Mapping[str, Run], smc: SlidingModeController) -> str:
+    from ..plots import figures as _fig
+
     pulses = [(q["start"], q["start"] + q["duration"], q["amplitude"])
               for q in runs["ts_disturbed"].result.config["disturbance"]["pulses"]]
     duration = runs["ts_disturbed"].result.config["duration"]
@@ -517,6 +525,8 @@ def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float =
     Path
         ``out_dir / "report.md"``.
     """
+    from ..plots import figures as _fig
+
     check_out_dir(out_dir, "reproduce", force=force)  # fail before the runs
     progress = as_progress(progress)
     progress.note(f"reproduce: section IV of the paper, 4 runs of {duration:g} s at dt = {dt:g} s"

@@ -11,10 +11,12 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
-
-from matplotlib.figure import Figure
+from typing import TYPE_CHECKING
 
 from ..errors import PendubotError
+
+if TYPE_CHECKING:  # pragma: no cover - matplotlib is imported when a figure is checked
+    from matplotlib.figure import Figure
 
 __all__ = ["ReportSection", "FIGURE_FILES", "format_metric"]
 
@@ -57,6 +59,8 @@ class ReportSection:
             raise PendubotError("a report section needs a non-empty title")
         if not isinstance(self.body, str):
             raise PendubotError("a report section's body must be a string")
+        if self.figures:
+            from matplotlib.figure import Figure
         for name, fig in self.figures:
             if (not isinstance(name, str) or not name.endswith(".png") or os.sep in name
                     or name.startswith(".") or name in FIGURE_FILES):
