@@ -18,7 +18,8 @@ import pytest
 
 import pendubot as pb
 from pendubot.model.kernels import accelerations
-from pendubot.simulation.imperfections import next_uniform, rng_state, standard_normal
+from pendubot.simulation.imperfections import (log_positive, next_uniform, rng_state,
+                                               standard_normal)
 
 DT = 1e-4
 MASK = (1 << 64) - 1
@@ -285,10 +286,22 @@ def test_generator_matches_xoshiro_and_is_standard_normal():
     assert abs(draws.mean()) < 0.03 and abs(draws.std() - 1) < 0.03
 
 
+def test_log_positive_is_within_one_ulp_of_the_c_library():
+    rng = np.random.default_rng(11)
+    x = np.concatenate([1.0 - rng.random(20000), rng.uniform(0.5, 2.0, 5000),
+                        np.exp(rng.uniform(-700.0, 700.0, 5000)), 2.0 ** -np.arange(0, 54.0),
+                        [np.nextafter(1.0, 0.0), np.nextafter(1.0, 2.0), 2.0 ** -1022]])
+    got = np.array([log_positive(v) for v in x])
+    want = np.log(x)
+    assert got[x == 1.0][0] == 0.0
+    ulps = np.abs(got - want) / np.spacing(np.abs(want))
+    assert np.max(ulps[want != 0.0]) <= 1.0
+
+
 def test_normal_deviates_are_box_muller_of_the_uniforms():
     """Each deviate is sqrt(-2 ln(1 - U1)) cos(2 pi U2) of the stream's next two uniforms
-    (NumPy's log and cos of the independent generator's uniforms; the package's cosine is
-    fdlibm's polynomial, within 1 ulp)."""
+    (NumPy's log and cos of the independent generator's uniforms; the package's are
+    fdlibm's algorithms, within 1 ulp)."""
     state = rng_state(7)
     py = PyXoshiro(7)
     got = np.array([standard_normal(state, 1) for _ in range(3000)])

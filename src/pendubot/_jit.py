@@ -14,12 +14,13 @@ import re
 import tempfile
 from pathlib import Path
 
-from numba import config, njit
+from llvmlite import ir
+from numba import config, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = ["kernel", "body_kernel", "called_kernel", "loop_kernel", "parallel_kernel", "borrowed",
-           "CACHE_DIR", "INLINE"]
+           "float_bits", "bits_float", "CACHE_DIR", "INLINE"]
 
 
 def _inline_mode() -> str:
@@ -128,5 +129,27 @@ def borrowed(typingctx, arr):
         ary = context.make_array(signature.args[0])(context, builder, value=args[0])
         ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
         return ary._getvalue()
+
+    return sig, codegen
+
+
+@intrinsic
+def float_bits(typingctx, x):
+    """The IEEE 754 bits of the float64 ``x`` as an int64 (a bit cast, no conversion)."""
+    sig = types.int64(types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return sig, codegen
+
+
+@intrinsic
+def bits_float(typingctx, b):
+    """The float64 whose IEEE 754 bits are the int64 ``b`` (inverse of :func:`float_bits`)."""
+    sig = types.float64(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
 
     return sig, codegen

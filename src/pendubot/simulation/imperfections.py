@@ -87,8 +87,9 @@ evaluated at every RK4 stage, in the plant only)::
 
 **Random numbers.**  The noise comes from xoshiro256** (Blackman and Vigna, 2018), run in the
 compiled loop, with Gaussian deviates by the Box-Muller transform
-``n = sqrt(-2 ln(1 - U1)) cos(2 pi U2)`` (the cosine by fdlibm's branch-free algorithm,
-:func:`pendubot.model.trig.sincos_reduced`) on 53-bit uniforms ``U = (x >> 11) 2^-53``.  Each
+``n = sqrt(-2 ln(1 - U1)) cos(2 pi U2)`` (the logarithm and the cosine by fdlibm's
+branch-free algorithms, :func:`log_positive` and :func:`pendubot.model.trig.sincos_reduced`,
+so that the packs draw their lanes' deviates in SIMD instructions) on 53-bit uniforms ``U = (x >> 11) 2^-53``.  Each
 run has two independent streams, seeded from ``numpy.random.SeedSequence(seed)``
 (``generate_state(8, uint64)``: words 0-3 seed the measurement stream, 4-7 the torque stream).
 A run's noise depends only on its own seed and settings, never on batch size, order or
@@ -130,7 +131,7 @@ from typing import Any
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import bits_float, float_bits, kernel
 from ..model.trig import sincos_reduced
 from ..errors import MAX_STEPS, PendubotError, integer, require_number, show
 
@@ -222,15 +223,10 @@ def _rotl(x, k):
 
 
 @kernel
-def next_uniform(state, stream):
-    """Next uniform deviate in ``[0, 1)`` of xoshiro256** stream ``stream`` of ``state``.
-
-    ``state`` has shape (nstreams, 4), uint64, and is advanced in place.
-    """
-    s0 = state[stream, 0]
-    s1 = state[stream, 1]
-    s2 = state[stream, 2]
-    s3 = state[stream, 3]
+def xoshiro_next(s0, s1, s2, s3):
+    """One step of xoshiro256** (Blackman and Vigna, 2018) from the state words ``s0 .. s3``
+    (uint64): ``(U, s0, s1, s2, s3)``, ``U`` the 53-bit uniform ``(x >> 11) 2^-53`` in
+    ``[0, 1)`` of its output ``x``, and the new state."""
     result = _rotl(s1 * np.uint64(5), 7) * np.uint64(9)
     t = s1 << np.uint64(17)
     s2 ^= s0
@@ -239,23 +235,81 @@ def next_uniform(state, stream):
     s0 ^= s3
     s2 ^= t
     s3 = _rotl(s3, 45)
+    return float(result >> np.uint64(11)) * (1.0 / 9007199254740992.0), s0, s1, s2, s3
+
+
+@kernel
+def next_uniform(state, stream):
+    """Next uniform deviate in ``[0, 1)`` of xoshiro256** stream ``stream`` of ``state``.
+
+    ``state`` has shape (nstreams, 4), uint64, and is advanced in place.
+    """
+    u, s0, s1, s2, s3 = xoshiro_next(state[stream, 0], state[stream, 1], state[stream, 2],
+                                     state[stream, 3])
     state[stream, 0] = s0
     state[stream, 1] = s1
     state[stream, 2] = s2
     state[stream, 3] = s3
-    return float(result >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    return u
+
+
+# e_log.c (fdlibm): log(1 + f) = f - f^2 / 2 + s (f^2 / 2 + R(s^2)), s = f / (2 + f)
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+_LG1 = 6.666666666666735130e-01
+_LG2 = 3.999999999940941908e-01
+_LG3 = 2.857142874366239149e-01
+_LG4 = 2.222219843214978396e-01
+_LG5 = 1.818357216161805012e-01
+_LG6 = 1.531383769920937332e-01
+_LG7 = 1.479819860511658591e-01
+
+
+@kernel
+def log_positive(x):
+    """``ln x`` for a positive normal float64 ``x`` (``2^-1022 <= x < inf``), branch-free.
+
+    fdlibm's ``e_log.c`` (Sun Microsystems, 1993) as musl's ``log.c`` writes it, without the
+    branches for zero, negative, subnormal and non-finite ``x``: ``x = 2^k (1 + f)`` with
+    ``1 + f`` in ``[sqrt(2)/2, sqrt(2))`` from the bits, then the minimax polynomial
+    ``Lg1 .. Lg7`` in ``s = f / (2 + f)``.  Within 1 ulp of the C library's
+    (``tests/test_imperfections.py``); unlike a call of it, a loop over independent values
+    vectorizes.
+    """
+    u = float_bits(x)
+    hx = (u >> 32) + (0x3ff00000 - 0x3fe6a09e)  # the high word, 1 + f moved to [sqrt(2)/2, ..)
+    k = (hx >> 20) - 0x3ff
+    hx = (hx & 0x000fffff) + 0x3fe6a09e
+    m = bits_float((hx << 32) | (u & 0xffffffff))
+    f = m - 1.0
+    hfsq = 0.5 * f * f
+    s = f / (2.0 + f)
+    z = s * s
+    w = z * z
+    t1 = w * (_LG2 + w * (_LG4 + w * _LG6))
+    t2 = z * (_LG1 + w * (_LG3 + w * (_LG5 + w * _LG7)))
+    dk = float(k)
+    return s * (hfsq + (t2 + t1)) + dk * _LN2_LO - hfsq + f + dk * _LN2_HI
+
+
+@kernel
+def box_muller(u1, u2):
+    """The standard normal deviate ``sqrt(-2 ln(1 - U1)) cos(2 pi U2)`` of two uniforms in
+    ``[0, 1)`` (Box and Muller, 1958), with fdlibm's branch-free logarithm
+    (:func:`log_positive`; ``1 - U1`` is in ``[2^-53, 1]``) and cosine
+    (:func:`pendubot.model.trig.sincos_reduced`; ``2 pi U2 < 2 pi``), each within 1 ulp of
+    the C library's, so that a loop over the lanes of a pack vectorizes."""
+    _, c = sincos_reduced(2.0 * math.pi * u2)
+    return math.sqrt(-2.0 * log_positive(1.0 - u1)) * c
 
 
 @kernel
 def standard_normal(state, stream):
-    """A standard normal deviate, Box-Muller ``sqrt(-2 ln(1 - U1)) cos(2 pi U2)``, the cosine
-    by fdlibm's branch-free algorithm (:func:`pendubot.model.trig.sincos_reduced`, within 1 ulp
-    of the C library's; ``2 pi U2 < 2 pi``): a deviate costs about 30 % less than with the
-    C library's cosine (measured over the 32 lanes of a pack)."""
+    """A standard normal deviate from stream ``stream`` of ``state``: :func:`box_muller` of
+    its next two uniforms."""
     u1 = next_uniform(state, stream)
     u2 = next_uniform(state, stream)
-    _, c = sincos_reduced(2.0 * math.pi * u2)
-    return math.sqrt(-2.0 * math.log(1.0 - u1)) * c
+    return box_muller(u1, u2)
 
 
 def rng_state(seed: int) -> np.ndarray:

@@ -468,16 +468,16 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, rng):
 
 
 @kernel
-def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, rng):
+def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, n_tau):
     """The torque the actuator applies over a step for the command ``u`` (the "actuator" of
     :mod:`pendubot.simulation.imperfections`: delay line, torque responsiveness and
     saturation, first-order lag, torque noise; not the disturbance pulses), for a run whose
     constants ``c`` say ``C_ACTUATING`` (otherwise it is ``saturate(u, c[C_LIM])``).
 
-    ``ring`` the delay line and ``i_ring`` its position, ``s_resp`` and ``s_lag`` the
-    responsiveness' and the lag's state, ``usum`` the observer's torque sum, ``rng`` the
-    run's generators (``ring`` and ``rng`` advanced in place).  Returns ``(tau_m, i_ring,
-    s_resp, s_lag, usum)``.
+    ``ring`` the delay line (advanced in place) and ``i_ring`` its position, ``s_resp`` and
+    ``s_lag`` the responsiveness' and the lag's state, ``usum`` the observer's torque sum,
+    ``n_tau`` the step's deviate of the torque stream (read if ``c[C_STAU] > 0``: the caller
+    draws it, :func:`torque_deviate`).  Returns ``(tau_m, i_ring, s_resp, s_lag, usum)``.
     """
     ud = u
     nd = int(c[C_ND])
@@ -502,8 +502,17 @@ def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, rng):
         tm = ud
     stau = c[C_STAU]
     if stau > 0.0:
-        tm += stau * standard_normal(rng, _imp.STREAM_TORQUE)
+        tm += stau * n_tau
     return tm, i_ring, s_resp, s_lag, usum
+
+
+@kernel
+def torque_deviate(c, rng):
+    """The step's deviate of the torque stream of ``rng`` for :func:`actuate`: drawn (the
+    stream advanced) only if the run has torque noise, else 0."""
+    if c[C_STAU] > 0.0:
+        return standard_normal(rng, _imp.STREAM_TORQUE)
+    return 0.0
 
 
 @body_kernel
@@ -636,7 +645,7 @@ def loop_body(law, inputs, state, k_end, final, external):
         # disturbance pulses
         if actuating:
             tm, i_ring, s_resp, s_lag, usum = actuate(c, u, ring, i_ring, s_resp, s_lag, usum,
-                                                      rng)
+                                                      torque_deviate(c, rng))
         else:
             tm = saturate(u, lim)
         tau = tm + _disturbance(pulses, t)

@@ -15,8 +15,9 @@ goes in pieces, so that Ctrl-C is seen in between):
    lane has the same design; otherwise lane by lane (scalar code, but the lanes' chains are
    independent, so the processor overlaps them);
 3. the actuator (:func:`pendubot.simulation.kernel.actuate`, lane by lane, if the runs have
-   a delay, lag, responsiveness, torque noise or observer; otherwise the torque limit alone,
-   vectorized) and the disturbance pulses;
+   a delay, lag, responsiveness, torque noise or observer, the torque noise's deviates drawn
+   across the lanes first, vectorized; otherwise the torque limit alone, vectorized) and the
+   disturbance pulses;
 4. the accumulators, the Euler step of eq. (2) with the joint friction, and the divergence
    check (vectorized).
 
@@ -51,8 +52,9 @@ import numpy as np
 from .._jit import body_kernel, borrowed, kernel, loop_kernel
 from ..model.kernels import angle_trig, angle_trig_bounded
 from . import imperfections as _imp
-from .kernel import (ACC_STEP_ZERO, C_ACTUATING, C_FRIC, C_H, C_KAL, C_M, C_SENSING, METHOD_EULER,
-                     N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem, _disturbance,
+from .imperfections import box_muller, xoshiro_next
+from .kernel import (ACC_STEP_ZERO, C_ACTUATING, C_FRIC, C_H, C_KAL, C_M, C_SENSING, C_STAU,
+                     METHOD_EULER, N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem, _disturbance,
                      _state_ok, _step, accumulate_state, accumulate_step, actuate,
                      constants_of_row, imperfection_constants, saturate, sense,
                      store_accumulators)
@@ -74,7 +76,8 @@ _USUM, _SLAG, _SRESP, _IRING, _TOS = 37, 38, 39, 40, 41  # actuator state, sampl
 _M = 42  # 4 rows: the measured state of the last sample
 _MT = 46  # 4 rows: its sines and cosines
 _T = 50  # 4 rows: scratch of the lane laws
-N_ROWS = 54
+_NTAU, _STAU = 54, 55  # the step's deviate of the torque stream, its sigma
+N_ROWS = 56
 
 
 @kernel
@@ -114,7 +117,7 @@ def no_lane_law(theta, w, W, L, row_q1, row_s1, row_u, row_scratch):
 
 
 @loop_kernel
-def init_pack(runs, P, Z0, w0, X0, Imp, RNG0, dt, W, PT, Z, w, C, IT, ring, rng):
+def init_pack(runs, P, Z0, w0, X0, Imp, RNG0, dt, W, PT, Z, w, C, IT, ring, rng, RT):
     """Set the state of a pack whose lanes carry the runs ``runs`` of a batch.
 
     Parameters
@@ -142,7 +145,9 @@ def init_pack(runs, P, Z0, w0, X0, Imp, RNG0, dt, W, PT, Z, w, C, IT, ring, rng)
     ring : (LANES, nd) float64
         Written: the lanes' delay lines (zeros).
     rng : (LANES, 2, 4) uint64
-        Written: the lanes' noise generators.
+        Written: the lanes' noise generators (the measurement streams are used).
+    RT : (4, LANES) uint64
+        Written: the lanes' torque streams, one row per state word.
     """
     shared_z = Z0.shape[0] == 1
     W[:] = 0.0
@@ -163,6 +168,9 @@ def init_pack(runs, P, Z0, w0, X0, Imp, RNG0, dt, W, PT, Z, w, C, IT, ring, rng)
         for j in range(N_C):
             C[l, j] = c[j]
         rng[l] = RNG0[i]
+        for j in range(4):
+            RT[j, l] = RNG0[i, _imp.STREAM_TORQUE, j]
+        W[_STAU * LANES + l] = c[C_STAU]
         for j in range(9):
             W[(_A + j) * LANES + l] = ACC_STEP_ZERO[j]
         W[_B * LANES + l] = X0[i, 0]
@@ -228,15 +236,38 @@ class PackState(NamedTuple):
     IT: np.ndarray
     #: (LANES, max(nd, 1)) the lanes' delay lines.
     ring: np.ndarray
-    #: (LANES, 2, 4) uint64: the lanes' noise generators.
+    #: (LANES, 2, 4) uint64: the lanes' noise generators (of the measurements).
     rng: np.ndarray
+    #: (4, LANES) uint64: the state words of the lanes' torque streams, one row per word.
+    RT: np.ndarray
+
+
+@kernel
+def _torque_deviates(RT, W):
+    """The step's deviates of the lanes' torque streams into row ``_NTAU``, each lane's stream
+    advanced only if it has torque noise (row ``_STAU`` > 0), as
+    :func:`pendubot.simulation.kernel.torque_deviate` does for one run: the same
+    :func:`~pendubot.simulation.imperfections.xoshiro_next` and
+    :func:`~pendubot.simulation.imperfections.box_muller`, across the lanes (vectorized)."""
+    L = LANES
+    for l in range(L):
+        s0, s1, s2, s3 = RT[0, l], RT[1, l], RT[2, l], RT[3, l]
+        u1, s0, s1, s2, s3 = xoshiro_next(s0, s1, s2, s3)
+        u2, s0, s1, s2, s3 = xoshiro_next(s0, s1, s2, s3)
+        on = W[_STAU * L + l] > 0.0
+        RT[0, l] = s0 if on else RT[0, l]
+        RT[1, l] = s1 if on else RT[1, l]
+        RT[2, l] = s2 if on else RT[2, l]
+        RT[3, l] = s3 if on else RT[3, l]
+        n = box_muller(u1, u2)
+        W[_NTAU * L + l] = n if on else 0.0
 
 
 @kernel
 def pack_state(packs, j):
     """Pack ``j``'s :class:`PackState` from the stacked states of a batch's packs."""
     return PackState(packs.W[j], packs.PT[j], packs.Z[j], packs.w[j], packs.xm[j], packs.wn[j],
-                     packs.C[j], packs.IT[j], packs.ring[j], packs.rng[j])
+                     packs.C[j], packs.IT[j], packs.ring[j], packs.rng[j], packs.RT[j])
 
 
 @body_kernel
@@ -250,7 +281,7 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     batch's :class:`PackInputs`.  ``law`` is the law's scalar kernel; ``lane_law`` its kernel
     across the lanes if ``has_lanes`` (protocol in :mod:`pendubot.control.base`).  Returns the
     number of lanes still running (0: the pack is done)."""
-    W, PT, Z, w, xm, wn, C, IT, ring, rng = pack
+    W, PT, Z, w, xm, wn, C, IT, ring, rng, RT = pack
     Theta, Phi, Q, dt, n_steps, Pulses, max_speed, Imp = inputs
     shared_theta = Theta.shape[0] == 1
     nw = w.shape[0]
@@ -264,6 +295,7 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     IT = borrowed(IT)
     ring = borrowed(ring)
     rng = borrowed(rng)
+    RT = borrowed(RT)
     Theta = borrowed(Theta)
     Phi = borrowed(Phi)
     Q = borrowed(Q)
@@ -281,8 +313,10 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     actuating = c0[C_ACTUATING] != 0.0
     fric = c0[C_FRIC] != 0.0
     observer = False
+    torque_noise = False
     for l in range(L):
         observer = observer or C[l, C_KAL] != 0.0
+        torque_noise = torque_noise or C[l, C_STAU] > 0.0
     # a law across the lanes needs one design for all of them and (the TS law) finite
     # inactive-rule outputs (its zero memberships times them must be zeros: bounded speeds,
     # and no observer, whose estimate may grow without bound before a run diverges)
@@ -354,10 +388,12 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
         to_sample -= 1
         # 3. the actuator (lane by lane, or the torque limit alone, vectorized) and the pulses
         if actuating:
+            if torque_noise:
+                _torque_deviates(RT, W)
             for l in range(L):
                 tm, i_ring, s_resp, s_lag, usum = actuate(
                     constants_of_row(C[l]), W[_U * L + l], ring[l], int(W[_IRING * L + l]),
-                    W[_SRESP * L + l], W[_SLAG * L + l], W[_USUM * L + l], rng[l])
+                    W[_SRESP * L + l], W[_SLAG * L + l], W[_USUM * L + l], W[_NTAU * L + l])
                 W[_IRING * L + l] = i_ring
                 W[_SRESP * L + l] = s_resp
                 W[_SLAG * L + l] = s_lag
