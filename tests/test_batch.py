@@ -274,8 +274,8 @@ def test_lockstep_is_chosen_only_where_it_applies(plant, ts):
         assert not pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=40, **kw).lockstep
         with pytest.raises(pb.PendubotError, match="lockstep packs need"):
             pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=40, lockstep=True, **kw)
-    # 32 ideal runs fill a pack; the 3 noisy ones (another signature) go one by one
-    imps = [None] * 32 + [pb.Imperfections(torque_noise=0.1, seed=i) for i in range(3)]
+    # two signatures (the noisy runs sample, actuate): one by one unless asked
+    imps = [None] * 32 + [pb.Imperfections(torque_noise=0.1, seed=i) for i in range(32)]
     assert not pb.simulate_batch(plant, ts, duration=0.01, dt=DT, imperfections=imps).lockstep
     with pytest.raises(pb.PendubotError, match="lockstep must be"):
         pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=2, lockstep="yes")
@@ -337,19 +337,21 @@ def test_lockstep_packs_with_imperfections_in_many_pieces_give_the_bits_of_one(
         np.testing.assert_array_equal(cut.metrics[k], whole.metrics[k])
 
 
-def test_a_batch_in_packs_and_one_by_one_equals_its_single_runs(plant, ts):
-    """Groups of at least 32 runs of one signature go in packs, the others one by one; each
-    run's result lands in its own row."""
+def test_a_batch_of_several_signatures_goes_in_packs_on_request(plant, ts):
+    """By default a batch whose runs differ in their pack signature runs one by one; with
+    lockstep=True each signature gets packs of its own, and each run's result lands in its
+    own row."""
     n = 70
     imps = [pb.Imperfections(torque_noise=0.05, seed=i) if i % 2 else
             (pb.Imperfections(controller_rate=1000.0, input_delay=1e-3) if i % 5 == 0 else None)
             for i in range(n)]
     x0 = [(math.pi / 2 + 0.01 * (i % 7), 0.0, 0.0, 0.0) for i in range(n)]
-    kwargs = dict(duration=0.05, dt=DT)
-    batch = pb.simulate_batch(plant, ts, x0=x0, imperfections=imps, **kwargs)
-    assert not batch.lockstep  # the 7 sampled runs went one by one
+    kwargs = dict(duration=0.05, dt=DT, x0=x0, imperfections=imps)
+    assert not pb.simulate_batch(plant, ts, **kwargs).lockstep
+    batch = pb.simulate_batch(plant, ts, lockstep=True, **kwargs)
+    assert batch.lockstep
     for i in range(n):
-        res = pb.simulate(plant, ts, x0=x0[i], imperfections=imps[i], **kwargs)
+        res = pb.simulate(plant, ts, x0=x0[i], imperfections=imps[i], duration=0.05, dt=DT)
         assert _same_metrics(batch.run_metrics(i), res.metrics()), i
 
 

@@ -89,11 +89,13 @@ def body_kernel(fn):
 
 
 #: The decorator of a large kernel that its callers call rather than inline (in numba's IR,
-#: whatever :data:`INLINE` says): the RK4 step and the "kalman" observer (off the ideal
-#: loop's path) and the swing-up supervisor's laws and mode switch.  Inlining copies the
+#: whatever :data:`INLINE` says): the RK4 step, the sensors and the actuator with their
+#: imperfections (``simulation.kernel.sense``, ``actuate``; off the ideal loop's path) and the
+#: swing-up supervisor's laws and mode switch.  Inlining copies the
 #: callee's IR into every caller, block by block (numba issue #8989), and these are the
-#: largest callees: measured, the RK4 step took 5 of a law's 27 s of compile and inlining the
-#: supervisor's hand-off to exact 19 of its 82 s (docs/design/infrastructure.md).  Each is
+#: largest callees: measured, the RK4 step took 5 of a law's 27 s of compile, inlining the
+#: supervisor's hand-off to exact 19 of its 82 s (docs/design/infrastructure.md), and the
+#: sensors and actuator some 7 s of TS's single loop and 19 s of its packs.  Each is
 #: compiled once and cached; a step that uses one pays a call.
 called_kernel = njit(cache=True, error_model="numpy")
 

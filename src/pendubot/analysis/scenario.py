@@ -115,7 +115,8 @@ class Scenario:
                  disturbances: Sequence[Disturbance] | None = None,
                  imperfections: Sequence[dict] | None = None,
                  final_state: bool = False,
-                 balance_sample: float | None = None) -> list[dict[str, Any]]:
+                 balance_sample: float | None = None,
+                 lockstep: bool | None = None) -> list[dict[str, Any]]:
         """Metrics of one run per plant parameter set (same design), in order.
 
         All runs go through one call of :func:`pendubot.simulate_batch` (all cores, no
@@ -126,7 +127,8 @@ class Scenario:
         per run (no lockstep packs then).  ``balance_sample`` [s]: each dict gains
         ``"balanced_at"`` (:func:`pendubot.analysis.metrics.balanced_at` on the states
         recorded every ``balance_sample`` seconds; ``inf`` when not balanced at the end, None
-        for a run that diverged).
+        for a run that diverged).  ``lockstep``: as :func:`pendubot.simulate_batch`'s, ignored
+        where the runs cannot be packed (trajectories recorded, RK4).
         """
         n = len(plants)
         if n == 0:
@@ -145,7 +147,9 @@ class Scenario:
                                    / self.dt)))
         batch = simulate_batch([Pendubot(p) for p in plants], design, duration=self.duration,
                                dt=self.dt, method=self.method, x0=self.x0, disturbance=dists,
-                               imperfections=imps, record_every=every)
+                               imperfections=imps, record_every=every,
+                               lockstep=lockstep if every is None and self.method == "euler"
+                               else None)
         out = [batch.run_metrics(i) for i in range(n)]
         if balance_sample is not None:
             from .metrics import balanced_at

@@ -143,7 +143,7 @@ class BatchResult:
     configs : tuple of dict
         Each run's configuration (as ``Result.config``).
     lockstep : bool
-        True if every run went in lockstep packs (:mod:`pendubot.simulation.pack`).
+        True if the runs went in lockstep packs (:mod:`pendubot.simulation.pack`).
     """
 
     metrics: dict
@@ -200,11 +200,12 @@ def _per_run(name: str, value: Any, kinds: tuple[type, ...]) -> list | None:
 
 
 def _pack_plan(setups, dt: float, recording: bool, lockstep: bool | None) -> list[list[int]]:
-    """The runs of each lockstep pack of a batch (at most ``LANES`` each; runs of one
+    """The runs of each lockstep pack of a batch, or none (at most ``LANES`` each; runs of one
     :func:`~pendubot.simulation.pack.pack_signature` together, in their order).  ``lockstep``
-    None packs the groups of at least ``LANES`` runs (a smaller group's lanes would be mostly
-    padding) and leaves the rest to run one by one; True packs every run (refused where the
-    batch cannot be packed); False none."""
+    None packs a batch of at least ``LANES`` runs of one signature (the Monte Carlo
+    campaigns; a batch of several signatures, such as a robustness benchmark's, runs one by
+    one: its packs would compile each law's pack loop, some 20-30 s, for a batch that takes
+    seconds); True packs every run (refused where the batch cannot be packed); False none."""
     if lockstep is not None and lockstep is not True and lockstep is not False:
         raise PendubotError(f"lockstep must be True, False or None, got {lockstep!r}")
     if not pack_eligible(setups[0].method, recording):
@@ -216,11 +217,9 @@ def _pack_plan(setups, dt: float, recording: bool, lockstep: bool | None) -> lis
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(setups):
         groups.setdefault(pack_signature(_k.imperfection_constants(s.imp, dt)), []).append(i)
-    packs = []
-    for runs in groups.values():
-        if lockstep or len(runs) >= LANES:
-            packs += [runs[j:j + LANES] for j in range(0, len(runs), LANES)]
-    return packs
+    if lockstep is None and (len(groups) > 1 or len(setups) < LANES):
+        return []
+    return [runs[j:j + LANES] for runs in groups.values() for j in range(0, len(runs), LANES)]
 
 
 def _run_in_packs(loops, packs, setups, batch, Acc, Out) -> None:
@@ -265,41 +264,29 @@ def _run_in_packs(loops, packs, setups, batch, Acc, Out) -> None:
         finish_pack(Runs[j], counts[j], state.W[j], Acc, Out)
 
 
-def _run_one_by_one(loops, rest, setups, first, batch, method, r, Rec, Acc, Out) -> None:
-    """Run the runs ``rest`` of a batch one by one with the law's ``advance_batch`` (in
-    parallel over the runs); their results go to their rows of ``Rec``, ``Acc`` and ``Out``."""
+def _run_one_by_one(loops, setups, first, batch, method, r, Rec, Acc, Out) -> None:
+    """Run the runs of a batch one by one with the law's ``advance_batch`` (in parallel over
+    the runs); the results go to ``Rec``, ``Acc`` and ``Out``."""
     P, X0, Pulses, Imp, theta_c, z0_c, Phi, w0, Q, n, dt, max_speed = batch
-    idx = np.asarray(rest)
-    every = len(rest) == len(setups)
-    sub = (lambda a: a) if every else (lambda a: a[idx])  # noqa: E731
-    theta_r = theta_c if theta_c.shape[0] == 1 else sub(theta_c)
-    theta_r.setflags(write=False)
-    z0_r = z0_c if z0_c.shape[0] == 1 else sub(z0_c)
-    S, I, XM, W, Z, RING, RNG = _batch_state([setups[i] for i in rest], first, theta_r, z0_r, w0)
-    acc = np.stack([_k.initial_accumulators(X0[i]) for i in rest])
-    rec = sub(Rec)
+    S, I, XM, W, Z, RING, RNG = _batch_state(setups, first, theta_c, z0_c, w0)
+    Acc[:] = np.stack([_k.initial_accumulators(x) for x in X0])
     r_loop = 1 if r is None else min(r, n + 1)  # the same rows; a count the loop can hold
-    inputs = _k.LoopInputs(sub(P), theta_r, Phi, Q, dt, method, sub(Pulses), max_speed,
-                           sub(Imp), r_loop, n // 2)
-    state = _k.LoopState(rec, S, I, XM, W, np.empty_like(W), Z, RING, RNG, acc)
+    inputs = _k.LoopInputs(P, theta_c, Phi, Q, dt, method, Pulses, max_speed, Imp, r_loop,
+                           n // 2)
+    state = _k.LoopState(Rec, S, I, XM, W, np.empty_like(W), Z, RING, RNG, Acc)
     # Compile the per-run function by a call from Python that does nothing first (see
     # _run_in_packs): run 0's records (its rows of the batch's, the state on copies), no steps
-    loops.advance(inputs._replace(p=inputs.p[0], theta=theta_r[0], pulses=inputs.pulses[0],
-                                  imp=inputs.imp[0]),
+    loops.advance(inputs._replace(p=P[0], theta=theta_c[0], pulses=Pulses[0], imp=Imp[0]),
                   _k.LoopState(*(a[0].copy() for a in state)), 0, False, False)
     # the steps in pieces of about Chunks.period seconds, resumed where they stopped (the
     # same bits), so that Ctrl-C is seen in between
-    chunks = Chunks(max(100, 2_000_000 // len(rest)), least=100)
+    chunks = Chunks(max(100, 2_000_000 // len(setups)), least=100)
     for _, k_end in chunks.pieces(n):
         with numba.parallel_chunksize(1):
             loops.advance_batch(inputs, state, k_end, r is not None and k_end == n, False)
         if not np.any(I[:, _k.I_STATUS] == _k.STATUS_OK):
             break
-    Acc[idx] = acc
-    Out[idx] = np.stack([I[:, _k.I_NREC], I[:, _k.I_STATUS], I[:, _k.I_KDIV]], axis=1)
-    if not every:
-        Rec[idx] = rec
-
+    Out[:] = np.stack([I[:, _k.I_NREC], I[:, _k.I_STATUS], I[:, _k.I_KDIV]], axis=1)
 
 def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                    controller: Any,
@@ -345,9 +332,9 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
         across them (:mod:`pendubot.simulation.pack`): about twice the throughput, the same
         bits.  Possible for Euler runs without trajectories (any imperfections); runs are packed
         with runs of the same :func:`~pendubot.simulation.pack.pack_signature`.  None
-        (default) packs each such group of at least ``LANES`` runs and runs the rest one by
-        one; True packs every run (and refuses a batch that cannot be packed); False never
-        packs.
+        (default) packs a batch of at least ``LANES`` runs that share one signature; True
+        packs every run, grouped by signature (and refuses a batch that cannot be packed);
+        False never packs.
 
     Returns
     -------
@@ -447,8 +434,6 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     Acc = np.zeros((n_runs, _k.N_ACC))
     Out = np.zeros((n_runs, 3), dtype=np.int64)
     packs = _pack_plan(setups, dt_f, r is not None, lockstep)
-    packed = {i for runs_j in packs for i in runs_j}
-    rest = [i for i in range(n_runs) if i not in packed]
 
     loops = loops_for(first.law, first.lane_law, first.arity)
     old_threads = numba.get_num_threads()
@@ -461,8 +446,8 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
             numba.set_num_threads(int(threads))
         if packs:
             _run_in_packs(loops, packs, setups, batch, Acc, Out)
-        if rest:
-            _run_one_by_one(loops, rest, setups, first, batch, s0.method, r, Rec, Acc, Out)
+        else:
+            _run_one_by_one(loops, setups, first, batch, s0.method, r, Rec, Acc, Out)
     finally:
         numba.set_num_threads(old_threads)
 
@@ -470,5 +455,5 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                   for i in range(n_runs))
     return BatchResult(metrics=_stack_metrics(dicts), dt=dt_f, record_every=r,
                        trajectories=None if r is None else Rec, n_rec=Out[:, 0].copy(),
-                       configs=tuple(s.config for s in setups), lockstep=not rest,
+                       configs=tuple(s.config for s in setups), lockstep=bool(packs),
                        _metric_dicts=dicts)

@@ -352,7 +352,7 @@ def _load_step_sums(acc):
 N_C = 25
 
 
-@kernel
+@called_kernel
 def imperfection_constants(imp, dt):
     """The constants of the imperfection row ``imp`` at step ``dt``, a tuple of ``N_C``
     floats in the order of the slots ``C_*``: the lag's ``a = exp(-dt / T)`` and mean factor
@@ -360,7 +360,8 @@ def imperfection_constants(imp, dt):
     ``2 pi / counts``, the differentiator's ``exp(-2 pi f_c h)``, the observer's sub-step
     ``h / n_o`` (equations in :mod:`pendubot.simulation.imperfections`), and which stages are
     on (1.0 or 0.0): ``C_SENSING`` (the measured state is not the state), ``C_ACTUATING``
-    (the applied torque is not the saturated command), ``C_FRIC`` (joint friction)."""
+    (the applied torque is not the saturated command), ``C_FRIC`` (joint friction).  A call,
+    not inlined (once per call of a loop)."""
     lag = imp[_imp.IMP_LAG]
     a_lag = 0.0
     c_lag = 0.0
@@ -406,7 +407,7 @@ def constants_of_row(r):
             r[13], r[14], r[15], r[16], r[17], r[18], r[19], r[20], r[21], r[22], r[23], r[24])
 
 
-@kernel
+@called_kernel
 def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, rng):
     """The measured state at the controller sample of step ``k`` (steps 1-3 of
     :mod:`pendubot.simulation.imperfections`: noise, encoder quantization, the differentiator
@@ -417,7 +418,8 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, rng):
     xh1, xh2, xh3, xh4)`` the sensors' state (the differentiator's last angles and estimate,
     the observer's ``x^``), ``usum`` the applied torques summed since the last sample, ``rng``
     the run's generators (advanced).  Returns ``((q1m, q2m, v1m, v2m), f, usum)``, the
-    sensors' new state and the sum (0 after an observer's sample).
+    sensors' new state and the sum (0 after an observer's sample).  A call, not inlined
+    (:data:`pendubot._jit.called_kernel`: compiled once for every law's loops).
     """
     qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4 = f
     noisy = c[C_NOISY] != 0.0
@@ -467,7 +469,7 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, rng):
     return (q1m, q2m, v1m, v2m), (qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4), usum
 
 
-@kernel
+@called_kernel
 def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, n_tau):
     """The torque the actuator applies over a step for the command ``u`` (the "actuator" of
     :mod:`pendubot.simulation.imperfections`: delay line, torque responsiveness and
@@ -478,6 +480,8 @@ def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, n_tau):
     ``s_lag`` the responsiveness' and the lag's state, ``usum`` the observer's torque sum,
     ``n_tau`` the step's deviate of the torque stream (read if ``c[C_STAU] > 0``: the caller
     draws it, :func:`torque_deviate`).  Returns ``(tau_m, i_ring, s_resp, s_lag, usum)``.
+    A call, not inlined (:data:`pendubot._jit.called_kernel`: compiled once for every law's
+    loops).
     """
     ud = u
     nd = int(c[C_ND])
@@ -506,10 +510,11 @@ def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, n_tau):
     return tm, i_ring, s_resp, s_lag, usum
 
 
-@kernel
+@called_kernel
 def torque_deviate(c, rng):
     """The step's deviate of the torque stream of ``rng`` for :func:`actuate`: drawn (the
-    stream advanced) only if the run has torque noise, else 0."""
+    stream advanced) only if the run has torque noise, else 0.  A call, not inlined, as
+    :func:`actuate`."""
     if c[C_STAU] > 0.0:
         return standard_normal(rng, _imp.STREAM_TORQUE)
     return 0.0

@@ -49,7 +49,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import body_kernel, borrowed, kernel, loop_kernel
+from .._jit import body_kernel, borrowed, called_kernel, kernel, loop_kernel
 from ..model.kernels import angle_trig, angle_trig_bounded
 from . import imperfections as _imp
 from .imperfections import box_muller, xoshiro_next
@@ -242,13 +242,14 @@ class PackState(NamedTuple):
     RT: np.ndarray
 
 
-@kernel
+@called_kernel
 def _torque_deviates(RT, W):
     """The step's deviates of the lanes' torque streams into row ``_NTAU``, each lane's stream
     advanced only if it has torque noise (row ``_STAU`` > 0), as
     :func:`pendubot.simulation.kernel.torque_deviate` does for one run: the same
     :func:`~pendubot.simulation.imperfections.xoshiro_next` and
-    :func:`~pendubot.simulation.imperfections.box_muller`, across the lanes (vectorized)."""
+    :func:`~pendubot.simulation.imperfections.box_muller`, across the lanes (vectorized; a
+    call, compiled once for every law's packs)."""
     L = LANES
     for l in range(L):
         s0, s1, s2, s3 = RT[0, l], RT[1, l], RT[2, l], RT[3, l]
