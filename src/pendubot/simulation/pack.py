@@ -32,9 +32,9 @@ pack has stopped or the run ends.
 A pack takes Euler runs without a recorded trajectory (:func:`pack_eligible`), with any
 imperfections, plant parameters and pulses per lane; the lanes of one pack share what decides
 the loop's branches, their :func:`pack_signature` (the controller's period, and whether the
-runs sense, actuate and have friction).  :func:`pendubot.simulate_batch` groups a batch's
-runs by signature and sends the rest (other methods, trajectories, groups too small to fill
-a pack) run by run through ``loop_body``.
+runs sense, actuate and have friction).  :func:`pendubot.simulate_batch` packs a batch of
+one signature by default, and any batch, grouped by signature, with ``lockstep=True``; other
+batches (and RK4, trajectories) run run by run through ``loop_body``.
 
 Lane data live in one flat scratch array ``W`` of ``N_ROWS`` rows of ``LANES`` values (row
 ``r`` of lane ``l`` at ``W[r * LANES + l]``): constant offsets from one base, which is what
