@@ -212,12 +212,12 @@ def _pack_plan(setups, dt: float, recording: bool, lockstep: bool | None) -> lis
         if lockstep:
             raise PendubotError("lockstep packs need the Euler method and no record_every")
         return []
-    if lockstep is False:
+    if lockstep is False or (lockstep is None and len(setups) < LANES):
         return []
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(setups):
         groups.setdefault(pack_signature(_k.imperfection_constants(s.imp, dt)), []).append(i)
-    if lockstep is None and (len(groups) > 1 or len(setups) < LANES):
+    if lockstep is None and len(groups) > 1:
         return []
     return [runs[j:j + LANES] for runs in groups.values() for j in range(0, len(runs), LANES)]
 
@@ -287,6 +287,7 @@ def _run_one_by_one(loops, setups, first, batch, method, r, Rec, Acc, Out) -> No
         if not np.any(I[:, _k.I_STATUS] == _k.STATUS_OK):
             break
     Out[:] = np.stack([I[:, _k.I_NREC], I[:, _k.I_STATUS], I[:, _k.I_KDIV]], axis=1)
+
 
 def simulate_batch(plants: Pendubot | Sequence[Pendubot],
                    controller: Any,
