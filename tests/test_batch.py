@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import pendubot as pb
+from batch_checks import same_metrics
 
 DT = 1e-4
 DURATION = 0.2
@@ -200,13 +201,6 @@ def _nan_gain(design):
     return NanGain(**{f.name: getattr(design, f.name) for f in dataclasses.fields(design)})
 
 
-def _same_metrics(a: dict, b: dict) -> bool:
-    """Equal metric dicts, a nan equal to a nan (a run that diverged in its first half)."""
-    same = lambda u, v: u == v or (isinstance(u, float) and isinstance(v, float)  # noqa: E731
-                                   and math.isnan(u) and math.isnan(v))
-    return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-
-
 def _pack_scenario(plant, n):
     """``n`` runs: plants, initial states, pulses and torque limits of their own."""
     rng = np.random.default_rng(8)
@@ -240,7 +234,7 @@ def test_lockstep_packs_equal_single_runs_bit_for_bit(plant, name, kw):
     for i in range(n):
         res = pb.simulate(plants[i], designs[i], x0=x0[i], disturbance=dist[i],
                           imperfections=imps[i], **kwargs)
-        assert _same_metrics(batch.run_metrics(i), res.metrics()), i
+        assert same_metrics(batch.run_metrics(i), res.metrics()), i
         statuses.add((res.status, res.diverged_at == 0.0))
     # the pack saw runs end, diverge in the state and diverge in the torque (at t = 0)
     assert ("diverged", True) in statuses  # the torque check, at t = 0
@@ -257,7 +251,7 @@ def test_lockstep_diverging_lanes_leave_the_others_alone(plant, ts):
     assert batch.lockstep
     alone = pb.simulate(plant, ts, duration=0.2, dt=DT, max_speed=5.0)
     for i in range(20):
-        assert _same_metrics(batch.run_metrics(i), alone.metrics())
+        assert same_metrics(batch.run_metrics(i), alone.metrics())
     assert np.all(batch.status[20:] == "diverged")
 
 
@@ -316,7 +310,7 @@ def test_lockstep_packs_with_every_imperfection_equal_single_runs_bit_for_bit(pl
     assert batch.lockstep
     for i in range(n):
         res = pb.simulate(plants[i], design, imperfections=imps[i], **kwargs)
-        assert _same_metrics(batch.run_metrics(i), res.metrics()), (i, imps[i])
+        assert same_metrics(batch.run_metrics(i), res.metrics()), (i, imps[i])
 
 
 def test_lockstep_packs_with_imperfections_in_many_pieces_give_the_bits_of_one(
@@ -352,7 +346,7 @@ def test_a_batch_of_several_signatures_goes_in_packs_on_request(plant, ts):
     assert batch.lockstep
     for i in range(n):
         res = pb.simulate(plant, ts, x0=x0[i], imperfections=imps[i], duration=0.05, dt=DT)
-        assert _same_metrics(batch.run_metrics(i), res.metrics()), i
+        assert same_metrics(batch.run_metrics(i), res.metrics()), i
 
 
 def test_lockstep_packs_in_many_pieces_give_the_bits_of_one(plant, ts, seven_step_pieces):
@@ -380,7 +374,7 @@ def test_lockstep_result_does_not_depend_on_pack_or_threads(plant, ts):
                             disturbance=[dist[i] for i in order],
                             imperfections=[imps[i] for i in order], threads=1, **kwargs)
     for j, i in enumerate(order):
-        assert _same_metrics(sub.run_metrics(j), full.run_metrics(i))
+        assert same_metrics(sub.run_metrics(j), full.run_metrics(i))
 
 
 def test_lockstep_shared_ts_design_equals_single_runs(plant, ts):
@@ -397,5 +391,5 @@ def test_lockstep_shared_ts_design_equals_single_runs(plant, ts):
     for i in range(n):
         res = pb.simulate(plants[i], ts, x0=x0[i], disturbance=dist[i], imperfections=imps[i],
                           **kwargs)
-        assert _same_metrics(batch.run_metrics(i), res.metrics()), i
+        assert same_metrics(batch.run_metrics(i), res.metrics()), i
     assert batch.status[5] == "diverged" and batch.status[0] == "ok"

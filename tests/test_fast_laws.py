@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import pendubot as pb
+from batch_checks import same_metrics
 from pendubot.control.exact import (ExactRegulator, exact_law, exact_law_lanes,
                                     orbit_and_gain)
 from pendubot.control.orbit import orbit_series, phase_sincos
@@ -339,12 +340,6 @@ def _pack_scenario(plant, n):
     return plants, x0, dist, imps
 
 
-def _same_metrics(a: dict, b: dict) -> bool:
-    same = lambda u, v: u == v or (isinstance(u, float) and isinstance(v, float)  # noqa: E731
-                                   and math.isnan(u) and math.isnan(v))
-    return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-
-
 @pytest.mark.parametrize("name, kw", [("smr", {}), ("smr", {"steady_state": "francis"}),
                                       ("exact", {})])
 def test_lockstep_shared_design_equals_single_runs(plant, name, kw):
@@ -362,5 +357,5 @@ def test_lockstep_shared_design_equals_single_runs(plant, name, kw):
     for i in range(n):
         res = pb.simulate(plants[i], d, x0=x0[i], disturbance=dist[i], imperfections=imps[i],
                           **kwargs)
-        assert _same_metrics(batch.run_metrics(i), res.metrics()), i
+        assert same_metrics(batch.run_metrics(i), res.metrics()), i
     assert batch.status[5] == "diverged" and batch.status[0] == "ok"
