@@ -109,7 +109,7 @@ def main() -> None:
     plants = drawn_plants(plant.params, args.runs, 0.10, seed=2021)
     n = pb.simulation.step_count(args.duration, args.dt)
     kw = dict(duration=args.duration, dt=args.dt, disturbance=pb.Disturbance.paper())
-    pb.simulate_batch(plants[:2], ts, duration=0.01, dt=args.dt)  # compile / load
+    pb.simulate_batch(plants[:LANES], ts, duration=0.01, dt=args.dt)  # compile / load (packs)
     timing = {}
     for threads in sorted({1, cores}):
         t0 = time.perf_counter()

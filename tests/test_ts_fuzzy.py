@@ -268,3 +268,18 @@ def test_law_across_lanes_equals_the_scalar_law_bit_for_bit(ts_paper):
     u_scalar = np.array([ts_paper.control(0.0, X[:, l], w) for l in range(L)])
     assert np.array_equal(u_lanes, u_scalar)
     assert np.sum(ts_paper.memberships(q1).sum(axis=1) == 0.0) >= 4  # outside cases covered
+
+
+@pytest.mark.parametrize("n_rules", [1, 2, 5])
+def test_fall_rule_test_per_rule_picks_the_rule_of_the_search(n_rules):
+    """is_fall_rule (the lanes' test per rule) is true for exactly the rule fall_rule picks
+    from the search interval(): inside, at every breakpoint, outside, and for a NaN angle."""
+    from pendubot.control.fuzzy import fall_rule, interval, is_fall_rule
+
+    a = np.cumsum(np.random.default_rng(n_rules).uniform(0.2, 1.0, n_rules + 2)) - 1.0
+    x = np.concatenate([np.linspace(a[0] - 1.0, a[-1] + 1.0, 301), a, np.nextafter(a, -np.inf),
+                        np.nextafter(a, np.inf), [np.nan, -np.inf, np.inf]])
+    for x1 in x:
+        expected = fall_rule(interval(a, 0, n_rules + 2, x1), n_rules)
+        picked = [i for i in range(n_rules) if is_fall_rule(i, n_rules, a[i + 1], a[i + 2], x1)]
+        assert picked == [expected], (x1, picked, expected)

@@ -108,6 +108,17 @@ def fall_rule(j, nr):
 
 
 @kernel
+def is_fall_rule(i, nr, a_next, a_after, x1):
+    """Whether rule ``i`` of ``nr`` is :func:`fall_rule` of :func:`interval` at ``x1``, from
+    the rule's breakpoints ``a_next = a_{i+1}`` and ``a_after = a_{i+2}`` (increasing
+    breakpoints): the number of breakpoints ``<= x1`` is then ``i + 2`` (at most 2 for the
+    first rule, at least ``nr + 1`` for the last; a NaN ``x1`` counts none, so rule 0).  A
+    test per rule without the search, for the lanes' loop of
+    :func:`pendubot.control.ts_fuzzy.ts_law_lanes`."""
+    return (i == 0 or a_next <= x1) and (i == nr - 1 or not a_after <= x1)
+
+
+@kernel
 def rise_rule(j, nr):
     """The rule rising on interval ``j`` (:func:`interval`) of ``nr`` rules, clamped to
     ``[0, nr - 1]`` (it equals :func:`fall_rule` below ``a_1`` and above ``a_nr``)."""

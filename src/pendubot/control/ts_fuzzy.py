@@ -44,7 +44,7 @@ from ..model.kernels import gravity_terms_trig
 from ..reference import Exosystem
 from ._inputs import checked_options, design_inputs, finite_law
 from .base import ControllerDesign
-from .fuzzy import blend_weights, fall_rule, memberships, slopes, triangle
+from .fuzzy import blend_weights, is_fall_rule, memberships, slopes, triangle
 from .linear import is_stabilizable, solve_francis, state_feedback_gain, transmission_zeros
 
 __all__ = ["TSRule", "TSFuzzyRegulator", "PAPER_BREAKPOINTS_DEG", "ts_law", "ts_law_lanes"]
@@ -107,52 +107,56 @@ def ts_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
 
     ``W`` is a flat array of rows of ``L`` values (row ``r`` of lane ``l`` at ``W[r * L + l]``):
     the states in rows ``o_x .. o_x + 3``, their ``(sin q1, cos q1, sin q2, cos q2)`` in rows
-    ``o_trig .. o_trig + 3``; the torques go to row ``o_u``; rows ``o_tmp .. o_tmp + 3`` are
+    ``o_trig .. o_trig + 3``; the torques go to row ``o_u``; rows ``o_tmp .. o_tmp + 2`` are
     scratch.  Every rule is evaluated and blended with its membership, zero outside its
     support: the same value as :func:`ts_law`'s two active rules, the same bits (each nonzero
     term is the same product, summed in the same order; the zeros add nothing), tested in
-    ``tests/test_ts_fuzzy.py``.  The gains are the same for every lane (one ``theta``).
+    ``tests/test_ts_fuzzy.py``.  The rule that acts alone outside every support is found by
+    :func:`pendubot.control.fuzzy.is_fall_rule`, a test per rule, not the search of
+    :func:`pendubot.control.fuzzy.interval`.  The gains are the same for every lane (one
+    ``theta``).  Written for the compiler's vectorizer (each loop over the lanes straight-line
+    code on values, no address chosen per lane): the row offsets should be constants where it
+    is inlined.
     """
     nr = int(theta[8])
     nw = int(theta[9])
     r0 = _OFF + nr + 2
     stride = 8 + nw
     a = theta[_OFF:]
-    num, den, u_near, jj = o_tmp * L, (o_tmp + 1) * L, (o_tmp + 2) * L, (o_tmp + 3) * L
+    num, den, u_near = o_tmp * L, (o_tmp + 1) * L, (o_tmp + 2) * L
     q1r, q2r, v1r, v2r = o_x * L, (o_x + 1) * L, (o_x + 2) * L, (o_x + 3) * L
     for l in range(L):
         W[num + l] = 0.0
         W[den + l] = 0.0
-        W[jj + l] = -1.0
-    # The search of fuzzy.interval in its counting form, the lanes inside: a per-lane call of the
-    # search (a loop with an early exit) would not vectorise.
-    for b in range(nr + 2):  # j = (number of breakpoints <= q1) - 1
-        ab = a[b]
-        for l in range(L):
-            W[jj + l] += 1.0 if ab <= W[q1r + l] else 0.0
-    fnr = float(nr)
-    for l in range(L):  # then ts_law's i_fall: the rule that acts alone outside every support
-        W[jj + l] = fall_rule(W[jj + l], fnr)
+        W[u_near + l] = 0.0
     for i in range(nr):
         r = theta[r0 + stride * i:]
+        # the rule's x0 and K as values, not loads from theta inside the lanes' loop (which the
+        # compiler cannot prove unchanged by the stores into W)
+        rc = (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7])
         lw = _rule_feedforward(r, nw, w)
-        lo, hi = a[i], a[i + 2]
-        r_rise, r_fall = slopes(lo, a[i + 1], hi)
-        fi = float(i)
+        lo, mid, hi = a[i], a[i + 1], a[i + 2]
+        r_rise, r_fall = slopes(lo, mid, hi)
         for l in range(L):
             q1 = W[q1r + l]
             m = triangle(lo, hi, q1, r_rise, r_fall)
-            ui = _rule_output(r, lw, q1, W[q2r + l], W[v1r + l], W[v2r + l])
+            ui = _rule_output(rc, lw, q1, W[q2r + l], W[v1r + l], W[v2r + l])
             W[num + l] += m * ui
             W[den + l] += m
-            W[u_near + l] = ui if W[jj + l] == fi else W[u_near + l]
+            # ts_law's i_fall, the rule that acts alone outside every support
+            near = is_fall_rule(i, nr, mid, hi, q1)
+            W[u_near + l] = ui if near else W[u_near + l]
+    pg = (theta[0], theta[1], theta[2], theta[3], theta[4], theta[5], theta[6], theta[7])
     for l in range(L):
-        g1, _ = gravity_terms_trig(theta, W[o_trig * L + l], W[(o_trig + 1) * L + l],
+        g1, _ = gravity_terms_trig(pg, W[o_trig * L + l], W[(o_trig + 1) * L + l],
                                    W[(o_trig + 2) * L + l], W[(o_trig + 3) * L + l])
         d = W[den + l]
-        outside = d <= 0.0
-        n = W[u_near + l] if outside else W[num + l]
-        W[o_u * L + l] = n / (1.0 if outside else d) + g1
+        # outside every support the nearest rule alone (ts_law's blend with m_fall = 1); both
+        # values computed, then one chosen (a choice between two loads of W would become a
+        # load from a chosen address, which does not vectorize)
+        blended = W[num + l] / d + g1
+        alone = W[u_near + l] / 1.0 + g1
+        W[o_u * L + l] = alone if d <= 0.0 else blended
 
 
 @dataclass(frozen=True, eq=False)

@@ -241,13 +241,14 @@ def _run_in_packs(loops, packs, setups, batch, Acc, Out) -> None:
                       np.empty((n_packs, Imp.shape[1], LANES)),
                       np.empty((n_packs, LANES, max(nd, 1))),
                       np.empty((n_packs, LANES, 2, 4), dtype=np.uint64),
-                      np.empty((n_packs, 4, LANES), dtype=np.uint64))
+                      np.empty((n_packs, 4, LANES), dtype=np.uint64),
+                      np.empty((n_packs, Pulses.shape[1], 3, LANES)))
     for j in range(n_packs):
-        init_pack(Runs[j], P, z0_c, w0, X0, Imp, RNG0, dt, state.W[j], state.PT[j], state.Z[j],
-                  state.w[j], state.C[j], state.IT[j], state.ring[j], state.rng[j],
-                  state.RT[j])
+        init_pack(Runs[j], P, z0_c, w0, X0, Pulses, Imp, RNG0, dt, state.W[j], state.PT[j],
+                  state.Z[j], state.w[j], state.C[j], state.IT[j], state.ring[j], state.rng[j],
+                  state.RT[j], state.PL[j])
     Alive = np.full(n_packs, LANES, dtype=np.int64)
-    inputs = PackInputs(theta_c, Phi, Q, dt, n, Pulses, max_speed, Imp)
+    inputs = PackInputs(theta_c, Phi, Q, dt, n, max_speed, Imp)
     # Compile the pack loop by a call from Python that does nothing first (no steps, on
     # copies of pack 0): compiled on its first call from inside the parallel kernel it takes
     # 3-4 times longer (measured: 132 s against 38 s).

@@ -216,12 +216,20 @@ def _state_ok(q1, q2, v1, v2, max_speed):
 
 
 @kernel
+def pulse_torque(t_on, t_off, amplitude, t):
+    """The shoulder torque of one additive pulse ``[t_on, t_off, amplitude]`` at ``t``
+    (:class:`pendubot.simulation.disturbance.Disturbance`): ``amplitude`` [N m] on
+    ``t_on <= t < t_off`` [s], else 0."""
+    return amplitude if t_on <= t < t_off else 0.0
+
+
+@kernel
 def _disturbance(pulses, t):
-    """Sum of the additive shoulder-torque pulses ``[t_on, t_off, amplitude]`` active at ``t``."""
+    """Sum of the additive shoulder-torque pulses ``[t_on, t_off, amplitude]`` active at ``t``
+    (:func:`pulse_torque` of each, in order)."""
     d = 0.0
     for i in range(pulses.shape[0]):
-        if pulses[i, 0] <= t < pulses[i, 1]:
-            d += pulses[i, 2]
+        d += pulse_torque(pulses[i, 0], pulses[i, 1], pulses[i, 2], t)
     return d
 
 

@@ -10,16 +10,19 @@ goes in pieces, so that Ctrl-C is seen in between):
 1. sines and cosines of the angles (:func:`pendubot.model.kernels.angle_trig_bounded`,
    plain arithmetic: the compiler turns the loop into SIMD instructions);
 2. at a controller sample, the sensors (lane by lane, :func:`pendubot.simulation.kernel.sense`,
-   if the runs have any) and the law: across the lanes too, vectorized, when the design has
-   a lane law (the TS regulator's :func:`pendubot.control.ts_fuzzy.ts_law_lanes`) and every
-   lane has the same design; otherwise lane by lane (scalar code, but the lanes' chains are
-   independent, so the processor overlaps them);
-3. the actuator (:func:`pendubot.simulation.kernel.actuate`, lane by lane, if the runs have
-   a delay, lag, responsiveness, torque noise or observer, the torque noise's deviates drawn
-   across the lanes first, vectorized; otherwise the torque limit alone, vectorized) and the
-   disturbance pulses;
+   if the runs have any; otherwise the state copied to the rows of the measured state, so
+   that the law reads rows at constant offsets) and the law: across the lanes too,
+   vectorized, when the design has a lane law (the TS regulator's
+   :func:`pendubot.control.ts_fuzzy.ts_law_lanes`) and every lane has the same design;
+   otherwise lane by lane (scalar code, but the lanes' chains are independent, so the
+   processor overlaps them);
+3. the disturbance pulses (vectorized), then the actuator
+   (:func:`pendubot.simulation.kernel.actuate`, lane by lane, if the runs have a delay, lag,
+   responsiveness, torque noise or observer, the torque noise's deviates drawn across the
+   lanes first, vectorized; otherwise the torque limit alone, vectorized);
 4. the accumulators, the Euler step of eq. (2) with the joint friction, and the divergence
-   check (vectorized).
+   check (vectorized; with friction or without, chosen once per step: the smooth Coulomb
+   term's ``tanh`` evaluated for runs without friction would double the step's cost).
 
 Every lane runs exactly the operations of :func:`pendubot.simulation.kernel.loop_body`
 for its run, in the same order (the same kernels: ``accumulate_step``, ``_step``,
@@ -54,10 +57,10 @@ from ..model.kernels import angle_trig, angle_trig_bounded
 from . import imperfections as _imp
 from .imperfections import box_muller, xoshiro_next
 from .kernel import (ACC_STEP_ZERO, C_ACTUATING, C_FRIC, C_H, C_KAL, C_M, C_SENSING, C_STAU,
-                     METHOD_EULER, N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem, _disturbance,
+                     METHOD_EULER, N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
                      _state_ok, _step, accumulate_state, accumulate_step, actuate,
-                     constants_of_row, imperfection_constants, saturate, sense,
-                     store_accumulators)
+                     constants_of_row, imperfection_constants, pulse_torque, saturate,
+                     sense, store_accumulators)
 
 __all__ = ["LANES", "N_ROWS", "PackInputs", "PackState", "init_pack", "finish_pack",
            "pack_loop_body", "pack_eligible", "pack_signature", "no_lane_law"]
@@ -77,7 +80,8 @@ _M = 42  # 4 rows: the measured state of the last sample
 _MT = 46  # 4 rows: its sines and cosines
 _T = 50  # 4 rows: scratch of the lane laws
 _NTAU, _STAU = 54, 55  # the step's deviate of the torque stream, its sigma
-N_ROWS = 56
+_D = 56  # the step's disturbance torque
+N_ROWS = 57
 
 
 @kernel
@@ -117,7 +121,8 @@ def no_lane_law(theta, w, W, L, row_q1, row_s1, row_u, row_scratch):
 
 
 @loop_kernel
-def init_pack(runs, P, Z0, w0, X0, Imp, RNG0, dt, W, PT, Z, w, C, IT, ring, rng, RT):
+def init_pack(runs, P, Z0, w0, X0, Pulses, Imp, RNG0, dt, W, PT, Z, w, C, IT, ring, rng, RT,
+              PL):
     """Set the state of a pack whose lanes carry the runs ``runs`` of a batch.
 
     Parameters
@@ -125,9 +130,10 @@ def init_pack(runs, P, Z0, w0, X0, Imp, RNG0, dt, W, PT, Z, w, C, IT, ring, rng,
     runs : (LANES,) int64
         Run index of each lane; lanes beyond the pack's own runs repeat a real run (their
         results are discarded).
-    P, Z0, w0, X0, Imp, RNG0
+    P, Z0, w0, X0, Pulses, Imp, RNG0
         The batch's plant parameters (N, 8), law states (N or 1, nz), exosystem start (nw,),
-        initial states (N, 4), imperfection rows (N, N_IMP) and noise generators (N, 2, 4).
+        initial states (N, 4), disturbance pulses (N, npulse, 3), imperfection rows (N,
+        N_IMP) and noise generators (N, 2, 4).
     dt : float
         Step [s].
     W : (N_ROWS * LANES,) float64
@@ -148,6 +154,8 @@ def init_pack(runs, P, Z0, w0, X0, Imp, RNG0, dt, W, PT, Z, w, C, IT, ring, rng,
         Written: the lanes' noise generators (the measurement streams are used).
     RT : (4, LANES) uint64
         Written: the lanes' torque streams, one row per state word.
+    PL : (npulse, 3, LANES) float64
+        Written: the lanes' disturbance pulses, one column per lane.
     """
     shared_z = Z0.shape[0] == 1
     W[:] = 0.0
@@ -164,6 +172,9 @@ def init_pack(runs, P, Z0, w0, X0, Imp, RNG0, dt, W, PT, Z, w, C, IT, ring, rng,
             PT[j, l] = P[i, j]
         for j in range(Imp.shape[1]):
             IT[j, l] = Imp[i, j]
+        for j in range(Pulses.shape[1]):
+            for c in range(3):
+                PL[j, c, l] = Pulses[i, j, c]
         c = imperfection_constants(Imp[i], dt)
         for j in range(N_C):
             C[l, j] = c[j]
@@ -206,8 +217,6 @@ class PackInputs(NamedTuple):
     dt: float
     #: Steps of the whole run (the second half starts at ``n_steps // 2``).
     n_steps: int
-    #: (N, npulse, 3) disturbance pulses of each run.
-    Pulses: np.ndarray
     #: Divergence threshold on ``|dq1|`` and ``|dq2|`` [rad/s].
     max_speed: float
     #: (N, N_IMP) imperfection rows (the observer's model and gain are read from them).
@@ -240,6 +249,8 @@ class PackState(NamedTuple):
     rng: np.ndarray
     #: (4, LANES) uint64: the state words of the lanes' torque streams, one row per word.
     RT: np.ndarray
+    #: (npulse, 3, LANES) the lanes' disturbance pulses ``[t_on, t_off, amplitude]``.
+    PL: np.ndarray
 
 
 @called_kernel
@@ -265,10 +276,68 @@ def _torque_deviates(RT, W):
 
 
 @kernel
+def _euler_lanes(W, PT, IT, k, half, yref, dt, max_speed, fric):
+    """Step 4 of the module docstring for step ``k`` of every lane: the accumulators, the
+    Euler step of eq. (2) (with the joint friction of ``IT`` if ``fric``) and the divergence
+    check; returns the number of lanes still running."""
+    L = LANES
+    alive = 0
+    for l in range(L):
+        tau = W[_TAU * L + l]
+        u = W[_U * L + l]
+        live = W[_ALIVE * L + l] > 0.0
+        ok = live and math.isfinite(tau)
+        q1 = W[_Q1 * L + l]
+        q2 = W[_Q2 * L + l]
+        v1 = W[_V1 * L + l]
+        v2 = W[_V2 * L + l]
+        a = _step_sums(W, l)
+        an = accumulate_step(a, k, half, q2 - yref, tau, u, W[_UPREV * L + l], dt)
+        for j in range(9):
+            W[(_A + j) * L + l] = an[j] if ok else a[j]
+        W[_UPREV * L + l] = u
+        # the plant parameters as values (a view PT[:, l] is read with gathers)
+        p = (PT[0, l], PT[1, l], PT[2, l], PT[3, l], PT[4, l], PT[5, l], PT[6, l], PT[7, l])
+        n1, n2, n3, n4 = _step(p, METHOD_EULER, dt, q1, q2, v1, v2,
+                               (W[_S1 * L + l], W[_C1 * L + l], W[_S2 * L + l],
+                                W[_C2 * L + l]), tau, IT[:, l], fric)
+        good = ok and _state_ok(n1, n2, n3, n4, max_speed)
+        b = _state_extrema(W, l)
+        bn = accumulate_state(b, n1)
+        for j in range(2):
+            W[(_B + j) * L + l] = bn[j] if good else b[j]
+        # a lane that stops here: diverged at k (torque) or k + 1 (state)
+        kd = W[_KDIV * L + l]
+        W[_KDIV * L + l] = kd if (good or not live) else (k + 1.0 if ok else k * 1.0)
+        W[_ALIVE * L + l] = 1.0 if good else 0.0
+        W[_Q1 * L + l] = n1 if good else W[_X0 * L + l]
+        W[_Q2 * L + l] = n2 if good else W[(_X0 + 1) * L + l]
+        W[_V1 * L + l] = n3 if good else W[(_X0 + 2) * L + l]
+        W[_V2 * L + l] = n4 if good else W[(_X0 + 3) * L + l]
+        alive += 1 if good else 0  # an integer sum: a float one would not vectorize
+    return alive
+
+
+@kernel
+def _disturbance_lanes(PL, t, W):
+    """The lanes' disturbance torques at ``t`` into row ``_D``: for each lane the sum of
+    :func:`~pendubot.simulation.kernel.pulse_torque` over its pulses ``PL[:, :, l]`` in order,
+    as :func:`~pendubot.simulation.kernel._disturbance` sums them for one run (the lanes
+    inside, vectorized)."""
+    L = LANES
+    for l in range(L):
+        W[_D * L + l] = 0.0
+    for i in range(PL.shape[0]):
+        for l in range(L):
+            W[_D * L + l] += pulse_torque(PL[i, 0, l], PL[i, 1, l], PL[i, 2, l], t)
+
+
+@kernel
 def pack_state(packs, j):
     """Pack ``j``'s :class:`PackState` from the stacked states of a batch's packs."""
     return PackState(packs.W[j], packs.PT[j], packs.Z[j], packs.w[j], packs.xm[j], packs.wn[j],
-                     packs.C[j], packs.IT[j], packs.ring[j], packs.rng[j], packs.RT[j])
+                     packs.C[j], packs.IT[j], packs.ring[j], packs.rng[j], packs.RT[j],
+                     packs.PL[j])
 
 
 @body_kernel
@@ -282,8 +351,8 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     batch's :class:`PackInputs`.  ``law`` is the law's scalar kernel; ``lane_law`` its kernel
     across the lanes if ``has_lanes`` (protocol in :mod:`pendubot.control.base`).  Returns the
     number of lanes still running (0: the pack is done)."""
-    W, PT, Z, w, xm, wn, C, IT, ring, rng, RT = pack
-    Theta, Phi, Q, dt, n_steps, Pulses, max_speed, Imp = inputs
+    W, PT, Z, w, xm, wn, C, IT, ring, rng, RT, PL = pack
+    Theta, Phi, Q, dt, n_steps, max_speed, Imp = inputs
     shared_theta = Theta.shape[0] == 1
     nw = w.shape[0]
     W = borrowed(W)
@@ -300,7 +369,7 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     Theta = borrowed(Theta)
     Phi = borrowed(Phi)
     Q = borrowed(Q)
-    Pulses = borrowed(Pulses)
+    PL = borrowed(PL)
     Imp = borrowed(Imp)
     runs = borrowed(runs)
     half = n_steps // 2
@@ -322,8 +391,6 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     # inactive-rule outputs (its zero memberships times them must be zeros: bounded speeds,
     # and no observer, whose estimate may grow without bound before a run diverges)
     lanes = has_lanes and shared_theta and max_speed <= 1e100 and not observer
-    ox = _M if sensing else _Q1  # the law's input rows: the measured state or the state
-    otrig = _MT if sensing else _S1
     to_sample = int(W[_TOS * L])  # steps until the next controller sample (one for all)
     alive = 0
     for l in range(L):
@@ -373,21 +440,26 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
                     W[(_MT + 1) * L + l] = c1
                     W[(_MT + 2) * L + l] = s2
                     W[(_MT + 3) * L + l] = c2
+            else:  # the law reads the state and its sines and cosines (copied: its rows are
+                # constants, rows _Q1 .. _C2 to _M .. _MT + 3)
+                for j in range(8 * L):
+                    W[_M * L + j] = W[_Q1 * L + j]
             if lanes:
-                lane_law(theta0, w, W, L, ox, otrig, _U, _T)
+                lane_law(theta0, w, W, L, _M, _MT, _U, _T)
             else:
                 for l in range(L):
-                    xm[0] = W[ox * L + l]
-                    xm[1] = W[(ox + 1) * L + l]
-                    xm[2] = W[(ox + 2) * L + l]
-                    xm[3] = W[(ox + 3) * L + l]
-                    trig = (W[otrig * L + l], W[(otrig + 1) * L + l], W[(otrig + 2) * L + l],
-                            W[(otrig + 3) * L + l])
+                    xm[0] = W[_M * L + l]
+                    xm[1] = W[(_M + 1) * L + l]
+                    xm[2] = W[(_M + 2) * L + l]
+                    xm[3] = W[(_M + 3) * L + l]
+                    trig = (W[_MT * L + l], W[(_MT + 1) * L + l], W[(_MT + 2) * L + l],
+                            W[(_MT + 3) * L + l])
                     theta = theta0 if shared_theta else Theta[runs[l]]
                     W[_U * L + l] = law(theta, t, xm, trig, w, Z[l], h)
             to_sample = m
         to_sample -= 1
         # 3. the actuator (lane by lane, or the torque limit alone, vectorized) and the pulses
+        _disturbance_lanes(PL, t, W)
         if actuating:
             if torque_noise:
                 _torque_deviates(RT, W)
@@ -399,48 +471,19 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
                 W[_SRESP * L + l] = s_resp
                 W[_SLAG * L + l] = s_lag
                 W[_USUM * L + l] = usum
-                W[_TAU * L + l] = tm + _disturbance(Pulses[runs[l]], t)
+                W[_TAU * L + l] = tm + W[_D * L + l]
         else:
             for l in range(L):
-                W[_TAU * L + l] = (saturate(W[_U * L + l], W[_LIM * L + l])
-                                   + _disturbance(Pulses[runs[l]], t))
+                W[_TAU * L + l] = saturate(W[_U * L + l], W[_LIM * L + l]) + W[_D * L + l]
         yref = 0.0
         for j in range(nw):
             yref += Q[j] * w[j]
-        # 4. accumulators, Euler step, divergence (vectorized)
-        alive = 0
-        for l in range(L):
-            tau = W[_TAU * L + l]
-            u = W[_U * L + l]
-            live = W[_ALIVE * L + l] > 0.0
-            ok = live and math.isfinite(tau)
-            q1 = W[_Q1 * L + l]
-            q2 = W[_Q2 * L + l]
-            v1 = W[_V1 * L + l]
-            v2 = W[_V2 * L + l]
-            a = _step_sums(W, l)
-            an = accumulate_step(a, k, half, q2 - yref, tau, u, W[_UPREV * L + l], dt)
-            for j in range(9):
-                W[(_A + j) * L + l] = an[j] if ok else a[j]
-            W[_UPREV * L + l] = u
-            p = PT[:, l]  # (a strided slice of W here would not vectorize)
-            n1, n2, n3, n4 = _step(p, METHOD_EULER, dt, q1, q2, v1, v2,
-                                   (W[_S1 * L + l], W[_C1 * L + l], W[_S2 * L + l],
-                                    W[_C2 * L + l]), tau, IT[:, l], fric)
-            good = ok and _state_ok(n1, n2, n3, n4, max_speed)
-            b = _state_extrema(W, l)
-            bn = accumulate_state(b, n1)
-            for j in range(2):
-                W[(_B + j) * L + l] = bn[j] if good else b[j]
-            # a lane that stops here: diverged at k (torque) or k + 1 (state)
-            kd = W[_KDIV * L + l]
-            W[_KDIV * L + l] = kd if (good or not live) else (k + 1.0 if ok else k * 1.0)
-            W[_ALIVE * L + l] = 1.0 if good else 0.0
-            W[_Q1 * L + l] = n1 if good else W[_X0 * L + l]
-            W[_Q2 * L + l] = n2 if good else W[(_X0 + 1) * L + l]
-            W[_V1 * L + l] = n3 if good else W[(_X0 + 2) * L + l]
-            W[_V2 * L + l] = n4 if good else W[(_X0 + 3) * L + l]
-            alive += 1 if good else 0  # an integer sum: a float one would not vectorize
+        # 4. accumulators, Euler step, divergence (vectorized; friction or not decided here,
+        # outside the loop over the lanes)
+        if fric:
+            alive = _euler_lanes(W, PT, IT, k, half, yref, dt, max_speed, True)
+        else:
+            alive = _euler_lanes(W, PT, IT, k, half, yref, dt, max_speed, False)
         _advance_exosystem(Phi, w, wn, nw)
         if alive == 0:
             break
