@@ -458,7 +458,8 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
                     W[_U * L + l] = law(theta, t, xm, trig, w, Z[l], h)
             to_sample = m
         to_sample -= 1
-        # 3. the actuator (lane by lane, or the torque limit alone, vectorized) and the pulses
+        # 3. the disturbance pulses (vectorized), then the actuator (lane by lane, or the
+        # torque limit alone, vectorized)
         _disturbance_lanes(PL, t, W)
         if actuating:
             if torque_noise:
