@@ -117,8 +117,8 @@ from .orbit import (ZeroDynamicsOrbit, _pad, _pad4, find_periodic_orbit, orbit_s
                     oscillator_modes, output_derivatives, phase_sincos)
 from .sliding_mode import SUPER_TWISTING, SWITCHING, ST_RISE_TIME, super_twisting, \
     super_twisting_gains, switching_function
-from .fuzzy import (fall_rule, normalised_memberships, normalised_pair, normalised_weights,
-                    rise_rule)
+from .fuzzy import (fall_rule, interval, normalised_memberships, normalised_pair,
+                    normalised_weights, rise_rule)
 from .ts_fuzzy import PAPER_BREAKPOINTS_DEG, TSFuzzyRegulator
 
 __all__ = ["SlidingModeRegulator", "SMRRule", "smr_law", "smr_law_lanes",
@@ -354,13 +354,12 @@ def smr_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
 
     ``W`` holds rows of ``L`` values: the states at rows ``o_x .. o_x + 3``, their
     ``(sin q1, cos q1, sin q2, cos q2)`` at rows ``o_trig .. o_trig + 3``; the torques go to row
-    ``o_u``; row ``o_tmp`` is scratch.  The lanes share ``theta`` and ``w``: the orbit steady
-    state (:func:`orbit_steady_state`) is evaluated once.  The interval of ``q1`` among the
-    breakpoints is counted as in :func:`pendubot.control.ts_fuzzy.ts_law_lanes` (the same
-    ``j`` as :func:`pendubot.control.fuzzy.interval`); then one loop over the lanes, with no
-    loop inside (in the default steady state), does the operations of :func:`smr_law` in its
-    order (:func:`pendubot.control.fuzzy.normalised_pair`, :func:`surface_terms`, the rules'
-    data read at each lane's indices), so the same bits (``tests/test_fast_laws.py``).
+    ``o_u``; row ``o_tmp`` is not used.  The lanes share ``theta`` and ``w``: the orbit steady
+    state (:func:`orbit_steady_state`) is evaluated once.  One loop over the lanes does the
+    operations of :func:`smr_law` in its order (:func:`pendubot.control.fuzzy.interval`,
+    :func:`pendubot.control.fuzzy.normalised_pair`, :func:`surface_terms`, the rules' data
+    read at each lane's indices), so the same bits (``tests/test_fast_laws.py``).  Lane by
+    lane (scalar: each lane reads its own rules), the lanes' chains independent.
     """
     nr = int(theta[8])
     nw = int(theta[9])
@@ -368,22 +367,15 @@ def smr_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
     kappa, eta, phi = theta[10], theta[11], theta[12]
     r0 = _OFF + nr + 2
     stride = 7 + 8 * nw
-    jj = o_tmp * L
     q1r, q2r, v1r, v2r = o_x * L, (o_x + 1) * L, (o_x + 2) * L, (o_x + 3) * L
     s1r, c1r, s2r, c2r = o_trig * L, (o_trig + 1) * L, (o_trig + 2) * L, (o_trig + 3) * L
-    for l in range(L):
-        W[jj + l] = -1.0
-    for b in range(nr + 2):  # j = (number of breakpoints <= q1) - 1
-        ab = theta[_OFF + b]
-        for l in range(L):
-            W[jj + l] += 1.0 if ab <= W[q1r + l] else 0.0
-    fnr = float(nr)
     if int(theta[16]) == _SS_ORBIT:
         ss = orbit_steady_state(theta, w)
         for l in range(L):
             q1 = W[q1r + l]
-            i_f = int(fall_rule(W[jj + l], fnr))
-            i_r = int(rise_rule(W[jj + l], fnr))
+            j = interval(theta, _OFF, nr + 2, q1)
+            i_f = fall_rule(j, nr)
+            i_r = rise_rule(j, nr)
             mu_f, mu_r, dmu_f, dmu_r = normalised_pair(theta, _OFF, q1, i_f, i_r)
             s, F = surface_terms(theta, r0 + stride * i_f, r0 + stride * i_r, mu_f, mu_r,
                                  dmu_f, dmu_r, ss, q1, W[q2r + l], W[v1r + l], W[v2r + l],
@@ -392,8 +384,9 @@ def smr_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
     else:
         for l in range(L):
             q1 = W[q1r + l]
-            i_f = int(fall_rule(W[jj + l], fnr))
-            i_r = int(rise_rule(W[jj + l], fnr))
+            j = interval(theta, _OFF, nr + 2, q1)
+            i_f = fall_rule(j, nr)
+            i_r = rise_rule(j, nr)
             mu_f, mu_r, dmu_f, dmu_r = normalised_pair(theta, _OFF, q1, i_f, i_r)
             bf = r0 + stride * i_f
             br = r0 + stride * i_r
