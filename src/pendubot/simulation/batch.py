@@ -240,12 +240,12 @@ def _run_in_packs(loops, packs, setups, batch, Acc, Out) -> None:
                       np.empty((n_packs, LANES, _k.N_C)),
                       np.empty((n_packs, Imp.shape[1], LANES)),
                       np.empty((n_packs, LANES, max(nd, 1))),
-                      np.empty((n_packs, LANES, 2, 4), dtype=np.uint64),
+                      np.empty((n_packs, 4, LANES), dtype=np.uint64),
                       np.empty((n_packs, 4, LANES), dtype=np.uint64),
                       np.empty((n_packs, Pulses.shape[1], 3, LANES)))
     for j in range(n_packs):
         init_pack(Runs[j], P, z0_c, w0, X0, Pulses, Imp, RNG0, dt, state.W[j], state.PT[j],
-                  state.Z[j], state.w[j], state.C[j], state.IT[j], state.ring[j], state.rng[j],
+                  state.Z[j], state.w[j], state.C[j], state.IT[j], state.ring[j], state.RM[j],
                   state.RT[j], state.PL[j])
     Alive = np.full(n_packs, LANES, dtype=np.int64)
     inputs = PackInputs(theta_c, Phi, Q, dt, n, max_speed, Imp)

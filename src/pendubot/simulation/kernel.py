@@ -416,7 +416,7 @@ def constants_of_row(r):
 
 
 @called_kernel
-def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, rng):
+def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, n):
     """The measured state at the controller sample of step ``k`` (steps 1-3 of
     :mod:`pendubot.simulation.imperfections`: noise, encoder quantization, the differentiator
     or the "kalman" observer, velocity noise) from the state ``(q1, q2, v1, v2)``.
@@ -424,8 +424,9 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, rng):
     ``c`` the run's constants (the tuple of :func:`imperfection_constants`), ``po`` and ``Lo`` the
     observer's model and gain (slices of the imperfection row), ``f = (qp1, qp2, vh1, vh2,
     xh1, xh2, xh3, xh4)`` the sensors' state (the differentiator's last angles and estimate,
-    the observer's ``x^``), ``usum`` the applied torques summed since the last sample, ``rng``
-    the run's generators (advanced).  Returns ``((q1m, q2m, v1m, v2m), f, usum)``, the
+    the observer's ``x^``), ``usum`` the applied torques summed since the last sample, ``n``
+    the sample's four deviates of the measurement stream (:func:`measurement_deviates`: the
+    caller draws them).  Returns ``((q1m, q2m, v1m, v2m), f, usum)``, the
     sensors' new state and the sum (0 after an observer's sample).  A call, not inlined
     (:data:`pendubot._jit.called_kernel`: compiled once for every law's loops).
     """
@@ -435,13 +436,10 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, rng):
     q2m = q2
     v1m = v1
     v2m = v2
-    n3 = 0.0
-    n4 = 0.0
+    n1, n2, n3, n4 = n
     if noisy:
-        q1m += c[C_SQ1] * standard_normal(rng, _imp.STREAM_MEASUREMENT)
-        q2m += c[C_SQ2] * standard_normal(rng, _imp.STREAM_MEASUREMENT)
-        n3 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
-        n4 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
+        q1m += c[C_SQ1] * n1
+        q2m += c[C_SQ2] * n2
     dl1 = c[C_DL1]
     dl2 = c[C_DL2]
     if dl1 > 0.0:
@@ -516,6 +514,21 @@ def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, n_tau):
     if stau > 0.0:
         tm += stau * n_tau
     return tm, i_ring, s_resp, s_lag, usum
+
+
+@called_kernel
+def measurement_deviates(c, rng):
+    """The sample's four deviates of the measurement stream of ``rng`` for :func:`sense`
+    (the noise of ``q1``, ``q2``, ``dq1``, ``dq2``, drawn in that order): drawn (the stream
+    advanced) only if the run has measurement noise, else zeros.  A call, not inlined, as
+    :func:`sense`."""
+    if c[C_NOISY] != 0.0:
+        n1 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
+        n2 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
+        n3 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
+        n4 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
+        return n1, n2, n3, n4
+    return 0.0, 0.0, 0.0, 0.0
 
 
 @called_kernel
@@ -633,7 +646,8 @@ def loop_body(law, inputs, state, k_end, final, external):
             else:
                 if sensing:
                     xs, fs, usum = sense(c, po, Lo, k, q1, q2, v1, v2,
-                                         (qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4), usum, rng)
+                                         (qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4), usum,
+                                         measurement_deviates(c, rng))
                     q1m, q2m, v1m, v2m = xs
                     qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4 = fs
                     xm[0] = q1m

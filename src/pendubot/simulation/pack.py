@@ -10,8 +10,9 @@ goes in pieces, so that Ctrl-C is seen in between):
 1. sines and cosines of the angles (:func:`pendubot.model.kernels.angle_trig_bounded`,
    plain arithmetic: the compiler turns the loop into SIMD instructions);
 2. at a controller sample, the sensors (lane by lane, :func:`pendubot.simulation.kernel.sense`,
-   if the runs have any; otherwise the state copied to the rows of the measured state, so
-   that the law reads rows at constant offsets) and the law: across the lanes too,
+   if the runs have any, their noise deviates drawn across the lanes first, vectorized;
+   otherwise the state copied to the rows of the measured state, so that the law reads rows
+   at constant offsets) and the law: across the lanes too,
    vectorized, when the design has a lane law (the TS regulator's
    :func:`pendubot.control.ts_fuzzy.ts_law_lanes`) and every lane has the same design;
    otherwise lane by lane (scalar code, but the lanes' chains are independent, so the
@@ -56,11 +57,11 @@ from .._jit import body_kernel, borrowed, called_kernel, kernel, loop_kernel
 from ..model.kernels import angle_trig, angle_trig_bounded
 from . import imperfections as _imp
 from .imperfections import box_muller, xoshiro_next
-from .kernel import (ACC_STEP_ZERO, C_ACTUATING, C_FRIC, C_H, C_KAL, C_M, C_SENSING, C_STAU,
-                     METHOD_EULER, N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
+from .kernel import (ACC_STEP_ZERO, C_ACTUATING, C_FRIC, C_H, C_KAL, C_M, C_NOISY, C_SENSING,
+                     C_STAU, METHOD_EULER, N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
                      _state_ok, _step, accumulate_state, accumulate_step, actuate,
-                     constants_of_row, imperfection_constants, pulse_torque, saturate,
-                     sense, store_accumulators)
+                     constants_of_row, imperfection_constants, pulse_torque, saturate, sense,
+                     store_accumulators)
 
 __all__ = ["LANES", "N_ROWS", "PackInputs", "PackState", "init_pack", "finish_pack",
            "pack_loop_body", "pack_eligible", "pack_signature", "no_lane_law"]
@@ -81,7 +82,9 @@ _MT = 46  # 4 rows: its sines and cosines
 _T = 50  # 4 rows: scratch of the lane laws
 _NTAU, _STAU = 54, 55  # the step's deviate of the torque stream, its sigma
 _D = 56  # the step's disturbance torque
-N_ROWS = 57
+_NOISY = 57  # 1 if the lane's run has measurement noise
+_NM = 58  # 4 rows: the sample's deviates of the measurement stream (kernel.measurement_deviates)
+N_ROWS = 62
 
 
 @kernel
@@ -121,7 +124,7 @@ def no_lane_law(theta, w, W, L, row_q1, row_s1, row_u, row_scratch):
 
 
 @loop_kernel
-def init_pack(runs, P, Z0, w0, X0, Pulses, Imp, RNG0, dt, W, PT, Z, w, C, IT, ring, rng, RT,
+def init_pack(runs, P, Z0, w0, X0, Pulses, Imp, RNG0, dt, W, PT, Z, w, C, IT, ring, RM, RT,
               PL):
     """Set the state of a pack whose lanes carry the runs ``runs`` of a batch.
 
@@ -150,10 +153,8 @@ def init_pack(runs, P, Z0, w0, X0, Pulses, Imp, RNG0, dt, W, PT, Z, w, C, IT, ri
         Written: the imperfection rows, one column per lane.
     ring : (LANES, nd) float64
         Written: the lanes' delay lines (zeros).
-    rng : (LANES, 2, 4) uint64
-        Written: the lanes' noise generators (the measurement streams are used).
-    RT : (4, LANES) uint64
-        Written: the lanes' torque streams, one row per state word.
+    RM, RT : (4, LANES) uint64
+        Written: the lanes' measurement and torque streams, one row per state word.
     PL : (npulse, 3, LANES) float64
         Written: the lanes' disturbance pulses, one column per lane.
     """
@@ -178,10 +179,11 @@ def init_pack(runs, P, Z0, w0, X0, Pulses, Imp, RNG0, dt, W, PT, Z, w, C, IT, ri
         c = imperfection_constants(Imp[i], dt)
         for j in range(N_C):
             C[l, j] = c[j]
-        rng[l] = RNG0[i]
         for j in range(4):
+            RM[j, l] = RNG0[i, _imp.STREAM_MEASUREMENT, j]
             RT[j, l] = RNG0[i, _imp.STREAM_TORQUE, j]
         W[_STAU * LANES + l] = c[C_STAU]
+        W[_NOISY * LANES + l] = c[C_NOISY]
         for j in range(9):
             W[(_A + j) * LANES + l] = ACC_STEP_ZERO[j]
         W[_B * LANES + l] = X0[i, 0]
@@ -245,34 +247,52 @@ class PackState(NamedTuple):
     IT: np.ndarray
     #: (LANES, max(nd, 1)) the lanes' delay lines.
     ring: np.ndarray
-    #: (LANES, 2, 4) uint64: the lanes' noise generators (of the measurements).
-    rng: np.ndarray
+    #: (4, LANES) uint64: the state words of the lanes' measurement streams, one row per word.
+    RM: np.ndarray
     #: (4, LANES) uint64: the state words of the lanes' torque streams, one row per word.
     RT: np.ndarray
     #: (npulse, 3, LANES) the lanes' disturbance pulses ``[t_on, t_off, amplitude]``.
     PL: np.ndarray
 
 
+@kernel
+def _lane_deviates(R, W, on_row, out_row, count):
+    """``count`` successive standard normal deviates of the lanes' streams ``R`` (4, LANES:
+    one row per state word) into rows ``out_row .. out_row + count - 1``, each lane's stream
+    advanced only if its row ``on_row`` is > 0 (zeros otherwise), as
+    :func:`pendubot.simulation.kernel.torque_deviate` and
+    :func:`~pendubot.simulation.kernel.measurement_deviates` draw them for one run: the same
+    :func:`~pendubot.simulation.imperfections.xoshiro_next` and
+    :func:`~pendubot.simulation.imperfections.box_muller`, across the lanes (vectorized)."""
+    L = LANES
+    for d in range(count):
+        for l in range(L):
+            s0, s1, s2, s3 = R[0, l], R[1, l], R[2, l], R[3, l]
+            u1, s0, s1, s2, s3 = xoshiro_next(s0, s1, s2, s3)
+            u2, s0, s1, s2, s3 = xoshiro_next(s0, s1, s2, s3)
+            on = W[on_row * L + l] > 0.0
+            R[0, l] = s0 if on else R[0, l]
+            R[1, l] = s1 if on else R[1, l]
+            R[2, l] = s2 if on else R[2, l]
+            R[3, l] = s3 if on else R[3, l]
+            n = box_muller(u1, u2)
+            W[(out_row + d) * L + l] = n if on else 0.0
+
+
 @called_kernel
 def _torque_deviates(RT, W):
-    """The step's deviates of the lanes' torque streams into row ``_NTAU``, each lane's stream
-    advanced only if it has torque noise (row ``_STAU`` > 0), as
-    :func:`pendubot.simulation.kernel.torque_deviate` does for one run: the same
-    :func:`~pendubot.simulation.imperfections.xoshiro_next` and
-    :func:`~pendubot.simulation.imperfections.box_muller`, across the lanes (vectorized; a
-    call, compiled once for every law's packs)."""
-    L = LANES
-    for l in range(L):
-        s0, s1, s2, s3 = RT[0, l], RT[1, l], RT[2, l], RT[3, l]
-        u1, s0, s1, s2, s3 = xoshiro_next(s0, s1, s2, s3)
-        u2, s0, s1, s2, s3 = xoshiro_next(s0, s1, s2, s3)
-        on = W[_STAU * L + l] > 0.0
-        RT[0, l] = s0 if on else RT[0, l]
-        RT[1, l] = s1 if on else RT[1, l]
-        RT[2, l] = s2 if on else RT[2, l]
-        RT[3, l] = s3 if on else RT[3, l]
-        n = box_muller(u1, u2)
-        W[_NTAU * L + l] = n if on else 0.0
+    """The step's deviates of the lanes' torque streams into row ``_NTAU`` (those with torque
+    noise, row ``_STAU`` > 0): :func:`_lane_deviates`; a call, compiled once for every law's
+    packs."""
+    _lane_deviates(RT, W, _STAU, _NTAU, 1)
+
+
+@called_kernel
+def _measurement_deviates(RM, W):
+    """The sample's four deviates of the lanes' measurement streams into rows ``_NM ..`` (those
+    with measurement noise, row ``_NOISY``): :func:`_lane_deviates`; a call, as
+    :func:`_torque_deviates`."""
+    _lane_deviates(RM, W, _NOISY, _NM, 4)
 
 
 @kernel
@@ -336,7 +356,7 @@ def _disturbance_lanes(PL, t, W):
 def pack_state(packs, j):
     """Pack ``j``'s :class:`PackState` from the stacked states of a batch's packs."""
     return PackState(packs.W[j], packs.PT[j], packs.Z[j], packs.w[j], packs.xm[j], packs.wn[j],
-                     packs.C[j], packs.IT[j], packs.ring[j], packs.rng[j], packs.RT[j],
+                     packs.C[j], packs.IT[j], packs.ring[j], packs.RM[j], packs.RT[j],
                      packs.PL[j])
 
 
@@ -351,7 +371,7 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     batch's :class:`PackInputs`.  ``law`` is the law's scalar kernel; ``lane_law`` its kernel
     across the lanes if ``has_lanes`` (protocol in :mod:`pendubot.control.base`).  Returns the
     number of lanes still running (0: the pack is done)."""
-    W, PT, Z, w, xm, wn, C, IT, ring, rng, RT, PL = pack
+    W, PT, Z, w, xm, wn, C, IT, ring, RM, RT, PL = pack
     Theta, Phi, Q, dt, n_steps, max_speed, Imp = inputs
     shared_theta = Theta.shape[0] == 1
     nw = w.shape[0]
@@ -364,7 +384,7 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     C = borrowed(C)
     IT = borrowed(IT)
     ring = borrowed(ring)
-    rng = borrowed(rng)
+    RM = borrowed(RM)
     RT = borrowed(RT)
     Theta = borrowed(Theta)
     Phi = borrowed(Phi)
@@ -410,6 +430,7 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
         # lanes, vectorized, or lane by lane)
         if to_sample == 0:
             if sensing:
+                _measurement_deviates(RM, W)
                 for l in range(L):
                     i = runs[l]
                     f = (W[_F * L + l], W[(_F + 1) * L + l], W[(_F + 2) * L + l],
@@ -419,7 +440,9 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
                                          Imp[i, _imp.IMP_OBS_P:_imp.IMP_OBS_P + 8],
                                          Imp[i, _imp.IMP_OBS_GAIN:_imp.IMP_OBS_GAIN + 8], k,
                                          W[_Q1 * L + l], W[_Q2 * L + l], W[_V1 * L + l],
-                                         W[_V2 * L + l], f, W[_USUM * L + l], rng[l])
+                                         W[_V2 * L + l], f, W[_USUM * L + l],
+                                         (W[_NM * L + l], W[(_NM + 1) * L + l],
+                                          W[(_NM + 2) * L + l], W[(_NM + 3) * L + l]))
                     q1m, q2m, v1m, v2m = xs
                     W[_M * L + l] = q1m
                     W[(_M + 1) * L + l] = q2m
