@@ -43,7 +43,9 @@ batches (and RK4, trajectories) run run by run through ``loop_body``.
 Lane data live in one flat scratch array ``W`` of ``N_ROWS`` rows of ``LANES`` values (row
 ``r`` of lane ``l`` at ``W[r * LANES + l]``): constant offsets from one base, which is what
 lets the compiler prove the lanes independent and vectorize; the plant parameters in ``PT``
-of shape (8, LANES), so that each lane's column ``PT[:, l]`` is the ``p`` of the kernels.
+of shape (8, LANES), one column per lane, read into a tuple of values for the kernels' ``p``
+(a view ``PT[:, l]`` would be read with gathers).  What else keeps the loops vectorized:
+``docs/design/simulation.md``, "Packs".
 """
 
 from __future__ import annotations
