@@ -96,6 +96,55 @@ def test_the_control_package_imports_a_controller_when_its_name_is_used():
                          "scipy.optimize", "control"}
 
 
+def test_a_ts_montecarlo_imports_its_controller_only():
+    # the registry names the built-ins by their builders' paths: looking one up imports it,
+    # and no other (exact's orbit search alone takes some 0.2 s to import)
+    loaded = _modules_after(f"""
+        from pendubot.cli.main import build_parser
+        from pendubot.control import CONTROLLERS, make_controller
+        build_parser().parse_args({MC + ["--out", "unused"]!r})
+        CONTROLLERS.summaries(), CONTROLLERS.names("swingup")
+        make_controller("ts")
+    """, top_level=False)
+    assert "pendubot.control.ts_fuzzy" in loaded
+    assert not loaded & {"pendubot.control.exact", "pendubot.control.orbit",
+                         "pendubot.control.sliding_mode_regulator",
+                         "pendubot.control.supervisor"}
+
+
+def test_a_registered_builtin_is_its_class_builder():
+    from pendubot.control import CONTROLLERS
+    from pendubot.control.registry import ControllerSpec
+
+    for name in CONTROLLERS:
+        spec = CONTROLLERS[name]
+        assert isinstance(spec, ControllerSpec) and spec.name == name
+        assert spec.build.__self__.NAME == name
+        assert spec.summary == CONTROLLERS.summaries()[name]
+    assert CONTROLLERS["ts"].build == pendubot.TSFuzzyRegulator.paper
+
+
+def test_a_second_ts_design_loads_its_rules_and_imports_no_python_control(tmp_path):
+    # the rules (LQR gains, Francis solutions) are cached on disk beside the compiled code:
+    # a later process loads them instead of importing python-control (about 1 s) and solving
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    code = """
+        import json, sys
+        import pendubot as pb
+        ts = pb.TSFuzzyRegulator.paper()
+        print(json.dumps(["control" in sys.modules, ts.law_params().tolist()]))
+    """
+    runs = []
+    for _ in range(2):
+        proc = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True,
+                              text=True, env=env, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        runs.append(json.loads(proc.stdout.splitlines()[-1]))
+    assert runs[0][0] is True and runs[1][0] is False
+    assert runs[0][1] == runs[1][1]  # the same gains, to the last bit (JSON keeps the repr)
+    assert list((tmp_path / "designs").rglob("*.pkl"))
+
+
 def test_the_campaign_reports_import_matplotlib_only_to_draw():
     # the montecarlo command's parsing and its report module; the figure imports matplotlib
     loaded = _modules_after(f"""

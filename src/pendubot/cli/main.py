@@ -162,7 +162,7 @@ def _positive_int(text: str) -> int:
 def _controller_help() -> str:
     from ..control import CONTROLLERS
 
-    return ("; ".join(f"{name}: {spec.summary}" for name, spec in CONTROLLERS.items())
+    return ("; ".join(f"{name}: {summary}" for name, summary in CONTROLLERS.summaries().items())
             + "; or your own: path/to/file.py:NAME or package.module:NAME (NAME a controller "
               "or a function (plant, reference) -> controller)")
 

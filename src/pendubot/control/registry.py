@@ -6,6 +6,8 @@ one-line summary.  :func:`make_controller` is the only place a name selects a co
 caller never hard-codes the list of names.  Users add theirs with :func:`register_controller`,
 and a name ``path/to/file.py:NAME`` or ``package.module:NAME`` loads one from its source
 (:func:`load_controller`), so that the same name works on a Dask worker that has the file.
+The built-ins are registered by the path of their builder and imported when first looked up,
+so that a command imports only the controller it runs.
 """
 
 from __future__ import annotations
@@ -24,11 +26,6 @@ from ..errors import PendubotError, choice
 from ..model import Pendubot
 from ..reference import Exosystem
 from .base import ControllerDesign
-from .exact import ExactRegulator
-from .sliding_mode import SlidingModeController
-from .sliding_mode_regulator import SlidingModeRegulator
-from .supervisor import SwingUpSupervisor
-from .ts_fuzzy import TSFuzzyRegulator
 
 __all__ = ["ControllerSpec", "ControllerRegistry", "CONTROLLERS", "TASKS", "make_controller",
            "register_controller", "load_controller"]
@@ -76,15 +73,43 @@ class ControllerSpec:
             object.__setattr__(self, "options", names)
 
 
+@dataclass(frozen=True)
+class _Deferred:
+    """A registered controller whose module is imported when it is first looked up: the
+    builder ``module:Class.method``, and what is known without importing it."""
+
+    name: str
+    builder: str
+    summary: str
+    options: tuple[str, ...] | None = None
+    task: str = "tracking"
+
+    def spec(self) -> ControllerSpec:
+        module, _, path = self.builder.partition(":")
+        obj: Any = importlib.import_module(module)
+        for attr in path.split("."):
+            obj = getattr(obj, attr)
+        owner = getattr(obj, "__self__", None)
+        if getattr(owner, "NAME", self.name) != self.name:
+            raise PendubotError(f"controller {self.name!r} is registered with {self.builder}, "
+                                f"whose NAME is {owner.NAME!r}")
+        return ControllerSpec(name=self.name, build=obj, summary=self.summary,
+                              options=self.options, task=self.task)
+
+
 class ControllerRegistry(Mapping):
     """Controller name -> :class:`ControllerSpec`, in registration order; read-only but for
-    :meth:`register`."""
+    :meth:`register`.  A built-in's module is imported when its spec is first looked up;
+    :meth:`names` and :meth:`summaries` import nothing."""
 
-    def __init__(self, specs: tuple[ControllerSpec, ...]) -> None:
-        self._specs = {spec.name: spec for spec in specs}
+    def __init__(self, specs: tuple[ControllerSpec | _Deferred, ...]) -> None:
+        self._specs: dict[str, ControllerSpec | _Deferred] = {spec.name: spec for spec in specs}
 
     def __getitem__(self, name: str) -> ControllerSpec:
-        return self._specs[name]
+        spec = self._specs[name]
+        if isinstance(spec, _Deferred):
+            spec = self._specs[name] = spec.spec()
+        return spec
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._specs)
@@ -96,6 +121,10 @@ class ControllerRegistry(Mapping):
         """The names registered for ``task`` (:data:`TASKS`), in registration order."""
         choice("task", task, TASKS)
         return tuple(n for n, spec in self._specs.items() if spec.task == task)
+
+    def summaries(self) -> dict[str, str]:
+        """Name -> one-line summary, in registration order."""
+        return {n: spec.summary for n, spec in self._specs.items()}
 
     def register(self, spec: ControllerSpec, replace: bool = False) -> None:
         """Add ``spec`` (a name already taken needs ``replace``)."""
@@ -111,33 +140,33 @@ class ControllerRegistry(Mapping):
 #: Controller name -> :class:`ControllerSpec`.
 CONTROLLERS = ControllerRegistry(
     (
-        ControllerSpec(
-            name=TSFuzzyRegulator.NAME,
-            build=TSFuzzyRegulator.paper,
+        _Deferred(
+            name="ts",
+            builder="pendubot.control.ts_fuzzy:TSFuzzyRegulator.paper",
             # paper(**options) forwards to design(); its options other than breakpoints:
             options=("method", "Q", "R", "poles"),
             summary="Takagi-Sugeno fuzzy output regulator, 5 rules (section III-A)",
         ),
-        ControllerSpec(
-            name=SlidingModeController.NAME,
-            build=SlidingModeController.paper,
+        _Deferred(
+            name="smc",
+            builder="pendubot.control.sliding_mode:SlidingModeController.paper",
             summary="sliding-mode tracking controller on q2, law (6) (section III-B, correction 4)",
         ),
-        ControllerSpec(
-            name=SlidingModeRegulator.NAME,
-            build=SlidingModeRegulator.paper,
+        _Deferred(
+            name="smr",
+            builder="pendubot.control.sliding_mode_regulator:SlidingModeRegulator.paper",
             summary="sliding-mode regulator: surface on the whole state error, q1 bounded "
                     "(beyond the paper)",
         ),
-        ControllerSpec(
-            name=ExactRegulator.NAME,
-            build=ExactRegulator.paper,
+        _Deferred(
+            name="exact",
+            builder="pendubot.control.exact:ExactRegulator.paper",
             summary="exact nonlinear output regulator: periodic orbit of the zero dynamics + "
                     "periodic LQR (beyond the paper)",
         ),
-        ControllerSpec(
-            name=SwingUpSupervisor.NAME,
-            build=SwingUpSupervisor.design,
+        _Deferred(
+            name="swingup",
+            builder="pendubot.control.supervisor:SwingUpSupervisor.design",
             summary="swing-up from hanging (energy law), catch and LQR balance at the upright "
                     "(Fantoni, Lozano, Spong 2000)",
             task="swingup",
@@ -267,10 +296,13 @@ def make_controller(name: str, plant: Pendubot | None = None,
     soft = options.pop("soft_start", False)
     if soft not in (True, False):
         raise PendubotError(f"soft_start must be True or False, got {soft!r}")
-    soft_names = list(SwingUpSupervisor.trackers())
-    if soft and name not in soft_names:
-        raise PendubotError(f"controller {name!r} has no soft start; the controllers with one: "
-                            f"{', '.join(soft_names)}")
+    if soft:
+        from .supervisor import SwingUpSupervisor
+
+        soft_names = list(SwingUpSupervisor.trackers())
+        if name not in soft_names:
+            raise PendubotError(f"controller {name!r} has no soft start; the controllers with "
+                                f"one: {', '.join(soft_names)}")
     unknown = sorted(set(options) - set(spec.options))
     if unknown:
         raise PendubotError(f"controller {name!r} has no option(s) {', '.join(unknown)}; "

@@ -37,6 +37,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 from .._jit import kernel
+from .._memo import memoized
 
 from ..errors import PendubotError, array, choice
 from ..model import Pendubot, PendubotParams
@@ -292,9 +293,13 @@ class TSFuzzyRegulator(ControllerDesign):
                    gain_method=method, lqr_Q=Qm, lqr_R=None if method != "lqr" else float(R))
 
     @staticmethod
+    @memoized(lambda plant, reference, a, method, Qm, R, poles: (
+        plant.params.as_array(), reference.S, reference.Q, reference.w0, a, method, Qm,
+        None if R is None else float(R), None if poles is None else np.asarray(poles)))
     def _rules(plant: Pendubot, reference: Exosystem, a: np.ndarray, method: str, Qm, R,
                poles) -> list["TSRule"]:
-        """The rules of :meth:`design` (steps 1-5 of the module docstring) on breakpoints ``a``."""
+        """The rules of :meth:`design` (steps 1-5 of the module docstring) on breakpoints ``a``;
+        cached on disk (:func:`pendubot._memo.memoized`), as they depend on nothing else."""
         S = reference.S
         nw = reference.nw
         C = np.array([[0.0, 1.0, 0.0, 0.0]])

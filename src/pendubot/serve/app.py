@@ -77,7 +77,8 @@ async def _in_pool(request_app: web.Application, fn: Callable, *args: Any) -> An
 
 def _controllers() -> list[dict[str, str]]:
     # Read at every page load, so a controller registered after start-up is offered too.
-    return [{"name": name, "summary": spec.summary} for name, spec in CONTROLLERS.items()]
+    return [{"name": name, "summary": summary}
+            for name, summary in CONTROLLERS.summaries().items()]
 
 
 async def _send(live: _Live, message: dict[str, Any]) -> bool:
