@@ -80,6 +80,7 @@ def reference_run(plant, design, n, dt, imp: pb.Imperfections, x0=(math.pi / 2, 
 
     rows = []
     u = 0.0
+    n_tau = 0.0
     xm = x.copy()
     for k in range(n + 1):
         t = k * dt
@@ -105,6 +106,8 @@ def reference_run(plant, design, n, dt, imp: pb.Imperfections, x0=(math.pi / 2, 
             vm = [vm[i] + imp.velocity_noise[i] * noise[2 + i] for i in range(2)]
             xm = np.array(qm + vm)
             u = design.control(t, xm, w, z, h_law)
+            if imp.torque_noise > 0:  # the sample's deviate, held as u is
+                n_tau = gen.normal(1)
         if nd:
             buf.append(u)
             ud = buf.popleft()
@@ -120,7 +123,7 @@ def reference_run(plant, design, n, dt, imp: pb.Imperfections, x0=(math.pi / 2, 
         else:
             tm = ud
         if imp.torque_noise > 0:
-            tm += imp.torque_noise * gen.normal(1)
+            tm += imp.torque_noise * n_tau
         tau = tm + float(dist(t))
         rows.append([t, *x, u, tau, float(ref.Q @ w), *xm])
         if k == n:
@@ -172,6 +175,22 @@ def test_imperfection_matches_python_reference(plant, ts, name):
     assert got.shape == expected.shape
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-10)
     assert res.config["imperfections"] == imp.to_dict()
+
+
+@pytest.mark.parametrize("rate", [None, 1000.0])
+def test_torque_noise_is_drawn_at_each_controller_sample_and_held(plant, ts, rate):
+    # tau - u is the noise alone here (no limit, lag, delay or pulses): one deviate per
+    # sample of the controller, held over its steps as the command is; every step without
+    # a controller rate (the controller then samples at every step)
+    imp = pb.Imperfections(torque_noise=0.2, controller_rate=rate, seed=3)
+    res = pb.simulate(plant, ts, duration=0.2, dt=DT, imperfections=imp)
+    noise = (res.tau - res.u)[:-1]
+    m = 1 if rate is None else int(round(1 / (rate * DT)))
+    per_sample = noise[: noise.size // m * m].reshape(-1, m)
+    assert np.all(per_sample == per_sample[:, :1])  # held within a sample
+    firsts = per_sample[:, 0]
+    assert np.unique(firsts).size == firsts.size  # a new deviate at each sample
+    assert 0.15 < np.std(firsts) < 0.25  # sigma 0.2 [N m]
 
 
 def test_friction_with_rk4_matches_reference(plant, ts):

@@ -255,3 +255,27 @@ def test_params_from_toml_refuses_bad_file(tmp_path, text, match):
 def test_params_from_toml_refuses_missing_file(tmp_path):
     with pytest.raises(pb.PendubotError, match="not found"):
         pb.PendubotParams.from_toml(tmp_path / "absent.toml")
+
+
+def test_smooth_sign_is_the_c_librarys_tanh_bit_for_bit():
+    # the Coulomb friction's tanh skips the library's call where it is +-1 exactly; the
+    # result must be the library's everywhere (the packs and the single run rely on it)
+    import numba
+
+    from pendubot.model.kernels import TANH_ONE_FROM, smooth_sign
+
+    @numba.njit
+    def both(xs, a, b):
+        for i in range(xs.size):
+            a[i] = smooth_sign(xs[i])
+            b[i] = math.tanh(xs[i])
+
+    rng = np.random.default_rng(4)
+    edge = np.nextafter(TANH_ONE_FROM, 0.0)
+    xs = np.concatenate([np.linspace(-40.0, 40.0, 200_001), rng.normal(0.0, 15.0, 100_000),
+                         [edge, -edge, TANH_ONE_FROM, -TANH_ONE_FROM, 1e300, -1e300,
+                          np.inf, -np.inf, 0.0, -0.0, 5e-324, np.nan]])
+    a, b = np.empty_like(xs), np.empty_like(xs)
+    both(xs, a, b)
+    assert a.tobytes() == b.tobytes()
+    assert math.tanh(np.nextafter(TANH_ONE_FROM, 0.0)) == 1.0  # the library agrees at the edge

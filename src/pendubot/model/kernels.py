@@ -34,6 +34,8 @@ __all__ = [
     "potential_energy",
     "mechanical_energy",
     "friction_torques",
+    "friction_torques_of",
+    "smooth_sign",
 ]
 
 
@@ -158,6 +160,30 @@ def accelerations(p, q1, q2, dq1, dq2, tau1, tau2):
     return accelerations_trig(p, s1, c1, s2, c2, dq1, dq2, tau1, tau2)
 
 
+#: ``|x|`` from which ``tanh x`` is ``+-1`` exactly in double precision: ``1 - tanh 22 =
+#: 2 / (e^44 + 1) < 2^-63``, far below half an ulp of 1 (``2^-54``), so the C library returns
+#: ``+-1`` there (``tests/test_model.py`` checks it on this machine's library).
+TANH_ONE_FROM = 22.0
+
+
+@kernel
+def smooth_sign(x):
+    """``tanh x``, the smooth sign of the Coulomb friction (:func:`friction_torques`): the C
+    library's, without its call where the result is ``+-1`` exactly (``|x| >=``
+    :data:`TANH_ONE_FROM`), so a lockstep pack calls it only for the lanes whose joint is
+    nearly at rest (``pendubot.simulation.pack``); the same bits as ``math.tanh``."""
+    if abs(x) >= TANH_ONE_FROM:
+        return math.copysign(1.0, x)
+    return math.tanh(x)
+
+
+@kernel
+def friction_torques_of(b1, b2, fc1, fc2, dq1, dq2, sg1, sg2):
+    """:func:`friction_torques` from the smooth signs ``sg_i = tanh(dq_i / eps)``
+    (:func:`smooth_sign`) [N m]."""
+    return (-b1 * dq1 - fc1 * sg1, -b2 * dq2 - fc2 * sg2)
+
+
 @kernel
 def friction_torques(b1, b2, fc1, fc2, eps, dq1, dq2):
     """Smooth joint friction ``tau_f,i = -b_i dq_i - F_c,i tanh(dq_i / eps)`` [N m].
@@ -166,7 +192,8 @@ def friction_torques(b1, b2, fc1, fc2, eps, dq1, dq2):
     velocity ``eps`` [rad/s] > 0.  Not in the paper (one of the imperfections, see
     :mod:`pendubot.simulation.imperfections`); it enters eq. (2) as ``tau_j``, in the plant only.
     """
-    return (-b1 * dq1 - fc1 * math.tanh(dq1 / eps), -b2 * dq2 - fc2 * math.tanh(dq2 / eps))
+    return friction_torques_of(b1, b2, fc1, fc2, dq1, dq2, smooth_sign(dq1 / eps),
+                               smooth_sign(dq2 / eps))
 
 
 @kernel

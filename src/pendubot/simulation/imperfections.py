@@ -77,7 +77,8 @@ of :func:`pendubot.simulation.kernel.loop_body` does:
     s'    = (u_s - s) / T                          first-order lag, s(0) = 0, exactly:
     s_{k+1} = u_s + a (s_k - u_s),  a = exp(-dt / T);  over the step its mean is
     tau_m = u_s + (s_k - u_s) (T / dt) (1 - a)     (-> u_s as T -> 0)
-    tau   = tau_m + sigma_tau n_k + d(t_k)         torque noise, disturbance pulses
+    tau   = tau_m + sigma_tau n_j + d(t_k)         torque noise, disturbance pulses
+            (n_j the deviate of the controller sample j at or before t_k, held as u is)
 
 and the plant (eq. (2)) integrates with joint friction (smooth viscous plus Coulomb,
 evaluated at every RK4 stage, in the plant only)::
@@ -94,8 +95,8 @@ run has two independent streams, seeded from ``numpy.random.SeedSequence(seed)``
 (``generate_state(8, uint64)``: words 0-3 seed the measurement stream, 4-7 the torque stream).
 A run's noise depends only on its own seed and settings, never on batch size, order or
 threads.  At every sample the measurement stream gives four deviates (``q1, q2, dq1, dq2``)
-whenever any measurement noise is on; the torque stream gives one per step when
-``torque_noise > 0``.
+whenever any measurement noise is on; the torque stream gives one per sample when
+``torque_noise > 0``, held over the sample's steps like the command.
 
 **Parameter array** (:meth:`Imperfections.as_array`, shape ``(N_IMP,)``, float64)::
 
@@ -516,7 +517,9 @@ class Imperfections:
     velocity_noise : (float, float)
         Standard deviation of Gaussian velocity noise per joint [rad/s].
     torque_noise : float
-        Standard deviation of Gaussian shoulder-torque noise, drawn every step [N m].
+        Standard deviation of Gaussian shoulder-torque noise [N m], added to the applied
+        torque: a new deviate at each controller sample, held until the next (as the
+        command is; at every step when the controller runs at every step).
     viscous_friction : (float, float)
         Viscous friction coefficients ``b_i`` [N m s/rad].
     coulomb_friction : (float, float)

@@ -300,9 +300,17 @@ def _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric):
     """
     s1, c1, s2, c2 = trig
     if method == METHOD_EULER:
-        a1, a2 = _accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, imp, fric)
-        return q1 + dt * v1, q2 + dt * v2, v1 + dt * a1, v2 + dt * a2
+        f1, f2 = _friction(imp, fric, v1, v2)
+        return euler_step(p, dt, q1, q2, v1, v2, s1, c1, s2, c2, tau, f1, f2)
     return _rk4_step(p, dt, q1, q2, v1, v2, s1, c1, s2, c2, tau, imp, fric)
+
+
+@kernel
+def euler_step(p, dt, q1, q2, v1, v2, s1, c1, s2, c2, tau, f1, f2):
+    """The explicit Euler step of :func:`_step` with the joint friction torques ``f1, f2``
+    (:func:`pendubot.model.kernels.friction_torques`; zeros without friction) at ``x``."""
+    a1, a2 = accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau + f1, f2)
+    return q1 + dt * v1, q2 + dt * v2, v1 + dt * a1, v2 + dt * a2
 
 
 @called_kernel
@@ -329,10 +337,11 @@ def _rk4_step(p, dt, q1, q2, v1, v2, s1, c1, s2, c2, tau, imp, fric):
 # ``rng`` (generators) and ``acc`` (accumulators) it is everything a run carries from one
 # step to the next, so that a run advanced in pieces gives the bits of one uninterrupted run.
 # (``S_XH*``: the "kalman" observer's estimate x^; ``S_USUM``: the sum of the applied torques
-# u_s since the last controller sample, its input.)
+# u_s since the last controller sample, its input; ``S_NTAU``: the sample's torque-noise
+# deviate, held until the next sample.)
 (S_Q1, S_Q2, S_V1, S_V2, S_U, S_UPREV, S_LAG, S_QP1, S_QP2, S_VH1, S_VH2, S_RESP,
- S_XH1, S_XH2, S_XH3, S_XH4, S_USUM) = range(17)
-N_S = 17
+ S_XH1, S_XH2, S_XH3, S_XH4, S_USUM, S_NTAU) = range(18)
+N_S = 18
 I_K, I_TO_SAMPLE, I_TO_REC, I_NREC, I_RING, I_STATUS, I_KDIV, I_PENDING = range(8)
 N_I = 8
 #: What :func:`loop_body` returns: the end step was reached, the run stopped diverged, or (a
@@ -484,8 +493,8 @@ def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, n_tau):
 
     ``ring`` the delay line (advanced in place) and ``i_ring`` its position, ``s_resp`` and
     ``s_lag`` the responsiveness' and the lag's state, ``usum`` the observer's torque sum,
-    ``n_tau`` the step's deviate of the torque stream (read if ``c[C_STAU] > 0``: the caller
-    draws it, :func:`torque_deviate`).  Returns ``(tau_m, i_ring, s_resp, s_lag, usum)``.
+    ``n_tau`` the deviate of the torque stream held since the last controller sample (read if
+    ``c[C_STAU] > 0``: the caller draws it at each sample, :func:`torque_deviate`).  Returns ``(tau_m, i_ring, s_resp, s_lag, usum)``.
     A call, not inlined (:data:`pendubot._jit.called_kernel`: compiled once for every law's
     loops).
     """
@@ -533,9 +542,9 @@ def measurement_deviates(c, rng):
 
 @called_kernel
 def torque_deviate(c, rng):
-    """The step's deviate of the torque stream of ``rng`` for :func:`actuate`: drawn (the
-    stream advanced) only if the run has torque noise, else 0.  A call, not inlined, as
-    :func:`actuate`."""
+    """The controller sample's deviate of the torque stream of ``rng`` for :func:`actuate`
+    (held over the sample's steps, as the command is): drawn (the stream advanced) only if
+    the run has torque noise, else 0.  A call, not inlined, as :func:`actuate`."""
     if c[C_STAU] > 0.0:
         return standard_normal(rng, _imp.STREAM_TORQUE)
     return 0.0
@@ -619,6 +628,7 @@ def loop_body(law, inputs, state, k_end, final, external):
     xh3 = S[S_XH3]
     xh4 = S[S_XH4]
     usum = S[S_USUM]
+    n_tau = S[S_NTAU]
     k0 = I[I_K]
     to_sample = I[I_TO_SAMPLE]  # steps until the next controller sample
     to_rec = I[I_TO_REC]  # steps until the next recorded row
@@ -643,6 +653,7 @@ def loop_body(law, inputs, state, k_end, final, external):
                 pending = False
                 u = S[S_U]
                 to_sample = m
+                n_tau = torque_deviate(c, rng)
             else:
                 if sensing:
                     xs, fs, usum = sense(c, po, Lo, k, q1, q2, v1, v2,
@@ -667,12 +678,13 @@ def loop_body(law, inputs, state, k_end, final, external):
                     break
                 to_sample = m
                 u = law(theta, t, xm, trig_m, w, z, h)
+                n_tau = torque_deviate(c, rng)
         to_sample -= 1
-        # actuator: delay, responsiveness and saturation, lag, torque noise; then the
-        # disturbance pulses
+        # actuator: delay, responsiveness and saturation, lag, the sample's torque noise; then
+        # the disturbance pulses
         if actuating:
             tm, i_ring, s_resp, s_lag, usum = actuate(c, u, ring, i_ring, s_resp, s_lag, usum,
-                                                      torque_deviate(c, rng))
+                                                      n_tau)
         else:
             tm = saturate(u, lim)
         tau = tm + _disturbance(pulses, t)
@@ -732,6 +744,7 @@ def loop_body(law, inputs, state, k_end, final, external):
     S[S_XH3] = xh3
     S[S_XH4] = xh4
     S[S_USUM] = usum
+    S[S_NTAU] = n_tau
     I[I_K] = k
     I[I_TO_SAMPLE] = to_sample
     I[I_TO_REC] = to_rec

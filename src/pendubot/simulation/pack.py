@@ -16,17 +16,18 @@ goes in pieces, so that Ctrl-C is seen in between):
    vectorized, when the design has a lane law (the TS regulator's
    :func:`pendubot.control.ts_fuzzy.ts_law_lanes`) and every lane has the same design;
    otherwise lane by lane (scalar code, but the lanes' chains are independent, so the
-   processor overlaps them);
+   processor overlaps them); then, with torque noise, the sample's torque deviates across
+   the lanes (vectorized), held until the next sample;
 3. the disturbance pulses (vectorized), then the actuator
    (:func:`pendubot.simulation.kernel.actuate`, lane by lane, if the runs have a delay, lag,
-   responsiveness, torque noise or observer, the torque noise's deviates drawn across the
-   lanes first, vectorized; otherwise the torque limit alone, vectorized);
+   responsiveness, torque noise or observer; otherwise the torque limit alone, vectorized);
 4. the accumulators, the Euler step of eq. (2) with the joint friction, and the divergence
    check (vectorized; with friction or without, chosen once per step: the smooth Coulomb
-   term's ``tanh`` evaluated for runs without friction would double the step's cost).
+   term's ``tanh`` evaluated for runs without friction would double the step's cost; with
+   friction, its smooth signs first, lane by lane, :func:`_friction_signs`).
 
 Every lane runs exactly the operations of :func:`pendubot.simulation.kernel.loop_body`
-for its run, in the same order (the same kernels: ``accumulate_step``, ``_step``,
+for its run, in the same order (the same kernels: ``accumulate_step``, ``euler_step``,
 ``_state_ok``, ...; the SIMD instructions round as the scalar ones do, and no operation
 is contracted or reordered), so a run of a pack equals its single run bit for bit: tested in
 ``tests/test_batch.py``.  A lane that diverges keeps its status and accumulators from then
@@ -56,13 +57,13 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import body_kernel, borrowed, called_kernel, kernel, loop_kernel
-from ..model.kernels import angle_trig, angle_trig_bounded
+from ..model.kernels import angle_trig, angle_trig_bounded, friction_torques_of, smooth_sign
 from . import imperfections as _imp
 from .imperfections import box_muller, xoshiro_next
 from .kernel import (ACC_STEP_ZERO, C_ACTUATING, C_FRIC, C_H, C_KAL, C_M, C_NOISY, C_SENSING,
                      C_STAU, METHOD_EULER, N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
-                     _state_ok, _step, accumulate_state, accumulate_step, actuate,
-                     constants_of_row, imperfection_constants, pulse_torque, saturate, sense,
+                     _state_ok, accumulate_state, accumulate_step, actuate, constants_of_row,
+                     euler_step, imperfection_constants, pulse_torque, saturate, sense,
                      store_accumulators)
 
 __all__ = ["LANES", "N_ROWS", "PackInputs", "PackState", "init_pack", "finish_pack",
@@ -82,11 +83,12 @@ _USUM, _SLAG, _SRESP, _IRING, _TOS = 37, 38, 39, 40, 41  # actuator state, sampl
 _M = 42  # 4 rows: the measured state of the last sample
 _MT = 46  # 4 rows: its sines and cosines
 _T = 50  # 4 rows: scratch of the lane laws
-_NTAU, _STAU = 54, 55  # the step's deviate of the torque stream, its sigma
+_NTAU, _STAU = 54, 55  # the sample's deviate of the torque stream (held), its sigma
 _D = 56  # the step's disturbance torque
 _NOISY = 57  # 1 if the lane's run has measurement noise
 _NM = 58  # 4 rows: the sample's deviates of the measurement stream (kernel.measurement_deviates)
-N_ROWS = 62
+_SG = 62  # 2 rows: the step's smooth signs tanh(dq_i / eps) of the Coulomb friction
+N_ROWS = 64
 
 
 @kernel
@@ -283,9 +285,9 @@ def _lane_deviates(R, W, on_row, out_row, count):
 
 @called_kernel
 def _torque_deviates(RT, W):
-    """The step's deviates of the lanes' torque streams into row ``_NTAU`` (those with torque
-    noise, row ``_STAU`` > 0): :func:`_lane_deviates`; a call, compiled once for every law's
-    packs."""
+    """The controller sample's deviates of the lanes' torque streams into row ``_NTAU``
+    (those with torque noise, row ``_STAU`` > 0; held until the next sample):
+    :func:`_lane_deviates`; a call, compiled once for every law's packs."""
     _lane_deviates(RT, W, _STAU, _NTAU, 1)
 
 
@@ -320,9 +322,14 @@ def _euler_lanes(W, PT, IT, k, half, yref, dt, max_speed, fric):
         W[_UPREV * L + l] = u
         # the plant parameters as values (a view PT[:, l] is read with gathers)
         p = (PT[0, l], PT[1, l], PT[2, l], PT[3, l], PT[4, l], PT[5, l], PT[6, l], PT[7, l])
-        n1, n2, n3, n4 = _step(p, METHOD_EULER, dt, q1, q2, v1, v2,
-                               (W[_S1 * L + l], W[_C1 * L + l], W[_S2 * L + l],
-                                W[_C2 * L + l]), tau, IT[:, l], fric)
+        f1 = 0.0
+        f2 = 0.0
+        if fric:  # (a literal: this branch is decided at compile time)
+            f1, f2 = friction_torques_of(IT[_imp.IMP_VISCOUS1, l], IT[_imp.IMP_VISCOUS2, l],
+                                         IT[_imp.IMP_COULOMB1, l], IT[_imp.IMP_COULOMB2, l],
+                                         v1, v2, W[_SG * L + l], W[(_SG + 1) * L + l])
+        n1, n2, n3, n4 = euler_step(p, dt, q1, q2, v1, v2, W[_S1 * L + l], W[_C1 * L + l],
+                                    W[_S2 * L + l], W[_C2 * L + l], tau, f1, f2)
         good = ok and _state_ok(n1, n2, n3, n4, max_speed)
         b = _state_extrema(W, l)
         bn = accumulate_state(b, n1)
@@ -338,6 +345,30 @@ def _euler_lanes(W, PT, IT, k, half, yref, dt, max_speed, fric):
         W[_V2 * L + l] = n4 if good else W[(_X0 + 3) * L + l]
         alive += 1 if good else 0  # an integer sum: a float one would not vectorize
     return alive
+
+
+@kernel
+def _friction_signs(W, IT):
+    """The step's smooth signs ``tanh(dq_i / eps)`` of the lanes' Coulomb friction into rows
+    ``_SG``, ``_SG + 1`` (:func:`pendubot.model.kernels.smooth_sign`, as
+    :func:`~pendubot.model.kernels.friction_torques` computes them for one run), before the
+    vectorized Euler step: a loop of its own, lane by lane, where a real branch skips the C
+    library's ``tanh`` for a joint that moves (``|dq| >= 22 eps``: most steps of a tracking
+    run); inside the vectorized step it was called for every lane (measured: 2026-12-20 in
+    ``docs/design/simulation.md``)."""
+    L = LANES
+    for l in range(L):
+        eps = IT[_imp.IMP_FRICTION_EPS, l]
+        # without Coulomb friction at a joint its sign is not computed: 0 gives the bits of
+        # any sign there (F_c sg = +-0 either way, and x - (+0) = x - (-0) for the x it meets)
+        sg1 = 0.0
+        sg2 = 0.0
+        if IT[_imp.IMP_COULOMB1, l] != 0.0:
+            sg1 = smooth_sign(W[_V1 * L + l] / eps)
+        if IT[_imp.IMP_COULOMB2, l] != 0.0:
+            sg2 = smooth_sign(W[_V2 * L + l] / eps)
+        W[_SG * L + l] = sg1
+        W[(_SG + 1) * L + l] = sg2
 
 
 @kernel
@@ -481,14 +512,14 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
                             W[(_MT + 3) * L + l])
                     theta = theta0 if shared_theta else Theta[runs[l]]
                     W[_U * L + l] = law(theta, t, xm, trig, w, Z[l], h)
+            if actuating and torque_noise:
+                _torque_deviates(RT, W)
             to_sample = m
         to_sample -= 1
         # 3. the disturbance pulses (vectorized), then the actuator (lane by lane, or the
         # torque limit alone, vectorized)
         _disturbance_lanes(PL, t, W)
         if actuating:
-            if torque_noise:
-                _torque_deviates(RT, W)
             for l in range(L):
                 tm, i_ring, s_resp, s_lag, usum = actuate(
                     constants_of_row(C[l]), W[_U * L + l], ring[l], int(W[_IRING * L + l]),
@@ -507,6 +538,7 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
         # 4. accumulators, Euler step, divergence (vectorized; friction or not decided here,
         # outside the loop over the lanes)
         if fric:
+            _friction_signs(W, IT)
             alive = _euler_lanes(W, PT, IT, k, half, yref, dt, max_speed, True)
         else:
             alive = _euler_lanes(W, PT, IT, k, half, yref, dt, max_speed, False)
