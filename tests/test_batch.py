@@ -313,6 +313,27 @@ def test_lockstep_packs_with_every_imperfection_equal_single_runs_bit_for_bit(pl
         assert same_metrics(batch.run_metrics(i), res.metrics()), (i, imps[i])
 
 
+@pytest.mark.parametrize("mixed", [
+    dict(input_delay=[1e-3, 2e-3]),                      # a delay line of its own per lane
+    dict(actuator_lag=[0.0, 2e-3], torque_noise=[0.05, 0.0]),  # stages on in some lanes
+    dict(torque_responsiveness=[1.0, 0.6], input_delay=[5e-4, 5e-4]),
+])
+def test_packs_whose_lanes_share_or_mix_actuators_equal_single_runs(plant, ts, mixed):
+    # lanes that share the delay and the stages go through the actuator across the lanes,
+    # the others lane by lane: both the single runs' bits
+    n = 32
+    for share in (True, False):
+        kw = [{k: v[0] if share else v[i % 2] for k, v in mixed.items()} for i in range(n)]
+        imps = [pb.Imperfections(controller_rate=1000.0, torque_limit=4.0, **kw[i], seed=i)
+                for i in range(n)]
+        kwargs = dict(duration=0.1, dt=DT, disturbance=pb.Disturbance.paper())
+        batch = pb.simulate_batch([plant] * n, ts, imperfections=imps, lockstep=True, **kwargs)
+        assert batch.lockstep
+        for i in range(n):
+            res = pb.simulate(plant, ts, imperfections=imps[i], **kwargs)
+            assert same_metrics(batch.run_metrics(i), res.metrics()), (share, i, kw[i])
+
+
 def test_lockstep_packs_with_imperfections_in_many_pieces_give_the_bits_of_one(
         plant, ts, seven_step_pieces):
     """The sensors', actuator's, delay lines', generators' and sample countdown's state carry

@@ -18,9 +18,10 @@ goes in pieces, so that Ctrl-C is seen in between):
    otherwise lane by lane (scalar code, but the lanes' chains are independent, so the
    processor overlaps them); then, with torque noise, the sample's torque deviates across
    the lanes (vectorized), held until the next sample;
-3. the disturbance pulses (vectorized), then the actuator
-   (:func:`pendubot.simulation.kernel.actuate`, lane by lane, if the runs have a delay, lag,
-   responsiveness, torque noise or observer; otherwise the torque limit alone, vectorized);
+3. the disturbance pulses (vectorized), then the actuator if the runs have a delay, lag,
+   responsiveness, torque noise or observer (:func:`pendubot.simulation.kernel.actuate`:
+   across the lanes, vectorized, when they share the delay and the stages,
+   :func:`_actuate_lanes`; otherwise lane by lane), or the torque limit alone, vectorized;
 4. the accumulators, the Euler step of eq. (2) with the joint friction, and the divergence
    check (vectorized; with friction or without, chosen once per step: the smooth Coulomb
    term's ``tanh`` evaluated for runs without friction would double the step's cost; with
@@ -57,11 +58,13 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import body_kernel, borrowed, called_kernel, kernel, loop_kernel
-from ..model.kernels import angle_trig, angle_trig_bounded, friction_torques_of, smooth_sign
+from ..model.kernels import (TANH_ONE_FROM, angle_trig, angle_trig_bounded,
+                             friction_torques_of)
+from ..model.trig import SINCOS_EXACT_BELOW
 from . import imperfections as _imp
 from .imperfections import box_muller, xoshiro_next
-from .kernel import (ACC_STEP_ZERO, C_ACTUATING, C_FRIC, C_H, C_KAL, C_M, C_NOISY, C_SENSING,
-                     C_STAU, METHOD_EULER, N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
+from .kernel import (ACC_STEP_ZERO, C_ACTUATING, C_ALAG, C_CLAG, C_FRIC, C_H, C_KAL, C_KRESP,
+                     C_LAG_ON, C_M, C_ND, C_NOISY, C_RESP_ON, C_SENSING, C_STAU, METHOD_EULER, N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
                      _state_ok, accumulate_state, accumulate_step, actuate, constants_of_row,
                      euler_step, imperfection_constants, pulse_torque, saturate, sense,
                      store_accumulators)
@@ -88,7 +91,10 @@ _D = 56  # the step's disturbance torque
 _NOISY = 57  # 1 if the lane's run has measurement noise
 _NM = 58  # 4 rows: the sample's deviates of the measurement stream (kernel.measurement_deviates)
 _SG = 62  # 2 rows: the step's smooth signs tanh(dq_i / eps) of the Coulomb friction
-N_ROWS = 64
+_UD = 64  # the step's command out of the delay line
+_KRESP, _CLAG, _ALAG = 65, 66, 67  # the actuator's constants (kernel.imperfection_constants)
+_FX = 68  # 2 rows: the arguments dq_i / eps of those signs
+N_ROWS = 70
 
 
 @kernel
@@ -188,6 +194,9 @@ def init_pack(runs, P, Z0, w0, X0, Pulses, Imp, RNG0, dt, W, PT, Z, w, C, IT, ri
             RT[j, l] = RNG0[i, _imp.STREAM_TORQUE, j]
         W[_STAU * LANES + l] = c[C_STAU]
         W[_NOISY * LANES + l] = c[C_NOISY]
+        W[_KRESP * LANES + l] = c[C_KRESP]
+        W[_CLAG * LANES + l] = c[C_CLAG]
+        W[_ALAG * LANES + l] = c[C_ALAG]
         for j in range(9):
             W[(_A + j) * LANES + l] = ACC_STEP_ZERO[j]
         W[_B * LANES + l] = X0[i, 0]
@@ -348,27 +357,111 @@ def _euler_lanes(W, PT, IT, k, half, yref, dt, max_speed, fric):
 
 
 @kernel
+def _measured_trig(W):
+    """The sines and cosines of the lanes' measured angles (rows ``_M``, ``_M + 1``) into rows
+    ``_MT ..``: :func:`pendubot.model.kernels.angle_trig`, as the single run computes them;
+    across the lanes (vectorized, :func:`~pendubot.model.kernels.angle_trig_bounded`: the
+    same values) when every angle is within its bound, as the measured angles of a bounded
+    state are, else lane by lane."""
+    L = LANES
+    inside = 0
+    for l in range(L):
+        a = abs(W[_M * L + l])
+        b = abs(W[(_M + 1) * L + l])
+        inside += 1 if (a <= SINCOS_EXACT_BELOW and b <= SINCOS_EXACT_BELOW) else 0
+    if inside == L:
+        for l in range(L):
+            s1, c1, s2, c2 = angle_trig_bounded(W[_M * L + l], W[(_M + 1) * L + l])
+            W[_MT * L + l] = s1
+            W[(_MT + 1) * L + l] = c1
+            W[(_MT + 2) * L + l] = s2
+            W[(_MT + 3) * L + l] = c2
+    else:
+        for l in range(L):
+            s1, c1, s2, c2 = angle_trig(W[_M * L + l], W[(_M + 1) * L + l])
+            W[_MT * L + l] = s1
+            W[(_MT + 1) * L + l] = c1
+            W[(_MT + 2) * L + l] = s2
+            W[(_MT + 3) * L + l] = c2
+
+
+@kernel
+def _actuate_lanes(W, ring, i_ring, nd, resp, lag, kal):
+    """:func:`pendubot.simulation.kernel.actuate` for every lane of a pack whose lanes share
+    the delay ``nd`` [steps] and the flags ``resp``, ``lag``, ``kal`` (so one delay-line
+    position ``i_ring`` for all): its operations in its order, across the lanes (vectorized),
+    the constants from rows; the applied torque plus the disturbance into row ``_TAU``.
+    Returns the delay line's next position."""
+    L = LANES
+    if nd > 0:
+        for l in range(L):
+            W[_UD * L + l] = ring[l, i_ring]
+            ring[l, i_ring] = W[_U * L + l]
+        i_ring += 1
+        if i_ring == nd:
+            i_ring = 0
+    else:
+        for l in range(L):
+            W[_UD * L + l] = W[_U * L + l]
+    for l in range(L):
+        ud = W[_UD * L + l]
+        lim = W[_LIM * L + l]
+        s_resp = W[_SRESP * L + l]
+        ud_r = saturate(s_resp + W[_KRESP * L + l] * (ud - s_resp), lim)
+        ud = ud_r if resp else saturate(ud, lim)
+        W[_SRESP * L + l] = ud if resp else s_resp
+        usum = W[_USUM * L + l]
+        W[_USUM * L + l] = usum + ud if kal else usum
+        s_lag = W[_SLAG * L + l]
+        tm_l = ud + (s_lag - ud) * W[_CLAG * L + l]
+        s_lag_n = ud + (s_lag - ud) * W[_ALAG * L + l]
+        tm = tm_l if lag else ud
+        W[_SLAG * L + l] = s_lag_n if lag else s_lag
+        stau = W[_STAU * L + l]
+        tm = tm + stau * W[_NTAU * L + l] if stau > 0.0 else tm
+        W[_TAU * L + l] = tm + W[_D * L + l]
+    return i_ring
+
+
+#: The argument a joint without Coulomb friction stores: never near rest, never recomputed.
+_NEVER_NEAR = 1e300
+
+
+@kernel
 def _friction_signs(W, IT):
     """The step's smooth signs ``tanh(dq_i / eps)`` of the lanes' Coulomb friction into rows
-    ``_SG``, ``_SG + 1`` (:func:`pendubot.model.kernels.smooth_sign`, as
-    :func:`~pendubot.model.kernels.friction_torques` computes them for one run), before the
-    vectorized Euler step: a loop of its own, lane by lane, where a real branch skips the C
-    library's ``tanh`` for a joint that moves (``|dq| >= 22 eps``: most steps of a tracking
-    run); inside the vectorized step it was called for every lane (measured: 2026-12-20 in
-    ``docs/design/simulation.md``)."""
+    ``_SG``, ``_SG + 1``: :func:`pendubot.model.kernels.smooth_sign`, as
+    :func:`~pendubot.model.kernels.friction_torques` computes them for one run, before the
+    vectorized Euler step.  First across the lanes (vectorized) ``+-1``, the value of a joint
+    that moves (``|dq| >= 22 eps``: most steps of a tracking run), the arguments kept in rows
+    ``_FX``; then, only if some joint is nearly at rest, those joints with the C library's
+    ``tanh``: the two cases of ``smooth_sign``, the same bits.  Inside the vectorized step the
+    library was called for every lane (measured: ``docs/design/simulation.md``).  Without
+    Coulomb friction at a joint its sign is 0: the bits of any sign there (``F_c sg`` is
+    ``+-0`` either way, and ``x - (+0) = x - (-0)`` for the ``x`` it meets)."""
     L = LANES
+    near = 0
     for l in range(L):
         eps = IT[_imp.IMP_FRICTION_EPS, l]
-        # without Coulomb friction at a joint its sign is not computed: 0 gives the bits of
-        # any sign there (F_c sg = +-0 either way, and x - (+0) = x - (-0) for the x it meets)
-        sg1 = 0.0
-        sg2 = 0.0
-        if IT[_imp.IMP_COULOMB1, l] != 0.0:
-            sg1 = smooth_sign(W[_V1 * L + l] / eps)
-        if IT[_imp.IMP_COULOMB2, l] != 0.0:
-            sg2 = smooth_sign(W[_V2 * L + l] / eps)
-        W[_SG * L + l] = sg1
-        W[(_SG + 1) * L + l] = sg2
+        x1 = W[_V1 * L + l] / eps
+        x2 = W[_V2 * L + l] / eps
+        on1 = IT[_imp.IMP_COULOMB1, l] != 0.0
+        on2 = IT[_imp.IMP_COULOMB2, l] != 0.0
+        W[_SG * L + l] = math.copysign(1.0, x1) if on1 else 0.0
+        W[(_SG + 1) * L + l] = math.copysign(1.0, x2) if on2 else 0.0
+        W[_FX * L + l] = x1 if on1 else _NEVER_NEAR
+        W[(_FX + 1) * L + l] = x2 if on2 else _NEVER_NEAR
+        # (not >=: a nan is near, and goes to the library as smooth_sign sends it)
+        near += 1 if ((on1 and not abs(x1) >= TANH_ONE_FROM)
+                      or (on2 and not abs(x2) >= TANH_ONE_FROM)) else 0
+    if near > 0:
+        for l in range(L):
+            x1 = W[_FX * L + l]
+            x2 = W[(_FX + 1) * L + l]
+            if not abs(x1) >= TANH_ONE_FROM:
+                W[_SG * L + l] = math.tanh(x1)
+            if not abs(x2) >= TANH_ONE_FROM:
+                W[(_SG + 1) * L + l] = math.tanh(x2)
 
 
 @kernel
@@ -437,9 +530,18 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     fric = c0[C_FRIC] != 0.0
     observer = False
     torque_noise = False
+    # the actuator across the lanes when they share its delay and its stages
+    nd = int(c0[C_ND])
+    resp = c0[C_RESP_ON] != 0.0
+    lag = c0[C_LAG_ON] != 0.0
+    kal = c0[C_KAL] != 0.0
+    shared_actuator = True
     for l in range(L):
         observer = observer or C[l, C_KAL] != 0.0
         torque_noise = torque_noise or C[l, C_STAU] > 0.0
+        shared_actuator = (shared_actuator and int(C[l, C_ND]) == nd
+                           and (C[l, C_RESP_ON] != 0.0) == resp
+                           and (C[l, C_LAG_ON] != 0.0) == lag and (C[l, C_KAL] != 0.0) == kal)
     # a law across the lanes needs one design for all of them and (the TS law) finite
     # inactive-rule outputs (its zero memberships times them must be zeros: bounded speeds,
     # and no observer, whose estimate may grow without bound before a run diverges)
@@ -491,11 +593,7 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
                     W[(_F + 6) * L + l] = f7
                     W[(_F + 7) * L + l] = f8
                     W[_USUM * L + l] = usum
-                    s1, c1, s2, c2 = angle_trig(q1m, q2m)
-                    W[_MT * L + l] = s1
-                    W[(_MT + 1) * L + l] = c1
-                    W[(_MT + 2) * L + l] = s2
-                    W[(_MT + 3) * L + l] = c2
+                _measured_trig(W)
             else:  # the law reads the state and its sines and cosines (copied: its rows are
                 # constants, rows _Q1 .. _C2 to _M .. _MT + 3)
                 for j in range(8 * L):
@@ -519,7 +617,11 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
         # 3. the disturbance pulses (vectorized), then the actuator (lane by lane, or the
         # torque limit alone, vectorized)
         _disturbance_lanes(PL, t, W)
-        if actuating:
+        if actuating and shared_actuator:
+            i_ring = _actuate_lanes(W, ring, int(W[_IRING * L]), nd, resp, lag, kal)
+            for l in range(L):
+                W[_IRING * L + l] = i_ring
+        elif actuating:
             for l in range(L):
                 tm, i_ring, s_resp, s_lag, usum = actuate(
                     constants_of_row(C[l]), W[_U * L + l], ring[l], int(W[_IRING * L + l]),
