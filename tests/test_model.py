@@ -257,18 +257,19 @@ def test_params_from_toml_refuses_missing_file(tmp_path):
         pb.PendubotParams.from_toml(tmp_path / "absent.toml")
 
 
-def test_smooth_sign_is_the_c_librarys_tanh_bit_for_bit():
-    # the Coulomb friction's tanh skips the library's call where it is +-1 exactly; the
-    # result must be the library's everywhere (the packs and the single run rely on it)
+def test_smooth_sign_is_tanh_with_its_saturation():
+    # the Coulomb friction's tanh: +-1 where tanh is +-1 exactly, fdlibm's tanh elsewhere
+    # (tests/test_trig.py: as accurate as the C library's)
     import numba
 
+    from pendubot.model.hyperbolic import tanh
     from pendubot.model.kernels import TANH_ONE_FROM, smooth_sign
 
     @numba.njit
     def both(xs, a, b):
         for i in range(xs.size):
             a[i] = smooth_sign(xs[i])
-            b[i] = math.tanh(xs[i])
+            b[i] = tanh(xs[i])
 
     rng = np.random.default_rng(4)
     edge = np.nextafter(TANH_ONE_FROM, 0.0)
@@ -277,5 +278,5 @@ def test_smooth_sign_is_the_c_librarys_tanh_bit_for_bit():
                           np.inf, -np.inf, 0.0, -0.0, 5e-324, np.nan]])
     a, b = np.empty_like(xs), np.empty_like(xs)
     both(xs, a, b)
-    assert a.tobytes() == b.tobytes()
-    assert math.tanh(np.nextafter(TANH_ONE_FROM, 0.0)) == 1.0  # the library agrees at the edge
+    assert a.tobytes() == b.tobytes()  # the saturation changes nothing: tanh is +-1 there
+    assert math.tanh(edge) == 1.0 and np.all(np.abs(a[np.abs(xs) >= TANH_ONE_FROM]) == 1.0)

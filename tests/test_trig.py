@@ -71,3 +71,36 @@ def test_run_beyond_the_angle_bound_diverges(plant, ts_paper):
     assert res.status == "diverged"
     assert 0.0 < res.diverged_at < 0.02
     assert np.all(np.abs(res.q1) <= MAX_ANGLE)
+
+
+def test_fdlibm_tanh_is_as_accurate_as_the_c_librarys():
+    # pendubot.model.hyperbolic.tanh (branch-free fdlibm, the Coulomb friction's): no farther
+    # than the C library's from the exact value (80-bit here; both about 2 ulp at most), so
+    # within a few ulp of it
+    from pendubot.model.hyperbolic import tanh
+
+    @njit
+    def ours(xs, out):
+        for i in range(xs.size):
+            out[i] = tanh(xs[i])
+
+    rng = np.random.default_rng(0)
+    xs = np.concatenate([rng.uniform(-30, 30, 100_000), rng.uniform(-2, 2, 100_000),
+                         10 ** rng.uniform(-20, 1.5, 100_000) * rng.choice([-1, 1], 100_000),
+                         [0.0, 1.0, -1.0, 22.0, -22.0, np.nextafter(22.0, 0), np.nextafter(1.0, 0),
+                          2.0 ** -55, -2.0 ** -55, 2.0 ** -56, 5e-324, 1e308]])
+    got = np.empty_like(xs)
+    ours(xs, got)
+    ref = np.array([math.tanh(x) for x in xs])
+    ulp = np.spacing(np.abs(ref))
+    assert np.max(np.abs(got - ref) / ulp) <= 4.0
+    exact = np.tanh(xs.astype(np.longdouble))
+    if np.finfo(np.longdouble).eps < np.finfo(np.float64).eps:  # an extended type here
+        err_ours = np.max(np.abs(got.astype(np.longdouble) - exact) / ulp)
+        err_libm = np.max(np.abs(ref.astype(np.longdouble) - exact) / ulp)
+        assert err_ours <= max(err_libm, 2.05)
+    special = np.array([0.0, -0.0, np.inf, -np.inf, np.nan])
+    out = np.empty_like(special)
+    ours(special, out)
+    assert out[0] == 0.0 and math.copysign(1, out[0]) == 1 and math.copysign(1, out[1]) == -1
+    assert out[2] == 1.0 and out[3] == -1.0 and np.isnan(out[4])

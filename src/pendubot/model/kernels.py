@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 from .._jit import kernel
+from .hyperbolic import tanh
 from .trig import sincos, sincos_reduced
 
 __all__ = [
@@ -161,20 +162,19 @@ def accelerations(p, q1, q2, dq1, dq2, tau1, tau2):
 
 
 #: ``|x|`` from which ``tanh x`` is ``+-1`` exactly in double precision: ``1 - tanh 22 =
-#: 2 / (e^44 + 1) < 2^-63``, far below half an ulp of 1 (``2^-54``), so the C library returns
-#: ``+-1`` there (``tests/test_model.py`` checks it on this machine's library).
+#: 2 / (e^44 + 1) < 2^-63``, far below half an ulp of 1 (``2^-54``).
 TANH_ONE_FROM = 22.0
 
 
 @kernel
 def smooth_sign(x):
-    """``tanh x``, the smooth sign of the Coulomb friction (:func:`friction_torques`): the C
-    library's, without its call where the result is ``+-1`` exactly (``|x| >=``
-    :data:`TANH_ONE_FROM`), so a lockstep pack calls it only for the lanes whose joint is
-    nearly at rest (``pendubot.simulation.pack``); the same bits as ``math.tanh``."""
+    """``tanh x``, the smooth sign of the Coulomb friction (:func:`friction_torques`):
+    ``+-1`` for ``|x| >=`` :data:`TANH_ONE_FROM` (a joint that moves), else fdlibm's
+    :func:`pendubot.model.hyperbolic.tanh`, which a lockstep pack computes across its lanes
+    (``pendubot.simulation.pack``) and which is as accurate as the C library's."""
     if abs(x) >= TANH_ONE_FROM:
         return math.copysign(1.0, x)
-    return math.tanh(x)
+    return tanh(x)
 
 
 @kernel

@@ -58,6 +58,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import body_kernel, borrowed, called_kernel, kernel, loop_kernel
+from ..model.hyperbolic import tanh
 from ..model.kernels import (TANH_ONE_FROM, angle_trig, angle_trig_bounded,
                              friction_torques_of)
 from ..model.trig import SINCOS_EXACT_BELOW
@@ -432,11 +433,12 @@ def _friction_signs(W, IT):
     """The step's smooth signs ``tanh(dq_i / eps)`` of the lanes' Coulomb friction into rows
     ``_SG``, ``_SG + 1``: :func:`pendubot.model.kernels.smooth_sign`, as
     :func:`~pendubot.model.kernels.friction_torques` computes them for one run, before the
-    vectorized Euler step.  First across the lanes (vectorized) ``+-1``, the value of a joint
+    vectorized Euler step, in its two cases: across the lanes ``+-1``, the value of a joint
     that moves (``|dq| >= 22 eps``: most steps of a tracking run), the arguments kept in rows
-    ``_FX``; then, only if some joint is nearly at rest, those joints with the C library's
-    ``tanh``: the two cases of ``smooth_sign``, the same bits.  Inside the vectorized step the
-    library was called for every lane (measured: ``docs/design/simulation.md``).  Without
+    ``_FX``; then, only if some joint is nearly at rest, fdlibm's ``tanh`` for those joints
+    (:func:`pendubot.model.hyperbolic.tanh`, computed across the lanes, the others kept).
+    Both loops vectorize; the C library's ``tanh``, called lane by lane, took some 13 % of an
+    imperfect pack's time (measured: ``docs/design/simulation.md``).  Without
     Coulomb friction at a joint its sign is 0: the bits of any sign there (``F_c sg`` is
     ``+-0`` either way, and ``x - (+0) = x - (-0)`` for the ``x`` it meets)."""
     L = LANES
@@ -451,17 +453,17 @@ def _friction_signs(W, IT):
         W[(_SG + 1) * L + l] = math.copysign(1.0, x2) if on2 else 0.0
         W[_FX * L + l] = x1 if on1 else _NEVER_NEAR
         W[(_FX + 1) * L + l] = x2 if on2 else _NEVER_NEAR
-        # (not >=: a nan is near, and goes to the library as smooth_sign sends it)
+        # (not >=: a nan is near, and goes to tanh as smooth_sign sends it)
         near += 1 if ((on1 and not abs(x1) >= TANH_ONE_FROM)
                       or (on2 and not abs(x2) >= TANH_ONE_FROM)) else 0
     if near > 0:
         for l in range(L):
             x1 = W[_FX * L + l]
             x2 = W[(_FX + 1) * L + l]
-            if not abs(x1) >= TANH_ONE_FROM:
-                W[_SG * L + l] = math.tanh(x1)
-            if not abs(x2) >= TANH_ONE_FROM:
-                W[(_SG + 1) * L + l] = math.tanh(x2)
+            t1 = tanh(x1)
+            t2 = tanh(x2)
+            W[_SG * L + l] = W[_SG * L + l] if abs(x1) >= TANH_ONE_FROM else t1
+            W[(_SG + 1) * L + l] = W[(_SG + 1) * L + l] if abs(x2) >= TANH_ONE_FROM else t2
 
 
 @kernel
