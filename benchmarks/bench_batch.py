@@ -142,18 +142,27 @@ def main() -> None:
     rows.append(("runs that stayed bounded", f"{ok} / {args.runs}", "", None))
 
     # -- the same batch with every imperfection on (issue 10 item 5: at most 1.5x) -----------
+    # (the two batches in alternation, three times, the fastest of each: on a shared machine
+    # one reading of each can differ by 1.5x either way)
     imps = [dataclasses.replace(real, seed=i) for i in range(args.runs)]
     pb.simulate_batch(plants[:LANES], ts, duration=0.01, dt=args.dt, imperfections=imps[:LANES])
-    t0 = time.perf_counter()
-    worse = pb.simulate_batch(plants, ts, imperfections=imps, **kw)
-    wall_imp = time.perf_counter() - t0
+    walls, walls_imp = [timing[cores][0]], []
+    for rep in range(3):
+        t0 = time.perf_counter()
+        worse = pb.simulate_batch(plants, ts, imperfections=imps, **kw)
+        walls_imp.append(time.perf_counter() - t0)
+        if rep < 2:
+            t0 = time.perf_counter()
+            pb.simulate_batch(plants, ts, **kw)
+            walls.append(time.perf_counter() - t0)
+    wall_imp = min(walls_imp)
     t0 = time.perf_counter()
     pb.simulate_batch(plants, ts, imperfections=imps, lockstep=False, **kw)
     wall_imp1 = time.perf_counter() - t0
-    ratio = wall_imp / timing[cores][0]
+    ratio = wall_imp / min(walls)
     rows.append((f"the batch with every imperfection, {'packs' if worse.lockstep else 'run by run'}",
-                 f"{wall_imp:.2f} s, {ratio:.2f}x the batch without "
-                 f"(run by run: {wall_imp1 / timing[cores][0]:.2f}x)", "<= 1.5x", ratio <= 1.5))
+                 f"{wall_imp:.2f} s, {ratio:.2f}x the batch without, fastest of 3 each "
+                 f"(run by run: {wall_imp1 / min(walls):.2f}x)", "<= 1.5x", ratio <= 1.5))
 
     # -- how cost grows with duration (single run) and with the number of runs (batch) ------
     for dur in (1.0, 5.0, 20.0):
