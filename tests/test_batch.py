@@ -255,9 +255,24 @@ def test_lockstep_diverging_lanes_leave_the_others_alone(plant, ts):
     assert np.all(batch.status[20:] == "diverged")
 
 
+def test_a_short_batch_is_packed_only_once_the_pack_loop_is_there(plant, ts):
+    # without the pack loop in the process, a batch under LANES runs one by one (a pack loop
+    # compiled for a short batch would cost far more than it saves); with it, from LANES // 2
+    from pendubot.simulation.batch import _pack_plan
+
+    setups = [type("S", (), {"method": 0, "imp": pb.Imperfections().as_array(DT)})()
+              for _ in range(31)]
+    assert _pack_plan(setups, DT, False, None, warm=False) == []
+    assert _pack_plan(setups, DT, False, None, warm=True) == [list(range(31))]
+    assert _pack_plan(setups[:15], DT, False, None, warm=True) == []
+    assert _pack_plan(setups, DT, False, False, warm=True) == []
+
+
 def test_lockstep_is_chosen_only_where_it_applies(plant, ts):
     assert pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=32).lockstep
-    assert not pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=31).lockstep
+    # with the pack loop in the process (the line above), half a pack is worth packing
+    assert pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=16).lockstep
+    assert not pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=15).lockstep
     assert pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=3, lockstep=True).lockstep
     assert not pb.simulate_batch(plant, ts, duration=0.01, dt=DT, runs=40,
                                  lockstep=False).lockstep

@@ -199,20 +199,25 @@ def _per_run(name: str, value: Any, kinds: tuple[type, ...]) -> list | None:
                         f"{type(value).__name__}")
 
 
-def _pack_plan(setups, dt: float, recording: bool, lockstep: bool | None) -> list[list[int]]:
+def _pack_plan(setups, dt: float, recording: bool, lockstep: bool | None,
+               warm: bool = False) -> list[list[int]]:
     """The runs of each lockstep pack of a batch, or none (at most ``LANES`` each; runs of one
     :func:`~pendubot.simulation.pack.pack_signature` together, in their order).  ``lockstep``
     None packs a batch of at least ``LANES`` runs of one signature (the Monte Carlo
     campaigns; a batch of several signatures, such as a robustness benchmark's, runs one by
     one: its packs would compile each law's pack loop, some 20-30 s, for a batch that takes
-    seconds); True packs every run (refused where the batch cannot be packed); False none."""
+    seconds), or of at least ``LANES // 2`` when the process has the law's pack loop already
+    (``warm``: a campaign's last, short chunk; one half-empty pack took half the time of its
+    runs one by one on 2 threads, 0.17-0.19 against 0.32-0.34 s for 16 runs of 20 s); True
+    packs every run (refused where the batch cannot be packed); False none."""
     if lockstep is not None and lockstep is not True and lockstep is not False:
         raise PendubotError(f"lockstep must be True, False or None, got {lockstep!r}")
     if not pack_eligible(setups[0].method, recording):
         if lockstep:
             raise PendubotError("lockstep packs need the Euler method and no record_every")
         return []
-    if lockstep is False or (lockstep is None and len(setups) < LANES):
+    least = LANES // 2 if warm else LANES
+    if lockstep is False or (lockstep is None and len(setups) < least):
         return []
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(setups):
@@ -334,7 +339,8 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
         across them (:mod:`pendubot.simulation.pack`): about twice the throughput, the same
         bits.  Possible for Euler runs without trajectories (any imperfections); runs are packed
         with runs of the same :func:`~pendubot.simulation.pack.pack_signature`.  None
-        (default) packs a batch of at least ``LANES`` runs that share one signature; True
+        (default) packs a batch of at least ``LANES`` runs that share one signature, or of
+        ``LANES // 2`` once the process has compiled (or loaded) the law's pack loop; True
         packs every run, grouped by signature (and refuses a batch that cannot be packed);
         False never packs.
 
@@ -435,9 +441,9 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
     Rec = np.empty((n_runs, nrec, _k.N_REC))
     Acc = np.zeros((n_runs, _k.N_ACC))
     Out = np.zeros((n_runs, 3), dtype=np.int64)
-    packs = _pack_plan(setups, dt_f, r is not None, lockstep)
-
     loops = loops_for(first.law, first.lane_law, first.arity)
+    packs = _pack_plan(setups, dt_f, r is not None, lockstep,
+                       warm=bool(loops.pack_loop.signatures))
     old_threads = numba.get_num_threads()
     theta_c, z0_c = np.ascontiguousarray(theta), np.ascontiguousarray(z0)
     theta_c.setflags(write=False)  # read-only, as a single run's theta (the same loop types)
