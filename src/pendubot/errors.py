@@ -176,6 +176,8 @@ def require_finite(name: str, value: float) -> float:
 #: Share of the available memory one allocation may take (the rest is for copies, the OS and
 #: other processes).
 MEMORY_FRACTION = 0.4
+#: An allocation this small [bytes] is not checked (a campaign checks each run's results).
+_SMALL = 1 << 20
 
 
 def available_memory() -> int:
@@ -206,6 +208,8 @@ def _size(nbytes: float) -> str:
 def require_memory(what: str, nbytes: float, advice: str) -> None:
     """Refuse, before allocating, ``what`` of ``nbytes`` beyond :data:`MEMORY_FRACTION` of the
     available memory; the message gives the size needed and ``advice``."""
+    if 0 <= nbytes <= _SMALL:  # (no system call for what any machine has)
+        return
     avail = available_memory()
     if not nbytes <= MEMORY_FRACTION * avail:
         raise PendubotError(f"{what} would need {_size(nbytes)} of memory, more than "

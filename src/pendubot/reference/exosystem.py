@@ -8,7 +8,7 @@ The paper's sinusoid with ``S`` as corrected in ``docs/corrections.md``, correct
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
@@ -42,6 +42,9 @@ class Exosystem:
     S: np.ndarray
     Q: np.ndarray
     w0: np.ndarray
+    #: ``expm(S dt)`` by ``dt``, computed once (SciPy's ``expm`` of a 3 x 3 matrix took 8-12 ms
+    #: a call in a process whose numba threads were busy, once per batch of a campaign).
+    _transitions: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         S = array("exosystem S", self.S, finite=False)
@@ -88,8 +91,12 @@ class Exosystem:
         return float(np.max(np.abs(self.y(t))))
 
     def transition(self, dt: float) -> np.ndarray:
-        """Exact one-step transition ``expm(S dt)``, shape (nw, nw)."""
-        return scipy.linalg.expm(self.S * float(dt))
+        """Exact one-step transition ``expm(S dt)``, shape (nw, nw) (a new array each call)."""
+        dt = float(dt)
+        phi = self._transitions.get(dt)
+        if phi is None:
+            phi = self._transitions[dt] = scipy.linalg.expm(self.S * dt)
+        return phi.copy()
 
     def w(self, t) -> np.ndarray:
         """Closed-form ``w(t) = expm(S t) w0``; shape (nw,) for scalar ``t``, (n, nw) for (n,)."""
