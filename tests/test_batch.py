@@ -189,13 +189,15 @@ def test_mixed_controllers_are_refused(plant, ts):
 # --- lockstep packs (pendubot.simulation.pack) ------------------------------------------------
 def _nan_gain(design):
     """A design of the same kind whose law sees a nan design model (``theta[:8]``, the layout of
-    every law): its torque is nan from the first step, so its run diverges at t = 0 through
-    the torque check."""
+    every law) and a nan last parameter (exact's law reads no design model: its last
+    parameter is a coefficient of its feed-forward series): its torque is nan from the first
+    step, so its run diverges at t = 0 through the torque check."""
 
     class NanGain(type(design)):
         def law_params(self):
             th = super().law_params().copy()
             th[:8] = np.nan
+            th[-1] = np.nan
             return th
 
     return NanGain(**{f.name: getattr(design, f.name) for f in dataclasses.fields(design)})

@@ -129,6 +129,20 @@ def test_compiled_law_equals_numpy_evaluation(exact_paper, sym):
         assert u == pytest.approx(ref, rel=1e-9, abs=1e-9)
 
 
+def test_the_laws_feedforward_series_is_the_inverse_dynamics_along_the_orbit(exact_paper):
+    # the law evaluates u*(psi) as a Fourier series fitted at design time; the inspection
+    # method evaluates eq. (1) along the orbit's series: equal on a fine grid of phases
+    t = np.linspace(0.0, exact_paper.orbit.period, 2001)
+    _, u_inverse = exact_paper.steady_state(t)
+    x_ss, _ = exact_paper.steady_state(t)
+    ref = exact_paper.reference
+    u_law = np.array([exact_paper.control(ti, xi, ref.w(ti)) for ti, xi in zip(t, x_ss)])
+    assert np.max(np.abs(u_law - u_inverse)) < 1e-10 * max(1.0, np.max(np.abs(u_inverse)))
+    c = exact_paper.feedforward_coeffs()
+    n = (c.size - 1) // 2
+    assert n <= exact_paper.law_params()[12]  # every harmonic kept is in the law
+
+
 def test_law_on_the_orbit_is_the_feedforward(exact_paper):
     t = 1.234
     x_ss, u_ss = exact_paper.steady_state(t)

@@ -10,10 +10,12 @@ Law parameter array ``theta`` (flat float64)::
     [11]    a [rad/s]    [12] N    [13] N: the harmonics of every series below, those of q1*
             and K zero-padded to the larger count rounded up to a multiple of 4 (the blocks
             of orbit_and_gain, one pass for the five series)
-    [14]    b1, the shoulder's viscous friction estimate [N m s/rad] (feed-forward b1 dq1*)
+    [14]    b1, the shoulder's viscous friction estimate [N m s/rad] (in u*'s series)
     [15 : 15+nw] Q    [15+nw : 15+2nw] Q S    [15+2nw : 15+3nw] Q S^2
-    then (2 N + 1 each: c0, a_1..a_N, b_1..b_N) the series of q1* [rad] and of the gains
-    K_0..K_3 [N m / state unit]
+    then (2 N + 1 each: c0, a_1..a_N, b_1..b_N) the series of q1* [rad], of the gains
+    K_0..K_3 [N m / state unit] and of the feed-forward u* [N m] (the first row of eq. (1)
+    along the orbit plus b1 dq1*, sampled and fitted at design time: its harmonics fall below
+    1e-12 of the largest by the 15th on the paper's orbit)
 """
 
 from __future__ import annotations
@@ -27,13 +29,12 @@ import numpy as np
 from .._jit import kernel
 from ..errors import PendubotError, array, require_positive
 from ..model import Pendubot, PendubotParams
-from ..model.kernels import inverse_dynamics
 from ..reference import Exosystem
 from ._inputs import checked_options, design_inputs, finite_law
 from .base import ControllerDesign
-from .orbit import (ZeroDynamicsOrbit, _pad, _pad4, block_series, block_value, find_periodic_orbit,
-                    harmonics_next, harmonics_start, oscillator_modes, output_derivatives,
-                    phase_sincos)
+from .orbit import (ZeroDynamicsOrbit, _fourier_fit, _pad, _pad4, block_series, block_value,
+                    find_periodic_orbit, harmonics_next, harmonics_start, oscillator_modes,
+                    output_derivatives, phase_sincos)
 from .periodic_lqr import floquet_multipliers, gain_at, periodic_lqr
 
 __all__ = [
@@ -48,20 +49,23 @@ __all__ = [
 DEFAULT_LQR_Q = (100.0, 1000.0, 1.0, 10.0)
 DEFAULT_LQR_R = 1.0
 _HDR = 15  # start of Q in theta
+#: Relative size below which a harmonic of the feed-forward's series is dropped (the orbit's
+#: own series is solved to a residual of about 5e-13).
+FEEDFORWARD_TOL = 1e-12
 
 
 # --- the law ----------------------------------------------------------------------------------
 @kernel
 def orbit_and_gain(theta, base, n, s1, c1, a):
-    """The orbit ``q1*`` and its time derivatives, and the periodic gain ``K(psi)``, in one
-    pass over the harmonics (the blocks of :func:`pendubot.control.orbit.orbit_series`,
-    shared by the five series).
+    """The orbit ``q1*`` and its time derivatives, the periodic gain ``K(psi)`` and the
+    feed-forward ``u*(psi)``, in one pass over the harmonics (the blocks of
+    :func:`pendubot.control.orbit.orbit_series`, shared by the six series).
 
     Parameters
     ----------
     theta : ndarray, shape (ntheta,)
         Law parameters: at ``theta[base:]`` the coefficients ``[c0, a_1..a_n, b_1..b_n]``
-        (2 n + 1 each) of ``q1*``, ``K_0``, .., ``K_3`` (module docstring).
+        (2 n + 1 each) of ``q1*``, ``K_0``, .., ``K_3``, ``u*`` (module docstring).
     base, n : int
         Where the series start; their number of harmonics, a multiple of 4.
     s1, c1 : float
@@ -76,12 +80,14 @@ def orbit_and_gain(theta, base, n, s1, c1, a):
         (``df/dt = a df/dpsi``, ``d2f/dt2 = a^2 d2f/dpsi2``).
     k0, k1, k2, k3 : float
         ``K(psi)`` [N m per state unit].
+    u : float
+        ``u*(psi)`` [N m], the sixth series.
     """
     c, s, c_prev, s_prev = harmonics_start(s1, c1)
     t4 = 2.0 * c[3]
     sk = 2 * n + 1
     f = d1 = d2 = 0.0
-    g0 = g1 = g2 = g3 = 0.0
+    g0 = g1 = g2 = g3 = g4 = 0.0
     for b in range(n // 4):
         k = 4 * b + 1
         i = base + k
@@ -93,10 +99,12 @@ def orbit_and_gain(theta, base, n, s1, c1, a):
         g1 += block_value(theta, i + 2 * sk, i + 2 * sk + n, c, s)
         g2 += block_value(theta, i + 3 * sk, i + 3 * sk + n, c, s)
         g3 += block_value(theta, i + 4 * sk, i + 4 * sk + n, c, s)
+        g4 += block_value(theta, i + 5 * sk, i + 5 * sk + n, c, s)
         c, c_prev = harmonics_next(t4, c, c_prev), c
         s, s_prev = harmonics_next(t4, s, s_prev), s
     return (theta[base] + f, a * d1, -(a * a) * d2, theta[base + sk] + g0,
-            theta[base + 2 * sk] + g1, theta[base + 3 * sk] + g2, theta[base + 4 * sk] + g3)
+            theta[base + 2 * sk] + g1, theta[base + 3 * sk] + g2, theta[base + 4 * sk] + g3,
+            theta[base + 5 * sk] + g4)
 
 
 @kernel
@@ -104,11 +112,13 @@ def exact_feedforward(theta, w):
     """The part of :func:`exact_law` that depends on the exosystem state ``w`` (nw,) alone:
     the steady state ``x*(psi)``, the feed-forward ``u*(psi)`` and ``K(psi)``.
 
-    ``q2* = Q w``, ``dq2* = Q S w``, ``ddq2* = Q S^2 w`` (the reference and its derivatives);
-    ``q1*`` and ``K`` from their Fourier series (:func:`orbit_and_gain`) at ``psi`` of
-    :func:`pendubot.control.orbit.phase_sincos`; ``u*`` the first row of eq. (1) along the
-    orbit (:func:`pendubot.model.kernels.inverse_dynamics` on the design model
-    ``theta[0:8]``) plus ``b1 dq1*``.
+    ``q2* = Q w``, ``dq2* = Q S w`` (the reference and its derivative); ``q1*``, ``K`` and
+    ``u*`` from their Fourier series (:func:`orbit_and_gain`) at ``psi`` of
+    :func:`pendubot.control.orbit.phase_sincos`.  ``u*`` is the first row of eq. (1) along
+    the orbit plus ``b1 dq1*`` (:meth:`ZeroDynamicsOrbit.feedforward`), fitted at design time
+    (:meth:`ExactRegulator.feedforward_coeffs`): within about 1e-12 N m of the inverse dynamics
+    on the paper's orbit (``tests/test_exact.py``), without their four trigonometric calls a
+    step (42 of the feed-forward's 106-148 ns, measured 2026-12-20).
 
     Returns
     -------
@@ -121,11 +131,10 @@ def exact_feedforward(theta, w):
     """
     nw = int(theta[8])
     s1, c1 = phase_sincos(w, int(theta[9]), int(theta[10]))
-    q2s, dq2s, ddq2s = output_derivatives(theta, _HDR, nw, w)
-    q1s, dq1s, ddq1s, k0, k1, k2, k3 = orbit_and_gain(theta, _HDR + 3 * nw, int(theta[12]), s1,
-                                                      c1, theta[11])
-    u_ff, _ = inverse_dynamics(theta, q1s, q2s, dq1s, dq2s, ddq1s, ddq2s)
-    return u_ff + theta[14] * dq1s, q1s, q2s, dq1s, dq2s, k0, k1, k2, k3
+    q2s, dq2s, _ = output_derivatives(theta, _HDR, nw, w)
+    q1s, dq1s, _, k0, k1, k2, k3, u_ff = orbit_and_gain(theta, _HDR + 3 * nw, int(theta[12]),
+                                                        s1, c1, theta[11])
+    return u_ff, q1s, q2s, dq1s, dq2s, k0, k1, k2, k3
 
 
 @kernel
@@ -140,7 +149,7 @@ def exact_law(theta, t, x, trig, w, z, h):
     """``u = u*(psi) - K(psi) (x - x*(psi))`` on the ``theta`` layout of this module.
 
     ``x*`` is the periodic orbit of the zero dynamics (Z) (second row of eq. (1)) and ``u*``
-    the first row of eq. (1) along it (:func:`pendubot.model.kernels.inverse_dynamics`); ``K``
+    the first row of eq. (1) along it (as a Fourier series, :func:`exact_feedforward`); ``K``
     the periodic LQR gain (:mod:`pendubot.control.periodic_lqr`): :func:`exact_feedforward`,
     then :func:`exact_command`.
 
@@ -284,11 +293,14 @@ class ExactRegulator(ControllerDesign):
     def __post_init__(self) -> None:
         i_s, i_c, a = oscillator_modes(self.reference)
         S, Q = self.reference.S, self.reference.Q
-        n = _pad4(max((self.K_coeffs.shape[1] - 1) // 2, self.orbit.harmonics))
+        u_coeffs = self.feedforward_coeffs()
+        n = _pad4(max((self.K_coeffs.shape[1] - 1) // 2, self.orbit.harmonics,
+                      (u_coeffs.size - 1) // 2))
         theta = np.concatenate([
             self.params.as_array(),
             [self.reference.nw, i_s, i_c, a, n, n, self.orbit.friction[0]],
-            Q, Q @ S, Q @ S @ S, *[_pad(c, n) for c in (self.orbit.coeffs, *self.K_coeffs)]])
+            Q, Q @ S, Q @ S @ S,
+            *[_pad(c, n) for c in (self.orbit.coeffs, *self.K_coeffs, u_coeffs)]])
         finite_law("exact regulator", theta)
         theta.setflags(write=False)
         object.__setattr__(self, "_theta", theta)
@@ -297,6 +309,15 @@ class ExactRegulator(ControllerDesign):
     def law_params(self) -> np.ndarray:
         """Flat ``theta`` of the compiled law (layout in the module docstring)."""
         return self._theta
+
+    def feedforward_coeffs(self) -> np.ndarray:
+        """Fourier coefficients ``[c0, a_1..a_N, b_1..b_N]`` of the law's feed-forward
+        ``u*(psi)`` [N m] (:meth:`ZeroDynamicsOrbit.feedforward`, with the shoulder friction
+        estimate), from 16 samples per harmonic of the orbit's series, ``N`` the last
+        harmonic above ``FEEDFORWARD_TOL`` of the largest sample."""
+        m = 16 * _pad4(max(self.orbit.harmonics, 4))
+        psi = 2.0 * math.pi * np.arange(m) / m
+        return _fourier_fit(self.orbit.feedforward(psi), rel_tol=FEEDFORWARD_TOL)
 
     # -- inspection -------------------------------------------------------------------------
     def steady_state(self, t) -> tuple[np.ndarray, np.ndarray]:
