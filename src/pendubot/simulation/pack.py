@@ -358,6 +358,16 @@ def _euler_lanes(W, PT, IT, k, half, yref, dt, max_speed, fric):
 
 
 @kernel
+def _put4(W, row, l, v):
+    """The four values ``v`` into rows ``row .. row + 3`` of lane ``l``."""
+    L = LANES
+    W[row * L + l] = v[0]
+    W[(row + 1) * L + l] = v[1]
+    W[(row + 2) * L + l] = v[2]
+    W[(row + 3) * L + l] = v[3]
+
+
+@kernel
 def _measured_trig(W):
     """The sines and cosines of the lanes' measured angles (rows ``_M``, ``_M + 1``) into rows
     ``_MT ..``: :func:`pendubot.model.kernels.angle_trig`, as the single run computes them;
@@ -372,18 +382,10 @@ def _measured_trig(W):
         inside += 1 if (a <= SINCOS_EXACT_BELOW and b <= SINCOS_EXACT_BELOW) else 0
     if inside == L:
         for l in range(L):
-            s1, c1, s2, c2 = angle_trig_bounded(W[_M * L + l], W[(_M + 1) * L + l])
-            W[_MT * L + l] = s1
-            W[(_MT + 1) * L + l] = c1
-            W[(_MT + 2) * L + l] = s2
-            W[(_MT + 3) * L + l] = c2
+            _put4(W, _MT, l, angle_trig_bounded(W[_M * L + l], W[(_M + 1) * L + l]))
     else:
         for l in range(L):
-            s1, c1, s2, c2 = angle_trig(W[_M * L + l], W[(_M + 1) * L + l])
-            W[_MT * L + l] = s1
-            W[(_MT + 1) * L + l] = c1
-            W[(_MT + 2) * L + l] = s2
-            W[(_MT + 3) * L + l] = c2
+            _put4(W, _MT, l, angle_trig(W[_M * L + l], W[(_M + 1) * L + l]))
 
 
 @kernel
@@ -558,11 +560,7 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
         t = k * dt
         # 1. sines and cosines (vectorized)
         for l in range(L):
-            s1, c1, s2, c2 = angle_trig_bounded(W[_Q1 * L + l], W[_Q2 * L + l])
-            W[_S1 * L + l] = s1
-            W[_C1 * L + l] = c1
-            W[_S2 * L + l] = s2
-            W[_C2 * L + l] = c2
+            _put4(W, _S1, l, angle_trig_bounded(W[_Q1 * L + l], W[_Q2 * L + l]))
         # 2. at a controller sample, the sensors (lane by lane) and the law (across the
         # lanes, vectorized, or lane by lane)
         if to_sample == 0:
