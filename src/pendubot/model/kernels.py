@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from .._jit import kernel
+from .._jit import called_kernel, kernel
 from .hyperbolic import tanh
 from .trig import sincos, sincos_reduced
 
@@ -166,12 +166,15 @@ def accelerations(p, q1, q2, dq1, dq2, tau1, tau2):
 TANH_ONE_FROM = 22.0
 
 
-@kernel
+@called_kernel
 def smooth_sign(x):
     """``tanh x``, the smooth sign of the Coulomb friction (:func:`friction_torques`):
     ``+-1`` for ``|x| >=`` :data:`TANH_ONE_FROM` (a joint that moves), else fdlibm's
     :func:`pendubot.model.hyperbolic.tanh`, which a lockstep pack computes across its lanes
-    (``pendubot.simulation.pack``) and which is as accurate as the C library's."""
+    (``pendubot.simulation.pack``) and which is as accurate as the C library's.  A call, not
+    inlined (:data:`pendubot._jit.called_kernel`): inlined into every law's loops, the
+    branch-free ``tanh`` tripled the TS loop's compile (15.9 -> 44 s, 2026-12-20); the
+    friction is off the ideal loop's path."""
     if abs(x) >= TANH_ONE_FROM:
         return math.copysign(1.0, x)
     return tanh(x)

@@ -430,7 +430,7 @@ def _actuate_lanes(W, ring, i_ring, nd, resp, lag, kal):
 _NEVER_NEAR = 1e300
 
 
-@kernel
+@called_kernel
 def _friction_signs(W, IT):
     """The step's smooth signs ``tanh(dq_i / eps)`` of the lanes' Coulomb friction into rows
     ``_SG``, ``_SG + 1``: :func:`pendubot.model.kernels.smooth_sign`, as
@@ -440,7 +440,8 @@ def _friction_signs(W, IT):
     ``_FX``; then, only if some joint is nearly at rest, fdlibm's ``tanh`` for those joints
     (:func:`pendubot.model.hyperbolic.tanh`, computed across the lanes, the others kept).
     Both loops vectorize; the C library's ``tanh``, called lane by lane, took some 13 % of an
-    imperfect pack's time (measured: ``docs/design/simulation.md``).  Without
+    imperfect pack's time (measured: ``docs/design/simulation.md``).  A call, compiled once
+    for every law's packs (the branch-free ``tanh`` inlined is a large piece of IR).  Without
     Coulomb friction at a joint its sign is 0: the bits of any sign there (``F_c sg`` is
     ``+-0`` either way, and ``x - (+0) = x - (-0)`` for the ``x`` it meets)."""
     L = LANES
