@@ -90,7 +90,9 @@ def body_kernel(fn):
 
 #: The decorator of a large kernel that its callers call rather than inline (in numba's IR,
 #: whatever :data:`INLINE` says): the RK4 step, the sensors and the actuator with their
-#: imperfections (``simulation.kernel.sense``, ``actuate``; off the ideal loop's path) and the
+#: imperfections (``simulation.kernel.sense``, ``actuate``; off the ideal loop's path), the
+#: Coulomb friction's branch-free ``tanh`` (``model.kernels.smooth_sign``, the packs'
+#: ``_friction_signs``: inlined, it tripled TS's single-loop compile) and the
 #: swing-up supervisor's laws and mode switch.  Inlining copies the
 #: callee's IR into every caller, block by block (numba issue #8989), and these are the
 #: largest callees: measured, the RK4 step took 5 of a law's 27 s of compile, inlining the
