@@ -93,3 +93,13 @@ def test_exosystem_arrays_are_read_only():
     ex = pb.Exosystem.sine()
     with pytest.raises(ValueError):
         ex.S[0, 0] = 1.0
+
+
+def test_the_transitions_are_kept_for_the_steps_only():
+    # transition(dt) is computed once per step; w(t) at arbitrary times keeps nothing
+    ref = pb.Exosystem.sine(amplitude=1.0, omega=2.0)
+    a = ref.transition(1e-3)
+    a[0, 0] = 99.0  # a copy: the kept one is untouched
+    assert ref.transition(1e-3)[0, 0] != 99.0
+    ref.w(np.linspace(0.0, 5.0, 50))
+    assert list(ref._transitions) == [1e-3]

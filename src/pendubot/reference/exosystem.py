@@ -42,8 +42,9 @@ class Exosystem:
     S: np.ndarray
     Q: np.ndarray
     w0: np.ndarray
-    #: ``expm(S dt)`` by ``dt``, computed once (SciPy's ``expm`` of a 3 x 3 matrix took 8-12 ms
-    #: a call in a process whose numba threads were busy, once per batch of a campaign).
+    #: ``expm(S dt)`` by step ``dt`` (:meth:`transition`), computed once (SciPy's ``expm`` of a
+    #: 3 x 3 matrix took 8-12 ms a call in a process whose numba threads were busy, once per
+    #: batch of a campaign); :meth:`w`, at arbitrary times, does not fill it.
     _transitions: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -101,7 +102,9 @@ class Exosystem:
     def w(self, t) -> np.ndarray:
         """Closed-form ``w(t) = expm(S t) w0``; shape (nw,) for scalar ``t``, (n, nw) for (n,)."""
         t_arr = np.asarray(t, dtype=np.float64)
-        out = np.array([self.transition(ti) @ self.w0 for ti in np.atleast_1d(t_arr)])
+        # (expm directly: the times are arbitrary, only the steps' transitions are kept)
+        out = np.array([scipy.linalg.expm(self.S * float(ti)) @ self.w0
+                        for ti in np.atleast_1d(t_arr)])
         return out[0] if t_arr.ndim == 0 else out
 
     def y(self, t) -> np.ndarray:
