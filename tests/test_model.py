@@ -262,8 +262,8 @@ def test_smooth_sign_is_tanh_with_its_saturation():
     # (tests/test_trig.py: as accurate as the C library's)
     import numba
 
-    from pendubot.model.hyperbolic import tanh
-    from pendubot.model.kernels import TANH_ONE_FROM, smooth_sign
+    from pendubot.model.hyperbolic import TANH_ONE_FROM, tanh
+    from pendubot.model.kernels import smooth_sign
 
     @numba.njit
     def both(xs, a, b):

@@ -13,7 +13,7 @@ import math
 
 from .._jit import bits_float, float_bits, kernel
 
-__all__ = ["tanh", "expm1_bounded"]
+__all__ = ["tanh", "expm1_bounded", "TANH_ONE_FROM"]
 
 # s_expm1.c
 _LN2_HI = 6.93147180369123816490e-01
@@ -25,8 +25,10 @@ _Q3 = -7.93650757867487942473e-05
 _Q4 = 4.00821782732936239552e-06
 _Q5 = -2.01099218183624371326e-07
 _ONE_BITS = 0x3ff0000000000000  # the bits of 1.0
-# s_tanh.c: beyond 22, tanh rounds to +-1; below 2^-55 to x
-_TANH_ONE = 22.0
+#: ``|x|`` from which ``tanh x`` is ``+-1`` exactly in double precision (s_tanh.c): ``1 - tanh
+#: 22 = 2 / (e^44 + 1) < 2^-63``, far below half an ulp of 1 (``2^-54``).
+TANH_ONE_FROM = 22.0
+# s_tanh.c: below 2^-55 tanh rounds to x
 _TANH_TINY = 2.0 ** -55
 
 
@@ -73,11 +75,11 @@ def tanh(x):
     below ``2^-55``, with the sign of ``x``; NaN for NaN.  Branch-free (:func:`expm1_bounded`
     on ``|x|`` clipped to 22), so a loop over independent values vectorizes."""
     ax = abs(x)
-    a = ax if ax < _TANH_ONE else 0.0  # (a NaN or beyond 22: any finite stand-in)
+    a = ax if ax < TANH_ONE_FROM else 0.0  # (a NaN or beyond 22: any finite stand-in)
     big = a >= 1.0
     t = expm1_bounded(2.0 * a if big else -2.0 * a)
     z = (1.0 - 2.0 / (t + 2.0)) if big else -t / (t + 2.0)
-    z = z if ax < _TANH_ONE else 1.0
+    z = z if ax < TANH_ONE_FROM else 1.0
     z = math.copysign(z, x)
     z = x * (1.0 + x) if ax < _TANH_TINY else z
     return z if ax == ax else x + x

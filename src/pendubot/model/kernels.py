@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 from .._jit import called_kernel, kernel
-from .hyperbolic import tanh
+from .hyperbolic import TANH_ONE_FROM, tanh
 from .trig import sincos, sincos_reduced
 
 __all__ = [
@@ -161,17 +161,13 @@ def accelerations(p, q1, q2, dq1, dq2, tau1, tau2):
     return accelerations_trig(p, s1, c1, s2, c2, dq1, dq2, tau1, tau2)
 
 
-#: ``|x|`` from which ``tanh x`` is ``+-1`` exactly in double precision: ``1 - tanh 22 =
-#: 2 / (e^44 + 1) < 2^-63``, far below half an ulp of 1 (``2^-54``).
-TANH_ONE_FROM = 22.0
-
-
 @called_kernel
 def smooth_sign(x):
-    """``tanh x``, the smooth sign of the Coulomb friction (:func:`friction_torques`):
-    ``+-1`` for ``|x| >=`` :data:`TANH_ONE_FROM` (a joint that moves), else fdlibm's
-    :func:`pendubot.model.hyperbolic.tanh`, which a lockstep pack computes across its lanes
-    (``pendubot.simulation.pack``) and which is as accurate as the C library's.  A call, not
+    """``tanh x``, the smooth sign of the Coulomb friction (:func:`friction_torques`): ``+-1``
+    for ``|x| >=`` :data:`~pendubot.model.hyperbolic.TANH_ONE_FROM` (a joint that moves),
+    without the work; else fdlibm's :func:`pendubot.model.hyperbolic.tanh`, which a lockstep
+    pack computes across its lanes (``pendubot.simulation.pack``) and which is as accurate as
+    the C library's.  A call, not
     inlined (:data:`pendubot._jit.called_kernel`): inlined into every law's loops, the
     branch-free ``tanh`` tripled the TS loop's compile (15.9 -> 44 s, 2026-12-20); the
     friction is off the ideal loop's path."""
