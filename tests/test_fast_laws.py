@@ -19,7 +19,7 @@ import pytest
 
 import pendubot as pb
 from batch_checks import same_metrics
-from pendubot.control.exact import (ExactRegulator, exact_law, exact_law_lanes,
+from pendubot.control.exact import (_HDR, ExactRegulator, exact_law, exact_law_lanes,
                                     orbit_and_gain)
 from pendubot.control.orbit import orbit_series, phase_sincos
 from pendubot.control.periodic_lqr import gain_at
@@ -206,7 +206,7 @@ def test_exact_series_in_one_pass_equal_the_direct_sums(plant, exact):
         rng = np.random.default_rng(11)
         for psi in np.concatenate([rng.uniform(-math.pi, math.pi, 300),
                                    np.arange(-8, 9) * math.pi / 4]):
-            got = orbit_and_gain(th, 15 + 3 * nw, n, math.sin(psi), math.cos(psi), o.omega)
+            got = orbit_and_gain(th, _HDR + 3 * nw, n, math.sin(psi), math.cos(psi), o.omega)
             want, scale = series_numpy(o.coeffs, psi, o.omega)
             for g, v, sc in zip(got[:3], want, scale):
                 assert abs(g - v) <= TOL * sc
@@ -214,6 +214,8 @@ def test_exact_series_in_one_pass_equal_the_direct_sums(plant, exact):
             for j in range(4):
                 v, sc = series_numpy(d.K_coeffs[j], psi)
                 assert abs(got[3 + j] - K[j]) <= TOL * sc[0]
+            v, sc = series_numpy(d.feedforward_coeffs(), psi)  # the sixth series, u*
+            assert abs(got[7] - v[0]) <= TOL * sc[0]
 
 
 def test_input_direction_from_the_loop_trig(smr):

@@ -8,13 +8,13 @@ Law parameter array ``theta`` (flat float64)::
 
     [0:8]   design-model parameters            [8]  nw     [9] s   [10] c   (mode indices)
     [11]    a [rad/s]    [12] N    [13] N: the harmonics of every series below, those of q1*
-            and K zero-padded to the larger count rounded up to a multiple of 4 (the blocks
-            of orbit_and_gain, one pass for the five series)
-    [14]    b1, the shoulder's viscous friction estimate [N m s/rad] (in u*'s series)
-    [15 : 15+nw] Q    [15+nw : 15+2nw] Q S    [15+2nw : 15+3nw] Q S^2
+            K and u* zero-padded to the largest count rounded up to a multiple of 4 (the
+            blocks of orbit_and_gain, one pass for the six series)
+    [14 : 14+nw] Q    [14+nw : 14+2nw] Q S    [14+2nw : 14+3nw] Q S^2
     then (2 N + 1 each: c0, a_1..a_N, b_1..b_N) the series of q1* [rad], of the gains
     K_0..K_3 [N m / state unit] and of the feed-forward u* [N m] (the first row of eq. (1)
-    along the orbit plus b1 dq1*, sampled and fitted at design time: its harmonics fall below
+    along the orbit plus b1 dq1*, b1 the shoulder's viscous friction estimate [N m s/rad],
+    sampled and fitted at design time: its harmonics fall below
     1e-12 of the largest by the 15th on the paper's orbit)
 """
 
@@ -48,7 +48,7 @@ __all__ = [
 #: Default periodic-LQR weights (state ``[q1, q2, dq1, dq2]`` error, torque).
 DEFAULT_LQR_Q = (100.0, 1000.0, 1.0, 10.0)
 DEFAULT_LQR_R = 1.0
-_HDR = 15  # start of Q in theta
+_HDR = 14  # start of Q in theta
 #: Relative size below which a harmonic of the feed-forward's series is dropped (the orbit's
 #: own series is solved to a residual of about 5e-13).
 FEEDFORWARD_TOL = 1e-12
@@ -298,7 +298,7 @@ class ExactRegulator(ControllerDesign):
                       (u_coeffs.size - 1) // 2))
         theta = np.concatenate([
             self.params.as_array(),
-            [self.reference.nw, i_s, i_c, a, n, n, self.orbit.friction[0]],
+            [self.reference.nw, i_s, i_c, a, n, n],
             Q, Q @ S, Q @ S @ S,
             *[_pad(c, n) for c in (self.orbit.coeffs, *self.K_coeffs, u_coeffs)]])
         finite_law("exact regulator", theta)
