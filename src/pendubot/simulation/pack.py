@@ -25,7 +25,7 @@ goes in pieces, so that Ctrl-C is seen in between):
 4. the accumulators, the Euler step of eq. (2) with the joint friction, and the divergence
    check (vectorized; with friction or without, chosen once per step: the smooth Coulomb
    term's ``tanh`` evaluated for runs without friction would double the step's cost; with
-   friction, its smooth signs first, lane by lane, :func:`_friction_signs`).
+   friction, its smooth signs first, across the lanes, :func:`_friction_signs`).
 
 Every lane runs exactly the operations of :func:`pendubot.simulation.kernel.loop_body`
 for its run, in the same order (the same kernels: ``accumulate_step``, ``euler_step``,
@@ -58,15 +58,14 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import body_kernel, borrowed, called_kernel, kernel, loop_kernel
-from ..model.hyperbolic import tanh
-from ..model.kernels import (TANH_ONE_FROM, angle_trig, angle_trig_bounded,
-                             friction_torques_of)
+from ..model.hyperbolic import TANH_ONE_FROM, tanh
+from ..model.kernels import angle_trig, angle_trig_bounded, friction_torques_of
 from ..model.trig import SINCOS_EXACT_BELOW
 from . import imperfections as _imp
 from .imperfections import box_muller, xoshiro_next
 from .kernel import (ACC_STEP_ZERO, C_ACTUATING, C_ALAG, C_CLAG, C_FRIC, C_H, C_KAL, C_KRESP,
-                     C_LAG_ON, C_M, C_ND, C_NOISY, C_RESP_ON, C_SENSING, C_STAU, METHOD_EULER, N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
-                     _state_ok, accumulate_state, accumulate_step, actuate, constants_of_row,
+                     C_LAG_ON, C_M, C_ND, C_NOISY, C_RESP_ON, C_SENSING, C_STAU, METHOD_EULER,
+                     N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem, _state_ok, accumulate_state, accumulate_step, actuate, constants_of_row,
                      euler_step, imperfection_constants, pulse_torque, saturate, sense,
                      store_accumulators)
 
@@ -579,11 +578,7 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
                                          W[_V2 * L + l], f, W[_USUM * L + l],
                                          (W[_NM * L + l], W[(_NM + 1) * L + l],
                                           W[(_NM + 2) * L + l], W[(_NM + 3) * L + l]))
-                    q1m, q2m, v1m, v2m = xs
-                    W[_M * L + l] = q1m
-                    W[(_M + 1) * L + l] = q2m
-                    W[(_M + 2) * L + l] = v1m
-                    W[(_M + 3) * L + l] = v2m
+                    _put4(W, _M, l, xs)
                     f1, f2, f3, f4, f5, f6, f7, f8 = fs
                     W[_F * L + l] = f1
                     W[(_F + 1) * L + l] = f2
