@@ -11,17 +11,20 @@ from __future__ import annotations
 from ..analysis.compare import compare_controllers
 from ..analysis.robustness import CATEGORIES
 from ..analysis.scenario import Scenario, SuccessCriteria
-from ..control.registry import CONTROLLERS
+from ..control.registry import CONTROLLERS, make_controller
+from ..model import Pendubot
 from ..plots.robustness import scores_figure
 from ..progress import Progress, as_progress
+from ..simulation import simulate
+from ..simulation.ahead import CompileAhead
 from .analysis import analysis_section
 from .animations import animation_section
 from .campaigns import robustness_markdown, run_robustness_all
 from .compare import comparison_section
-from .hanging import hanging_to_tracking
+from .hanging import compile_loops, hanging_to_tracking
 from .sections import ReportSection
 
-__all__ = ["beyond_sections", "robustness_section"]
+__all__ = ["beyond_sections", "compile_ahead", "robustness_section"]
 
 
 def robustness_section(results, scenario: Scenario, criteria: SuccessCriteria) -> ReportSection:
@@ -77,15 +80,36 @@ def _pick(cmp, results) -> ReportSection:
     return ReportSection("Which controller to pick", body)
 
 
+def compile_ahead(dt: float = 5e-5) -> CompileAhead | None:
+    """With a cold compile cache, a :class:`~pendubot.simulation.ahead.CompileAhead` of what
+    these sections run that section IV does not: the sliding-mode regulator (label
+    ``"smr"``, which the comparison runs first) and the experiment from hanging
+    (``"hanging"``, run last); None if the cache holds the supervisor's loop already."""
+    from ..control.supervisor import supervisor_law
+    from ..simulation.loops import in_cache
+
+    if in_cache(supervisor_law):
+        return None
+
+    def smr() -> None:
+        simulate(Pendubot(), make_controller("smr"), duration=2 * dt, dt=dt)
+
+    return CompileAhead([("smr", smr), ("hanging", compile_loops)])
+
+
 def beyond_sections(*, duration: float = 20.0, dt: float = 5e-5, seed: int = 0,
-                    progress: Progress | bool | None = None) -> list[ReportSection]:
+                    progress: Progress | bool | None = None,
+                    ahead: CompileAhead | None = None) -> list[ReportSection]:
     """All six sections: the first five on the scenario ``duration`` / ``dt`` of the paper's
     reference, the experiment from hanging on its own settings
     (:data:`pendubot.report.hanging.EXPERIMENT`); ``progress`` reports each
-    (:func:`pendubot.progress.as_progress`; silent by default)."""
+    (:func:`pendubot.progress.as_progress`; silent by default); ``ahead``, from
+    :func:`compile_ahead`, is waited for before the sections that need its loops."""
     progress = as_progress(progress)
     scenario = Scenario(duration=duration, dt=dt)
     criteria = SuccessCriteria()
+    if ahead is not None:
+        ahead.wait("smr")
     cmp = compare_controllers(base=scenario, progress=progress)
     results = run_robustness_all(cmp.controllers, scenario, criteria, seed, progress,
                                  categories=CATEGORIES)
@@ -94,4 +118,6 @@ def beyond_sections(*, duration: float = 20.0, dt: float = 5e-5, seed: int = 0,
     progress.note("reproduce: internal dynamics of the paper's sliding mode")
     sections = [analysis_section(duration=duration, dt=dt), comparison_section(cmp), moving,
                 robustness_section(results, scenario, criteria), _pick(cmp, results)]
+    if ahead is not None:
+        ahead.wait()
     return sections + [hanging_to_tracking(progress)]

@@ -531,14 +531,24 @@ def reproduce(out_dir: str | os.PathLike, *, duration: float = 20.0, dt: float =
     progress = as_progress(progress)
     progress.note(f"reproduce: section IV of the paper, 4 runs of {duration:g} s at dt = {dt:g} s"
                   + (", then what the paper leaves unshown" if beyond else ""))
-    runs, ts, smc = run_section_iv(duration=duration, dt=dt, method=method,
-                                   record_every=record_every, max_speed=max_speed,
-                                   disturbance=disturbance, progress=progress)
+    ahead = None
     if beyond:
-        from .beyond import beyond_sections
+        from .beyond import beyond_sections, compile_ahead
 
-        extra_sections = tuple(extra_sections) + tuple(beyond_sections(duration=duration, dt=dt,
-                                                                       progress=progress))
+        ahead = compile_ahead(dt)  # with a cold cache: on the second core, from now
+        if ahead is not None:
+            progress.note("reproduce: a cold compile cache; a second process compiles the "
+                          "loops of the later sections meanwhile")
+    try:
+        runs, ts, smc = run_section_iv(duration=duration, dt=dt, method=method,
+                                       record_every=record_every, max_speed=max_speed,
+                                       disturbance=disturbance, progress=progress)
+        if beyond:
+            extra_sections = tuple(extra_sections) + tuple(beyond_sections(
+                duration=duration, dt=dt, progress=progress, ahead=ahead))
+    finally:
+        if ahead is not None:
+            ahead.close()
     text, sections = render_report(runs, ts, smc, extra_sections)
     figures = list(build_figures(runs, ts).items())
     figures += [item for sec in sections for item in sec.figures]

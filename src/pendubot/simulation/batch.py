@@ -2,10 +2,9 @@ r"""Batches: many independent closed-loop runs in one compiled, parallel loop.
 
 :func:`simulate_batch` validates every run as :func:`pendubot.simulate` does (the same
 :func:`~pendubot.simulation.simulate.prepare_run`) and runs them with the law's loops
-(:mod:`pendubot.simulation.loops`): ``advance_batch``, a ``numba.prange`` loop over runs
-(threads without the GIL) whose body is the loop of a single run, or, for Euler runs without
-trajectories, ``run_packs``, the same over lockstep packs of ``LANES`` runs
-(:mod:`pendubot.simulation.pack`).
+(:mod:`pendubot.simulation.loops`): the loop of a single run, ``advance``, on Python threads
+(it releases the GIL), or, for Euler runs without trajectories, ``run_packs``, a
+``numba.prange`` loop over lockstep packs of ``LANES`` runs (:mod:`pendubot.simulation.pack`).
 Either way a run of a batch equals the single run of the same scenario bit for bit, whatever
 the batch size, order, packing or number of threads.  Python controllers run one run after
 another.
@@ -17,7 +16,9 @@ Memory: the per-run metrics live in an accumulator array of shape ``(N, N_ACC)``
 from __future__ import annotations
 
 import dataclasses
+import threading
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,7 +32,7 @@ from . import kernel as _k
 from .disturbance import Disturbance
 from .imperfections import Imperfections
 from . import imperfections as _imp
-from .chunks import Chunks
+from .chunks import FIRST_CHUNK, Chunks
 from .loops import loops_for
 from .pack import (LANES, N_ROWS, PackInputs, PackState, finish_pack, init_pack, pack_eligible,
                    pack_signature)
@@ -270,9 +271,24 @@ def _run_in_packs(loops, packs, setups, batch, Acc, Out) -> None:
         finish_pack(Runs[j], counts[j], state.W[j], Acc, Out)
 
 
+def run_views(inputs: _k.LoopInputs, state: _k.LoopState, i: int, shared: bool
+              ) -> tuple[_k.LoopInputs, _k.LoopState]:
+    """Run ``i``'s loop inputs and state: views of its rows of a batch's stacked arrays (its
+    law parameters in row 0 when the batch shares one design), of the types of a single
+    run's, so that the batch calls the single run's compiled loop."""
+    return (inputs._replace(p=inputs.p[i], theta=inputs.theta[0 if shared else i],
+                            pulses=inputs.pulses[i], imp=inputs.imp[i]),
+            _k.LoopState(*(a[i] for a in state)))
+
+
 def _run_one_by_one(loops, setups, first, batch, method, r, Rec, Acc, Out) -> None:
-    """Run the runs of a batch one by one with the law's ``advance_batch`` (in parallel over
-    the runs); the results go to ``Rec``, ``Acc`` and ``Out``."""
+    """Run the runs of a batch one by one with the law's ``advance``, on ``numba``'s number of
+    threads (Python threads: ``advance`` releases the GIL); the results go to ``Rec``, ``Acc``
+    and ``Out``.
+
+    Each run goes in pieces of about :data:`~pendubot.simulation.chunks.PERIOD` seconds, so
+    that an interrupt stops the batch within a piece: the runs not started are cancelled.
+    """
     P, X0, Pulses, Imp, theta_c, z0_c, Phi, w0, Q, n, dt, max_speed = batch
     S, I, XM, W, Z, RING, RNG = _batch_state(setups, first, theta_c, z0_c, w0)
     Acc[:] = np.stack([_k.initial_accumulators(x) for x in X0])
@@ -280,18 +296,30 @@ def _run_one_by_one(loops, setups, first, batch, method, r, Rec, Acc, Out) -> No
     inputs = _k.LoopInputs(P, theta_c, Phi, Q, dt, method, Pulses, max_speed, Imp, r_loop,
                            n // 2)
     state = _k.LoopState(Rec, S, I, XM, W, np.empty_like(W), Z, RING, RNG, Acc)
-    # Compile the per-run function by a call from Python that does nothing first (see
-    # _run_in_packs): run 0's records (its rows of the batch's, the state on copies), no steps
-    loops.advance(inputs._replace(p=P[0], theta=theta_c[0], pulses=Pulses[0], imp=Imp[0]),
-                  _k.LoopState(*(a[0].copy() for a in state)), 0, False, False)
-    # the steps in pieces of about Chunks.period seconds, resumed where they stopped (the
-    # same bits), so that Ctrl-C is seen in between
-    chunks = Chunks(max(100, 2_000_000 // len(setups)), least=100)
-    for _, k_end in chunks.pieces(n):
-        with numba.parallel_chunksize(1):
-            loops.advance_batch(inputs, state, k_end, r is not None and k_end == n, False)
-        if not np.any(I[:, _k.I_STATUS] == _k.STATUS_OK):
-            break
+    shared = theta_c.shape[0] == 1
+    views = [run_views(inputs, state, i, shared) for i in range(len(setups))]
+    # Compile (or load) the loop by a call from Python that does nothing first (run 0's
+    # arrays copied, no steps), not in several threads at once
+    loops.advance(views[0][0], _k.LoopState(*(a.copy() for a in views[0][1])), 0, False, False)
+    stop = threading.Event()
+
+    def run(i: int) -> None:
+        inp, st = views[i]
+        chunks = Chunks(FIRST_CHUNK)
+        for _, k_end in chunks.pieces(n):
+            if stop.is_set() or st.I[_k.I_STATUS] != _k.STATUS_OK:
+                return
+            loops.advance(inp, st, k_end, r is not None and k_end == n, False)
+
+    with ThreadPoolExecutor(max_workers=max(1, numba.get_num_threads())) as pool:
+        futures = [pool.submit(run, i) for i in range(len(setups))]
+        try:
+            for f in futures:
+                f.result()
+        except BaseException:
+            stop.set()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
     Out[:] = np.stack([I[:, _k.I_NREC], I[:, _k.I_STATUS], I[:, _k.I_KDIV]], axis=1)
 
 

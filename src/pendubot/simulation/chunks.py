@@ -11,10 +11,13 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator
 
-__all__ = ["PERIOD", "Chunks"]
+__all__ = ["PERIOD", "FIRST_CHUNK", "Chunks"]
 
 #: Target seconds of one call (a signal is to stop any command within 1 s).
 PERIOD = 0.1
+#: Steps of a run's first call of the compiled loop; later calls are sized from the measured
+#: speed, so that Ctrl-C (SIGINT) stops a run promptly.
+FIRST_CHUNK = 1 << 16
 
 
 class Chunks:

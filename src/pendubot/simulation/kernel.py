@@ -90,8 +90,8 @@ ACC_STEP_ZERO = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 class LoopInputs(NamedTuple):
     """What a run's loop reads and never writes, one record for every call of the loop
-    (:func:`loop_body`; in a batch, each array with a leading axis of runs, see
-    :func:`run_inputs`)."""
+    (:func:`loop_body`; a batch gives each run views of its rows, see
+    :func:`pendubot.simulation.batch.run_views`)."""
 
     #: (8,) plant parameters (may differ from the design's inside ``theta``).
     p: np.ndarray
@@ -141,22 +141,6 @@ class LoopState(NamedTuple):
     rng: np.ndarray
     #: (N_ACC,) accumulators.
     acc: np.ndarray
-
-
-@kernel
-def run_inputs(batch, i, it):
-    """Run ``i``'s :class:`LoopInputs` from a batch's (arrays with a leading axis of runs;
-    its law parameters in row ``it``: 0 when the batch shares one design)."""
-    return LoopInputs(batch.p[i], batch.theta[it], batch.Phi, batch.Q, batch.dt, batch.method,
-                      batch.pulses[i], batch.max_speed, batch.imp[i], batch.record_every,
-                      batch.half)
-
-
-@kernel
-def run_state(batch, i):
-    """Run ``i``'s :class:`LoopState` from a batch's (arrays with a leading axis of runs)."""
-    return LoopState(batch.rec[i], batch.S[i], batch.I[i], batch.xm[i], batch.w[i],
-                     batch.wn[i], batch.z[i], batch.ring[i], batch.rng[i], batch.acc[i])
 
 
 @kernel
@@ -243,9 +227,12 @@ def _friction(imp, fric, v1, v2):
     return 0.0, 0.0
 
 
-@kernel
+@called_kernel
 def _accelerations(p, q1, q2, v1, v2, tau, imp, fric):
-    """Eq. (2) with the shoulder torque ``tau`` and, if ``fric``, the joint friction of ``imp``."""
+    """Eq. (2) with the shoulder torque ``tau`` and, if ``fric``, the joint friction of ``imp``.
+
+    A call, not inlined: the RK4 step evaluates it three times, and three inlined copies of
+    eq. (2) with its sines and cosines took most of that step's compile (8 s, cold)."""
     f1, f2 = _friction(imp, fric, v1, v2)
     return accelerations(p, q1, q2, v1, v2, tau + f1, f2)
 
@@ -526,16 +513,38 @@ def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, n_tau):
 
 
 @called_kernel
+def _normal(rng, stream):
+    """:func:`~pendubot.simulation.imperfections.standard_normal` of ``rng``'s ``stream``, as a
+    call: one compiled copy of the Box-Muller transform for the deviates below (four inlined
+    copies took 4 s of compile, cold)."""
+    return standard_normal(rng, stream)
+
+
+@called_kernel
+def _trig(q1, q2):
+    """:func:`~pendubot.model.kernels.angle_trig` as a call: numba compiles it once and LLVM
+    inlines it into the loops (inlined in numba's IR, its copies were a fifth of each law's
+    loop to type, with the same machine code)."""
+    return angle_trig(q1, q2)
+
+
+@called_kernel
+def _trig_bounded(q1, q2):
+    """:func:`~pendubot.model.kernels.angle_trig_bounded` as a call (see :func:`_trig`)."""
+    return angle_trig_bounded(q1, q2)
+
+
+@called_kernel
 def measurement_deviates(c, rng):
     """The sample's four deviates of the measurement stream of ``rng`` for :func:`sense`
     (the noise of ``q1``, ``q2``, ``dq1``, ``dq2``, drawn in that order): drawn (the stream
     advanced) only if the run has measurement noise, else zeros.  A call, not inlined, as
     :func:`sense`."""
     if c[C_NOISY] != 0.0:
-        n1 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
-        n2 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
-        n3 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
-        n4 = standard_normal(rng, _imp.STREAM_MEASUREMENT)
+        n1 = _normal(rng, _imp.STREAM_MEASUREMENT)
+        n2 = _normal(rng, _imp.STREAM_MEASUREMENT)
+        n3 = _normal(rng, _imp.STREAM_MEASUREMENT)
+        n4 = _normal(rng, _imp.STREAM_MEASUREMENT)
         return n1, n2, n3, n4
     return 0.0, 0.0, 0.0, 0.0
 
@@ -546,7 +555,7 @@ def torque_deviate(c, rng):
     (held over the sample's steps, as the command is): drawn (the stream advanced) only if
     the run has torque noise, else 0.  A call, not inlined, as :func:`actuate`."""
     if c[C_STAU] > 0.0:
-        return standard_normal(rng, _imp.STREAM_TORQUE)
+        return _normal(rng, _imp.STREAM_TORQUE)
     return 0.0
 
 
@@ -646,7 +655,7 @@ def loop_body(law, inputs, state, k_end, final, external):
             break
         t = k * dt
         # sin and cos of the angles, once, for the plant's (first) stage and an exact measurement
-        trig = angle_trig_bounded(q1, q2)  # |q| <= MAX_ANGLE: checked at x0 and every step
+        trig = _trig_bounded(q1, q2)  # |q| <= MAX_ANGLE: checked at x0 and every step
         if to_sample == 0:
             if pending:
                 # the command of an external law for the sample measured in the last call
@@ -665,7 +674,7 @@ def loop_body(law, inputs, state, k_end, final, external):
                     xm[1] = q2m
                     xm[2] = v1m
                     xm[3] = v2m
-                    trig_m = angle_trig(q1m, q2m)
+                    trig_m = _trig(q1m, q2m)
                 else:
                     xm[0] = q1
                     xm[1] = q2

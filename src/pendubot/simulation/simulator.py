@@ -10,7 +10,7 @@ from ..control.protocol import LawBinding
 from ..errors import MAX_STEPS, PendubotError, require_finite
 from ..model import Pendubot, named_state
 from . import kernel as _k
-from .chunks import Chunks
+from .chunks import FIRST_CHUNK, Chunks
 from .disturbance import Disturbance
 from .imperfections import Imperfections
 from .loops import loops_for
@@ -20,9 +20,6 @@ from .simulate import (DEFAULTS, RunSetup, check_trajectory_memory, prepare_run,
 
 __all__ = ["Simulator"]
 
-#: Steps of the first call of the compiled loop; later calls are sized from the measured speed
-#: (:class:`~pendubot.simulation.chunks.Chunks`), so that Ctrl-C (SIGINT) stops a run promptly.
-FIRST_CHUNK = 1 << 16
 #: "No second half" for an open-ended run (its accumulators stay zero).
 _NO_HALF = 1 << 62
 
