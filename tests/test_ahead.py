@@ -7,15 +7,22 @@ import subprocess
 import sys
 import textwrap
 import time
+from functools import partial
 
 from pendubot.simulation.ahead import CompileAhead
 
 
+def _pid_to(path):
+    with open(path, "w") as f:
+        f.write(str(os.getpid()))
+
+
 def _write_pid(path):
-    def task():
-        with open(path, "w") as f:
-            f.write(str(os.getpid()))
-    return task
+    return partial(_pid_to, str(path))
+
+
+def _boom():
+    raise RuntimeError("no")
 
 
 def test_the_tasks_run_in_order_in_another_process_and_wait_returns_when_they_are_done(tmp_path):
@@ -31,18 +38,15 @@ def test_the_tasks_run_in_order_in_another_process_and_wait_returns_when_they_ar
 
 
 def test_a_failing_task_ends_and_the_next_still_runs(tmp_path):
-    def boom():
-        raise RuntimeError("no")
-
     b = tmp_path / "b"
-    with CompileAhead([("a", boom), ("b", _write_pid(b))]) as ahead:
+    with CompileAhead([("a", _boom), ("b", _write_pid(b))]) as ahead:
         ahead.wait("a")
         ahead.wait("b")
     assert b.exists()
 
 
 def test_close_stops_a_child_still_at_work_and_leaves_nothing_pending():
-    ahead = CompileAhead([("slow", lambda: time.sleep(60))])
+    ahead = CompileAhead([("slow", partial(time.sleep, 60))])
     t0 = time.perf_counter()
     ahead.close()
     assert time.perf_counter() - t0 < 10
@@ -51,7 +55,7 @@ def test_close_stops_a_child_still_at_work_and_leaves_nothing_pending():
 
 
 def test_a_child_that_dies_releases_the_waits():
-    with CompileAhead([("die", lambda: os._exit(3)), ("never", lambda: None)]) as ahead:
+    with CompileAhead([("die", partial(os._exit, 3)), ("never", partial(time.sleep, 0))]) as ahead:
         ahead.wait("never")
         assert ahead.pending == []
 

@@ -8,6 +8,8 @@ controller to pick, and the experiment from hanging with the double_pendulum lea
 
 from __future__ import annotations
 
+from functools import partial
+
 from ..analysis.compare import compare_controllers
 from ..analysis.robustness import CATEGORIES
 from ..analysis.scenario import Scenario, SuccessCriteria
@@ -90,11 +92,12 @@ def compile_ahead(dt: float = 5e-5) -> CompileAhead | None:
 
     if in_cache(supervisor_law):
         return None
+    return CompileAhead([("smr", partial(_compile_smr, dt)), ("hanging", compile_loops)])
 
-    def smr() -> None:
-        simulate(Pendubot(), make_controller("smr"), duration=2 * dt, dt=dt)
 
-    return CompileAhead([("smr", smr), ("hanging", compile_loops)])
+def _compile_smr(dt: float) -> None:
+    """Compile the sliding-mode regulator's loop (a run of two steps of ``dt``)."""
+    simulate(Pendubot(), make_controller("smr"), duration=2 * dt, dt=dt)
 
 
 def beyond_sections(*, duration: float = 20.0, dt: float = 5e-5, seed: int = 0,

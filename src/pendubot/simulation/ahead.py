@@ -1,7 +1,7 @@
 """Compile ahead: loops that a long command needs later, compiled in a second process now.
 
 Numba compiles on one core.  A command that knows which laws it will run (``reproduce``) can
-have a forked process compile some of them into the shared cache while it works on the
+have a second process compile some of them into the shared cache while it works on the
 others; when it reaches them, :meth:`CompileAhead.wait` returns once they are there, and its
 own first call loads them from the cache.  Worth it only with a cold cache: with a warm one
 the second process would take a core from the command's own parallel runs.  Why and what it
@@ -35,17 +35,19 @@ def _child(tasks: Sequence[tuple[str, Callable[[], object]]], conn) -> None:
 
 
 class CompileAhead:
-    """Tasks ``(label, callable)`` run in order in a forked process (each compiles something
+    """Tasks ``(label, callable)`` run in order in a second process (each compiles something
     into the cache, say by a run of a few steps), and the parent's waits for them.
 
-    A task that fails, or a child that dies, costs nothing but the time: the parent then
-    compiles on first use, as without this.  Where ``fork`` is not available nothing is
-    started and :meth:`wait` returns at once.
+    The process is spawned, not forked: a fork of a process whose OpenMP threads have run
+    (numba's parallel loops) can hang in the child's first parallel loop.  A task that fails,
+    or a child that dies, costs nothing but the time: the parent then compiles on first use,
+    as without this.
 
     Parameters
     ----------
     tasks : sequence of (str, callable)
-        Labels (unique) and zero-argument callables, run in this order.
+        Labels (unique) and zero-argument callables (picklable: module-level functions or
+        ``functools.partial`` of them), run in this order.
     """
 
     def __init__(self, tasks: Sequence[tuple[str, Callable[[], object]]]) -> None:
@@ -53,10 +55,9 @@ class CompileAhead:
         self._ended: set[str] = set()
         self._proc = None
         self._conn = None
-        if not tasks or "fork" not in multiprocessing.get_all_start_methods():
-            self._ended.update(self._labels)
+        if not tasks:
             return
-        ctx = multiprocessing.get_context("fork")
+        ctx = multiprocessing.get_context("spawn")
         parent, child = ctx.Pipe(duplex=False)
         self._proc = ctx.Process(target=_child, args=(list(tasks), child), daemon=True)
         self._proc.start()
