@@ -431,3 +431,21 @@ def test_lockstep_shared_ts_design_equals_single_runs(plant, ts):
                           **kwargs)
         assert same_metrics(batch.run_metrics(i), res.metrics()), i
     assert batch.status[5] == "diverged" and batch.status[0] == "ok"
+
+
+@pytest.mark.parametrize("shape, dtype", [((5, 3), np.float64), ((5, 2, 4), np.uint64),
+                                          ((5, 0), np.float64), ((3, 9), np.float64)])
+def test_run_state_rows_are_copies_on_cache_lines_of_their_own(shape, dtype):
+    from pendubot.simulation.batch import _own_lines
+
+    a = np.arange(int(np.prod(shape)), dtype=dtype).reshape(shape)
+    b = _own_lines(a)
+    assert b.shape == a.shape and b.dtype == a.dtype
+    assert np.array_equal(b, a)
+    starts = [b[i].ctypes.data for i in range(shape[0])]
+    assert all(s % 64 == 0 for s in starts)
+    assert all(b[i].flags["C_CONTIGUOUS"] for i in range(shape[0]))
+    if a[0].nbytes:  # no two rows on one line
+        assert min(np.diff(starts)) >= a[0].nbytes
+    b[1] = 0  # a copy: a is untouched
+    assert np.array_equal(a, np.arange(int(np.prod(shape)), dtype=dtype).reshape(shape))

@@ -47,8 +47,26 @@ BATCH_RUN_BYTES = 12_000
 __all__ = ["simulate_batch", "BatchResult"]
 
 
+def _own_lines(a: np.ndarray) -> np.ndarray:
+    """A copy of the stacked array ``a`` (a leading axis of runs) whose rows each begin on a
+    64-byte cache line and share none: two threads writing the states of neighbouring runs
+    at every step (the exosystem's 24 bytes, the measured state's 32) otherwise write to one
+    line, which took some 15% more CPU time on 2 threads (``docs/design/simulation.md``).
+    Each row stays C-ordered, as a single run's array is."""
+    a = np.ascontiguousarray(a)
+    n, row = a.shape[0], a[0].nbytes if a.shape[0] else 0
+    stride = -(-max(row, 1) // 64) * 64
+    raw = np.zeros(n * stride + 64, dtype=np.uint8)
+    start = (-raw.ctypes.data) % 64
+    rows = np.lib.stride_tricks.as_strided(raw[start:], shape=(n, row), strides=(stride, 1))
+    out = rows.view(a.dtype).reshape(a.shape)
+    out[...] = a
+    return out
+
+
 def _batch_state(setups, first: LawBinding, theta, z0, w0) -> list[np.ndarray]:
-    """The loop states ``S, I, xm, w, z, ring, rng`` of every run of a batch, stacked."""
+    """The loop states ``S, I, xm, w, z, ring, rng`` of every run of a batch, stacked (those
+    written during the steps on cache lines of their own, :func:`_own_lines`)."""
     n = len(setups)
     S = np.zeros((n, _k.N_S))
     I = np.zeros((n, _k.N_I), dtype=np.int64)
@@ -62,7 +80,8 @@ def _batch_state(setups, first: LawBinding, theta, z0, w0) -> list[np.ndarray]:
     nd = max(int(s.imp[_imp.IMP_DELAY_STEPS]) for s in setups)
     RING = np.zeros((n, max(nd, 1)))
     RNG = np.stack([s.rng for s in setups])
-    return [S, I, X0.copy(), W, Z, RING, RNG]
+    return [S, I, _own_lines(X0), _own_lines(W), _own_lines(Z), _own_lines(RING),
+            _own_lines(RNG)]
 
 
 def _check_observer_models(setups, plant_list) -> None:
@@ -295,7 +314,7 @@ def _run_one_by_one(loops, setups, first, batch, method, r, Rec, Acc, Out) -> No
     r_loop = 1 if r is None else min(r, n + 1)  # the same rows; a count the loop can hold
     inputs = _k.LoopInputs(P, theta_c, Phi, Q, dt, method, Pulses, max_speed, Imp, r_loop,
                            n // 2)
-    state = _k.LoopState(Rec, S, I, XM, W, np.empty_like(W), Z, RING, RNG, Acc)
+    state = _k.LoopState(Rec, S, I, XM, W, _own_lines(W), Z, RING, RNG, Acc)
     shared = theta_c.shape[0] == 1
     views = [run_views(inputs, state, i, shared) for i in range(len(setups))]
     # Compile (or load) the loop by a call from Python that does nothing first (run 0's
