@@ -198,15 +198,16 @@ class LeaderboardEntry:
 def compile_loops() -> None:
     """Compile into the cache the loops this section runs, by runs of a few steps: the
     supervisor of :data:`EXPERIMENT` and the swing-up of the leaderboard runs, with their
-    designs (for :class:`~pendubot.simulation.ahead.CompileAhead`)."""
+    designs, and the energy of its plot (for :class:`~pendubot.simulation.ahead.CompileAhead`)."""
     from ..control.registry import make_controller
     from ..simulation import simulate
 
     plant = Pendubot()
     design = SwingUpSupervisor.design(plant, None, then=EXPERIMENT["then"])
-    Simulator(plant, design, dt=EXPERIMENT["dt"], method=EXPERIMENT["method"],
-              imperfections=Imperfections(torque_limit=EXPERIMENT["torque_limit"]),
-              record_every=1, x0=named_state(EXPERIMENT["x0"])).step(2)
+    sim = Simulator(plant, design, dt=EXPERIMENT["dt"], method=EXPERIMENT["method"],
+                    imperfections=Imperfections(torque_limit=EXPERIMENT["torque_limit"]),
+                    record_every=1, x0=named_state(EXPERIMENT["x0"])).step(2)
+    mechanical_energies(design.params, sim.result().x)  # the section's energy plot
     board = lb.leaderboard_plant(lb.VERSIONS[0])
     swingup = make_controller("swingup", board, Exosystem.sine(amplitude=0.0))
     simulate(board, swingup, duration=2 * lb.TASK_DT, dt=lb.TASK_DT, method=lb.TASK_METHOD,

@@ -228,13 +228,18 @@ def _friction(imp, fric, v1, v2):
 
 
 @called_kernel
-def _accelerations(p, q1, q2, v1, v2, tau, imp, fric):
-    """Eq. (2) with the shoulder torque ``tau`` and, if ``fric``, the joint friction of ``imp``.
+def _eq2(p, q1, q2, v1, v2, tau1, tau2):
+    """:func:`~pendubot.model.kernels.accelerations` (eq. (2)) as a call, compiled once for the
+    RK4 step's three stages and the observer's prediction: inlined, their copies of eq. (2)
+    with its sines and cosines took most of their compile (8 s for the RK4 step, cold)."""
+    return accelerations(p, q1, q2, v1, v2, tau1, tau2)
 
-    A call, not inlined: the RK4 step evaluates it three times, and three inlined copies of
-    eq. (2) with its sines and cosines took most of that step's compile (8 s, cold)."""
+
+@kernel
+def _accelerations(p, q1, q2, v1, v2, tau, imp, fric):
+    """Eq. (2) with the shoulder torque ``tau`` and, if ``fric``, the joint friction of ``imp``."""
     f1, f2 = _friction(imp, fric, v1, v2)
-    return accelerations(p, q1, q2, v1, v2, tau + f1, f2)
+    return _eq2(p, q1, q2, v1, v2, tau + f1, f2)
 
 
 @kernel
@@ -271,7 +276,7 @@ def _observe(po, n_o, ho, L, xh1, xh2, xh3, xh4, ubar, y1, y2):
     angles ``(y1, y2)`` through the gain ``L`` (8 values, (4, 2) row-major); returns the new
     ``x^``."""
     for _ in range(n_o):
-        a1, a2 = accelerations(po, xh1, xh2, xh3, xh4, ubar, 0.0)
+        a1, a2 = _eq2(po, xh1, xh2, xh3, xh4, ubar, 0.0)
         xh1, xh2, xh3, xh4 = xh1 + ho * xh3, xh2 + ho * xh4, xh3 + ho * a1, xh4 + ho * a2
     e1 = y1 - xh1
     e2 = y2 - xh2
