@@ -7,27 +7,45 @@ import subprocess
 import sys
 import textwrap
 import time
-from functools import partial
+
+import pytest
 
 from pendubot.simulation.ahead import CompileAhead
 
 
-def _pid_to(path):
+def pid_to(path):
+    """A task: write this process's id to ``path``."""
     with open(path, "w") as f:
         f.write(str(os.getpid()))
 
 
-def _write_pid(path):
-    return partial(_pid_to, str(path))
-
-
-def _boom():
+def boom():
+    """A task that fails."""
     raise RuntimeError("no")
+
+
+def die():
+    """A task that ends its process."""
+    os._exit(3)
+
+
+#: The tasks above, as the second process finds them: this file's folder on its path
+_HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _task(label, name, *args):
+    return (label, f"test_ahead:{name}", args)
+
+
+@pytest.fixture(autouse=True)
+def _tests_importable(monkeypatch):
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(
+        [_HERE] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])))
 
 
 def test_the_tasks_run_in_order_in_another_process_and_wait_returns_when_they_are_done(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
-    with CompileAhead([("a", _write_pid(a)), ("b", _write_pid(b))]) as ahead:
+    with CompileAhead([_task("a", "pid_to", str(a)), _task("b", "pid_to", str(b))]) as ahead:
         ahead.wait("a")
         assert a.exists()
         ahead.wait()
@@ -39,14 +57,14 @@ def test_the_tasks_run_in_order_in_another_process_and_wait_returns_when_they_ar
 
 def test_a_failing_task_ends_and_the_next_still_runs(tmp_path):
     b = tmp_path / "b"
-    with CompileAhead([("a", _boom), ("b", _write_pid(b))]) as ahead:
+    with CompileAhead([_task("a", "boom"), _task("b", "pid_to", str(b))]) as ahead:
         ahead.wait("a")
         ahead.wait("b")
     assert b.exists()
 
 
 def test_close_stops_a_child_still_at_work_and_leaves_nothing_pending():
-    ahead = CompileAhead([("slow", partial(time.sleep, 60))])
+    ahead = CompileAhead([("slow", "time:sleep", (60,))])
     t0 = time.perf_counter()
     ahead.close()
     assert time.perf_counter() - t0 < 10
@@ -55,9 +73,30 @@ def test_close_stops_a_child_still_at_work_and_leaves_nothing_pending():
 
 
 def test_a_child_that_dies_releases_the_waits():
-    with CompileAhead([("die", partial(os._exit, 3)), ("never", partial(time.sleep, 0))]) as ahead:
+    with CompileAhead([_task("die", "die"), ("never", "time:sleep", (0,))]) as ahead:
         ahead.wait("never")
         assert ahead.pending == []
+
+
+def test_the_second_process_does_not_run_the_parents_main_script(tmp_path):
+    """A script that starts tasks at its top level (no ``if __name__ == "__main__"``) runs
+    once: the second process imports only the tasks' modules."""
+    log = tmp_path / "log"
+    script = tmp_path / "script.py"
+    script.write_text(textwrap.dedent(f'''
+        import sys
+        sys.path.insert(0, {_HERE!r})
+        from pendubot.simulation.ahead import CompileAhead
+        with open({str(log)!r}, "a") as f:
+            f.write("ran\\n")
+        with CompileAhead([("a", "test_ahead:pid_to", ({str(tmp_path / "pid")!r},))]) as a:
+            a.wait()
+    '''))
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert log.read_text() == "ran\n"
+    assert (tmp_path / "pid").exists()
 
 
 _LAW = textwrap.dedent('''
@@ -97,9 +136,24 @@ def test_reproduce_compiles_ahead_only_with_a_cold_cache(monkeypatch):
 
     started = []
     monkeypatch.setattr(beyond, "CompileAhead", lambda tasks: started.append(
-        [label for label, _ in tasks]) or "ahead")
+        [label for label, _, _ in tasks]) or "ahead")
     monkeypatch.setattr("pendubot.simulation.loops.in_cache", lambda law, *a: True)
     assert beyond.compile_ahead() is None
     monkeypatch.setattr("pendubot.simulation.loops.in_cache", lambda law, *a: False)
     assert beyond.compile_ahead() == "ahead"
     assert started == [["smr", "hanging"]]
+
+
+def test_the_tasks_of_reproduce_name_functions_the_second_process_can_import(monkeypatch):
+    import importlib
+
+    from pendubot.report import beyond
+
+    seen = []
+    monkeypatch.setattr(beyond, "CompileAhead", seen.extend)
+    monkeypatch.setattr("pendubot.simulation.loops.in_cache", lambda law, *a: False)
+    beyond.compile_ahead()
+    assert seen
+    for _, target, args in seen:
+        module, name = target.split(":")
+        assert callable(getattr(importlib.import_module(module), name))

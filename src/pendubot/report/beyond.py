@@ -8,8 +8,6 @@ controller to pick, and the experiment from hanging with the double_pendulum lea
 
 from __future__ import annotations
 
-from functools import partial
-
 from ..analysis.compare import compare_controllers
 from ..analysis.robustness import CATEGORIES
 from ..analysis.scenario import Scenario, SuccessCriteria
@@ -26,7 +24,7 @@ from .compare import comparison_section
 from .hanging import compile_loops, hanging_to_tracking
 from .sections import ReportSection
 
-__all__ = ["beyond_sections", "compile_ahead", "robustness_section"]
+__all__ = ["beyond_sections", "compile_ahead", "compile_controller", "robustness_section"]
 
 
 def robustness_section(results, scenario: Scenario, criteria: SuccessCriteria) -> ReportSection:
@@ -92,12 +90,14 @@ def compile_ahead(dt: float = 5e-5) -> CompileAhead | None:
 
     if in_cache(supervisor_law):
         return None
-    return CompileAhead([("smr", partial(_compile_smr, dt)), ("hanging", compile_loops)])
+    return CompileAhead([("smr", f"{__name__}:compile_controller", ("smr", dt)),
+                         ("hanging", f"{compile_loops.__module__}:compile_loops", ())])
 
 
-def _compile_smr(dt: float) -> None:
-    """Compile the sliding-mode regulator's loop (a run of two steps of ``dt``)."""
-    simulate(Pendubot(), make_controller("smr"), duration=2 * dt, dt=dt)
+def compile_controller(name: str, dt: float) -> None:
+    """Compile the single-run loop of the controller ``name`` (a run of two steps of ``dt``;
+    a task of :func:`compile_ahead`)."""
+    simulate(Pendubot(), make_controller(name), duration=2 * dt, dt=dt)
 
 
 def beyond_sections(*, duration: float = 20.0, dt: float = 5e-5, seed: int = 0,
