@@ -51,7 +51,7 @@ def _own_lines(a: np.ndarray) -> np.ndarray:
     """A copy of the stacked array ``a`` (a leading axis of runs) whose rows each begin on a
     64-byte cache line and share none: two threads writing the states of neighbouring runs
     at every step (the exosystem's 24 bytes, the measured state's 32) otherwise write to one
-    line, which took some 15% more CPU time on 2 threads (``docs/design/simulation.md``).
+    line, which took some 15% more CPU time on 2 threads (``docs/design/infrastructure.md``).
     Each row stays C-ordered, as a single run's array is."""
     a = np.ascontiguousarray(a)
     n, row = a.shape[0], a[0].nbytes if a.shape[0] else 0

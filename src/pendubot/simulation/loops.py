@@ -226,8 +226,7 @@ def loops_for(law: Any, lane_law: Any = None, arity: int = 7) -> LawLoops:
     module = importlib.util.module_from_spec(spec)
     sys.modules[modname] = module
     spec.loader.exec_module(module)
-    loops = LawLoops(module.advance, module.pack_loop, module.run_packs,
-                     cache)
+    loops = LawLoops(module.advance, module.pack_loop, module.run_packs, cache)
     _LOADED[key] = (law, lane_law, loops)
     return loops
 
