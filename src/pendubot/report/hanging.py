@@ -126,6 +126,16 @@ def _handoff_row(design, res: Result) -> tuple[np.ndarray, int | None]:
     return modes, (int(k[0]) if k.size else None)
 
 
+def _experiment(plant: Pendubot, reference: Exosystem | None, dt: float,
+                torque_limit: float) -> tuple[SwingUpSupervisor, Simulator]:
+    """The experiment's design on ``plant`` and its simulator at the start, hanging."""
+    design = SwingUpSupervisor.design(plant, reference, then=EXPERIMENT["then"])
+    sim = Simulator(plant, design, dt=dt, method=EXPERIMENT["method"],
+                    imperfections=Imperfections(torque_limit=torque_limit), record_every=1,
+                    x0=named_state(EXPERIMENT["x0"]))
+    return design, sim
+
+
 def run_from_hanging(plant: Pendubot | None = None, reference: Exosystem | None = None, *,
                      dt: float = EXPERIMENT["dt"], torque_limit: float = EXPERIMENT["torque_limit"],
                      track_time: float = EXPERIMENT["track_time"],
@@ -138,10 +148,7 @@ def run_from_hanging(plant: Pendubot | None = None, reference: Exosystem | None 
     ``track_time`` seconds after the hand-off, or ends after ``_WAIT_MAX`` seconds without one.
     """
     plant = Pendubot() if plant is None else plant
-    design = SwingUpSupervisor.design(plant, reference, then=EXPERIMENT["then"])
-    sim = Simulator(plant, design, dt=dt, method=EXPERIMENT["method"],
-                    imperfections=Imperfections(torque_limit=torque_limit), record_every=1,
-                    x0=named_state(EXPERIMENT["x0"]))
+    design, sim = _experiment(plant, reference, dt, torque_limit)
     piece = step_count(_PIECE, dt)
     k_handoff = None
     while k_handoff is None and sim.status == "ok" and sim.t < _WAIT_MAX:
@@ -196,22 +203,13 @@ class LeaderboardEntry:
 
 
 def compile_loops() -> None:
-    """Compile into the cache the loops this section runs, by runs of a few steps: the
-    supervisor of :data:`EXPERIMENT` and the swing-up of the leaderboard runs, with their
-    designs, and the energy of its plot (for :class:`~pendubot.simulation.ahead.CompileAhead`)."""
-    from ..control.registry import make_controller
-    from ..simulation import simulate
-
-    plant = Pendubot()
-    design = SwingUpSupervisor.design(plant, None, then=EXPERIMENT["then"])
-    sim = Simulator(plant, design, dt=EXPERIMENT["dt"], method=EXPERIMENT["method"],
-                    imperfections=Imperfections(torque_limit=EXPERIMENT["torque_limit"]),
-                    record_every=1, x0=named_state(EXPERIMENT["x0"])).step(2)
-    mechanical_energies(design.params, sim.result().x)  # the section's energy plot
-    board = lb.leaderboard_plant(lb.VERSIONS[0])
-    swingup = make_controller("swingup", board, Exosystem.sine(amplitude=0.0))
-    simulate(board, swingup, duration=2 * lb.TASK_DT, dt=lb.TASK_DT, method=lb.TASK_METHOD,
-             x0=lb.HANGING, imperfections=Imperfections(torque_limit=lb.TASK_TORQUE_LIMIT))
+    """Compile into the cache the loops this section runs, with their designs: the supervisor
+    of :data:`EXPERIMENT` (two steps, and the energy of its plot) and the swing-up of the
+    leaderboard runs (one task, as the section runs it), for
+    :class:`~pendubot.simulation.ahead.CompileAhead`."""
+    design, sim = _experiment(Pendubot(), None, EXPERIMENT["dt"], EXPERIMENT["torque_limit"])
+    mechanical_energies(design.params, sim.step(2).result().x)  # the section's energy plot
+    lb.swingup_run(lb.VERSIONS[0], "swingup")  # a leaderboard task (5,000 RK4 steps)
 
 
 def _score_values(score: lb.LeaderboardScore) -> dict[str, Any]:

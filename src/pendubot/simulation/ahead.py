@@ -77,8 +77,8 @@ class CompileAhead:
                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                 env=env, text=True)
             assert self._proc.stdin is not None
-            for task in tasks:
-                self._proc.stdin.write(json.dumps(list(task[:2]) + [list(task[2])]) + "\n")
+            for label, target, args in tasks:
+                self._proc.stdin.write(json.dumps([label, target, list(args)]) + "\n")
             self._proc.stdin.close()
         except (OSError, ValueError):  # no second process: the parent does it all
             self.close()

@@ -486,7 +486,8 @@ def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, n_tau):
     ``ring`` the delay line (advanced in place) and ``i_ring`` its position, ``s_resp`` and
     ``s_lag`` the responsiveness' and the lag's state, ``usum`` the observer's torque sum,
     ``n_tau`` the deviate of the torque stream held since the last controller sample (read if
-    ``c[C_STAU] > 0``: the caller draws it at each sample, :func:`torque_deviate`).  Returns ``(tau_m, i_ring, s_resp, s_lag, usum)``.
+    ``c[C_STAU] > 0``: the caller draws it at each sample, :func:`torque_deviate`).  Returns
+    ``(tau_m, i_ring, s_resp, s_lag, usum)``.
     A call, not inlined (:data:`pendubot._jit.called_kernel`: compiled once for every law's
     loops).
     """
