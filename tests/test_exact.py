@@ -264,3 +264,104 @@ def test_friction_must_be_non_negative_numbers():
         ExactRegulator.paper(friction=(0.0, -0.1))
     with pytest.raises(pb.PendubotError, match="one value or two"):
         ExactRegulator.paper(friction=(0.0, 0.1, 0.2))
+
+
+# -- the internal model (robust output regulation) ------------------------------------------------
+@pytest.fixture(scope="module")
+def exact_im(plant) -> ExactRegulator:
+    return ExactRegulator.paper(plant, R=1000.0, internal_model=100.0)
+
+
+def test_internal_model_design_is_the_augmented_loop_and_stable(exact_im):
+    from pendubot.control.exact import exact_im_law
+
+    assert exact_im.Kz_coeffs.shape[0] == 3 and exact_im.internal_model == 100.0
+    assert exact_im.floquet.shape == (7,) and np.all(np.abs(exact_im.floquet) < 1.0)
+    assert exact_im.law_functions() == (exact_im_law, None)  # per-run state: no lane law
+    assert "internal model" in exact_im.describe()
+
+
+def test_internal_model_law_equals_numpy_evaluation_and_steps_its_state(exact_im, sym):
+    rng = np.random.default_rng(11)
+    o = exact_im.orbit
+    nk = (exact_im.Kz_coeffs.shape[1] - 1) // 2
+    kk = np.arange(1, nk + 1)
+    h = 1e-3
+    for _ in range(10):
+        ang = rng.uniform(-math.pi, math.pi)
+        w = np.array([1.0, math.sin(ang), math.cos(ang)])
+        x = np.array([rng.uniform(0.3, 2.8), rng.uniform(-1.2, 1.2), rng.uniform(-3, 3),
+                      rng.uniform(-3, 3)])
+        z = rng.normal(size=4)
+        z0 = z.copy()
+        u = exact_im.control(0.0, x, w, z, h)
+        psi = math.atan2(w[1], w[2])
+        Kz = np.array([c[0] + np.sum(c[1:nk + 1] * np.cos(kk * psi) + c[nk + 1:] * np.sin(kk * psi))
+                       for c in exact_im.Kz_coeffs])
+        ref = _law_numpy(sym, exact_im, x, w) - Kz @ z0[:3]
+        assert u == pytest.approx(ref, rel=1e-9, abs=1e-9)
+        e = x[1] - exact_im.reference.Q @ w  # q2 - y_ref
+        expected = z0[:3] + h * np.array([e, z0[2], e - o.omega ** 2 * z0[1]])  # Euler step
+        np.testing.assert_allclose(z[:3], expected, rtol=1e-12, atol=1e-12)
+        assert z[3] == z0[3]
+
+
+@pytest.mark.parametrize("factor", [0.8, 1.2])
+def test_internal_model_removes_the_error_a_model_error_leaves(plant, exact_im, factor):
+    """The internal model principle: with the plant's lc1 20 % off the design, the plain
+    regulator (same weights) keeps a periodic error at the reference's frequency; with the
+    internal model it decays (measured, last 5 s of 30: first harmonic 0.135 / 0.117 rad
+    plain, 0.0044 / 0.0093 with it)."""
+    import dataclasses
+
+    pert = pb.Pendubot(dataclasses.replace(plant.params, lc1=plant.params.lc1 * factor))
+    plain = ExactRegulator.paper(plant, R=1000.0)
+
+    def first_harmonic(design):
+        r = pb.simulate(pert, design, duration=30.0)
+        assert r.ok
+        last = r.t >= 25.0
+        t, e = r.t[last], r.error[last]
+        a = exact_im.orbit.omega
+        return math.hypot(2 * np.mean(e * np.cos(a * t)), 2 * np.mean(e * np.sin(a * t))), \
+            np.mean(np.abs(e))
+
+    h_plain, e_plain = first_harmonic(plain)
+    h_im, e_im = first_harmonic(exact_im)
+    assert h_plain > 0.05  # the model error shows
+    assert h_im < 0.1 * h_plain and e_im < 0.2 * e_plain
+
+
+def test_internal_model_runs_lane_by_lane_in_packs_as_its_single_runs(plant, exact_im):
+    import dataclasses
+
+    plants = [pb.Pendubot(dataclasses.replace(plant.params, m2=plant.params.m2 * f))
+              for f in (0.9, 1.0, 1.1)]
+    imps = [pb.Imperfections(controller_rate=1000.0, velocity_noise=0.05, seed=i)
+            for i in range(3)]
+    kw = dict(duration=0.2, imperfections=imps)
+    b = pb.simulate_batch(plants, exact_im, lockstep=True, **kw)
+    one = pb.simulate_batch(plants, exact_im, lockstep=False, **kw)
+    assert b.lockstep and not one.lockstep
+    for k in b.metrics:
+        np.testing.assert_array_equal(b.metrics[k], one.metrics[k])
+
+
+def test_gains_for_an_assumed_friction_keep_the_orbit(plant):
+    d = ExactRegulator.paper(plant, R=1000.0, gain_friction=(0.0, 0.003))
+    plain = ExactRegulator.paper(plant, R=1000.0)
+    assert d.gain_friction == (0.0, 0.003) and d.orbit.friction == (0.0, 0.0)
+    np.testing.assert_array_equal(d.orbit.coeffs, plain.orbit.coeffs)
+    assert not np.allclose(d.K_coeffs, plain.K_coeffs)  # designed on another linearisation
+    assert np.all(np.abs(d.floquet) < 1.0)  # and checked on the design model
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(internal_model=-1.0), "internal_model"),
+    (dict(internal_model="a"), "internal_model"),
+    (dict(gain_friction=(0.0, -0.01)), "friction b2"),
+])
+def test_bad_internal_model_settings_are_one_pendubot_error(kwargs, match):
+    with pytest.raises(pb.PendubotError, match=match) as info:
+        ExactRegulator.paper(**kwargs)
+    assert "\n" not in str(info.value)

@@ -1,7 +1,8 @@
 """The velocity observers of ``Imperfections.velocity_observer`` (issue "Robust on a real
 Pendubot", item 1): the steady-state extended Kalman observer against the true velocity and
 the filtered differentiator, its gain against an independent Riccati solution, its state
-carried across pieces, its model, and its bad settings."""
+carried across pieces, its model, and its bad settings; the "lowpass" filter of the measured
+velocity against its recursion and its noise factor."""
 
 from __future__ import annotations
 
@@ -159,6 +160,59 @@ def test_kalman_runs_in_lockstep_packs_equal_their_single_runs(plant, ts):
     assert imps[0].as_array(5e-5, 1000, plant.params)[IMP_OBSERVER] == 1
 
 
+# -- the "lowpass" filter of the measured velocity -------------------------------------------------
+def lowpass(cutoff: float, **kw) -> pb.Imperfections:
+    return pb.Imperfections(controller_rate=RATE, velocity_observer="lowpass",
+                            velocity_cutoff=cutoff, **kw)
+
+
+def test_lowpass_filters_the_noisy_measured_velocity_by_its_recursion(plant):
+    # open loop: the motion does not depend on the measurement, so the unfiltered run gives
+    # the very measurement (same seed, same deviates) that the filter receives
+    free = pb.OpenLoop(0.0)
+    kw = dict(duration=0.5, x0=(math.pi / 2 + 0.3, -0.2, 0.0, 0.0))
+    noise = dict(velocity_noise=(0.05, 0.2), angle_noise=1e-3, seed=4)
+    raw = pb.simulate(plant, free, imperfections=pb.Imperfections(controller_rate=RATE,
+                                                                  **noise), **kw)
+    fc = 30.0
+    filt = pb.simulate(plant, free, imperfections=lowpass(fc, **noise), **kw)
+    np.testing.assert_array_equal(filt.x, raw.x)
+    v = raw.x_meas[::M, 2:]
+    assert not np.array_equal(v, raw.x[::M, 2:])  # the noise is on
+    a = math.exp(-2.0 * math.pi * fc / RATE)
+    expected = np.empty_like(v)
+    expected[0] = v[0]  # the filter starts at the first measurement
+    for j in range(1, len(v)):
+        expected[j] = v[j] + a * (expected[j - 1] - v[j])
+    np.testing.assert_allclose(filt.x_meas[::M, 2:], expected, rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(filt.x_meas[:, :2], raw.x_meas[:, :2])  # angles unfiltered
+
+
+def test_lowpass_divides_white_velocity_noise_by_its_theoretical_factor(plant):
+    # at rest hanging, the true velocity stays 0: what the controller gets is filtered noise
+    sigma, fc = 0.4, 20.0
+    res = pb.simulate(plant, pb.OpenLoop(0.0), duration=20.0, x0="hanging",
+                      imperfections=lowpass(fc, velocity_noise=sigma, seed=7))
+    assert np.max(np.abs(res.x[:, 2:])) < 1e-12
+    a = math.exp(-2.0 * math.pi * fc / RATE)
+    expected = sigma * math.sqrt((1.0 - a) / (1.0 + a))  # stationary AR(1) of white input
+    got = np.std(res.x_meas[int(0.5 / res.dt)::M, 2:], axis=0)
+    # 19,500 correlated samples (time constant about 8 samples): a few per cent
+    np.testing.assert_allclose(got, expected, rtol=0.06)
+    assert expected < 0.3 * sigma
+
+
+def test_lowpass_runs_in_lockstep_packs_equal_their_single_runs(plant, ts):
+    imps = [lowpass(40.0, velocity_noise=0.1, encoder_counts=4096, seed=i) for i in range(3)]
+    kwargs = dict(duration=0.05, imperfections=imps)
+    b = pb.simulate_batch(plant, ts, lockstep=True, **kwargs)
+    one = pb.simulate_batch(plant, ts, lockstep=False, **kwargs)
+    assert b.lockstep and not one.lockstep
+    for k in b.metrics:
+        np.testing.assert_array_equal(b.metrics[k], one.metrics[k])
+    assert imps[0].as_array(5e-5, 1000, plant.params)[IMP_OBSERVER] == 2
+
+
 # -- the gain and the model ------------------------------------------------------------------------
 def independent_gain(params: pb.PendubotParams, h: float, W, V) -> np.ndarray:
     """The filter gain P C^T (C P C^T + V)^-1 of the ZOH discretisation at ``h`` of the
@@ -280,6 +334,11 @@ def test_the_differentiator_by_name_is_velocity_cutoff_as_before(plant, ts):
     (dict(velocity_observer="kalman", encoder_counts=4096, velocity_cutoff=50.0),
      "velocity_cutoff is the differentiator's"),
     (dict(velocity_observer="differentiator"), "needs velocity_cutoff"),
+    (dict(velocity_observer="lowpass", velocity_noise=0.1), "'lowpass' needs velocity_cutoff"),
+    (dict(velocity_observer="lowpass", velocity_cutoff=501.0, controller_rate=1000.0),
+     r"velocity_cutoff 501 Hz.*Nyquist"),
+    (dict(velocity_observer="lowpass", velocity_cutoff=20.0, observer_params={"m1": 1.0}),
+     "observer_params is a setting of velocity_observer 'kalman'"),
     (dict(velocity_cutoff=50.0, observer_process_covariance=10.0),
      "observer_process_covariance is a setting of velocity_observer 'kalman'"),
     (dict(velocity_observer="kalman", encoder_counts=4096, observer_params={"m9": 1.0}),
@@ -328,6 +387,7 @@ SIM = ["simulate", "--controller", "ts", "--duration", "0.02", "--dt", "1e-4"]
     (["--velocity-observer", "kalman", "--encoder-counts", "4096",
       "--observer-process-covariance", "a"], "--observer-process-covariance"),
     (["--observer-process-covariance", "10"], "observer_process_covariance is a setting"),
+    (["--velocity-observer", "lowpass"], "velocity_observer 'lowpass' needs velocity_cutoff"),
 ])
 def test_bad_observer_flags_are_one_line_and_exit_2(tmp_path, capsys, flags, match):
     import re

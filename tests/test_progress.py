@@ -278,3 +278,20 @@ def test_as_progress_accepts_bools_and_refuses_other_values():
     assert as_progress(p) is p
     with pytest.raises(pendubot.PendubotError, match="progress"):
         as_progress("yes")
+
+
+def test_a_bar_left_by_an_error_clears_its_line_and_a_finished_one_stays():
+    stream = io.StringIO()
+    p = Progress(stream)
+    with pytest.raises(ValueError):
+        with p.bar(3, "work") as bar:
+            bar.update(1)
+            raise ValueError("boom")
+    failed = stream.getvalue()
+    assert "work" in failed and "\n" not in failed  # drawn, then overwritten with blanks
+    assert failed.endswith("\r")
+    stream = io.StringIO()
+    with Progress(stream).bar(2, "work") as bar:
+        bar.update(2)
+    done = stream.getvalue()
+    assert "2/2" in done and done.endswith("\n")  # a finished bar keeps its last line

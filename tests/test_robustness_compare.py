@@ -218,3 +218,42 @@ def test_realistic_protocol_tightens_the_error_bound():
     assert loose.success[k1[0]]
     with pytest.raises(PendubotError, match="protocol"):
         run_robustness("ts", scenario=SHORT, protocol="harsh")
+
+
+def test_controller_options_reach_the_design_and_are_recorded(tmp_path, capsys):
+    out = tmp_path / "s"
+    assert main(["simulate", "--controller", "exact", "--controller-option", "R=1000",
+                 "--controller-option", "Q=[1, 1, 1, 1]", "--duration", "0.1",
+                 "--out", str(out)]) == 0
+    rec = json.loads((out / "metrics.json").read_text())["controller"]
+    assert rec["options"] == {"R": 1000, "Q": [1, 1, 1, 1]}
+    assert rec["settings"]["lqr_R"] == 1000.0 and rec["settings"]["lqr_Q"][0][0] == 1.0
+    rb = tmp_path / "rb"
+    assert main(["robustness", "--controller", "ts", "--controller-option", "R=10",
+                 "--duration", "0.4", "--dt", "1e-3", "--out", str(rb)]) == 0
+    assert json.loads((rb / "robustness.json").read_text())["options"] == {"R": 10}
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["simulate", "--controller", "exact", "--controller-option", "R"], "KEY=VALUE"),
+    (["simulate", "--controller", "exact", "--controller-option", "=3"], "KEY=VALUE"),
+    (["simulate", "--controller", "exact", "--controller-option", "Rx=3"], "no option.*Rx"),
+    (["simulate", "--controller", "exact", "--controller-option", "R=1",
+      "--controller-option", "R=2"], "R is given twice"),
+    (["simulate", "--controller", "exact", "--soft-start", "--controller-option",
+      "soft_start=true"], "also set by its own flag"),
+    (["robustness", "--controller", "all", "--controller-option", "R=3"], "not all"),
+    (["robustness", "--controller", "exact", "--controller-option", "Rx=3"], "no option.*Rx"),
+    (["robustness", "--controller", "swingup", "--task", "swingup", "--controller-option",
+      "u_max=3"], "go with --task tracking"),
+    (["montecarlo", "--controller", "swingup", "--runs", "2", "--swingup", "energy",
+      "--controller-option", "swingup=trajopt"], "also set by --swingup"),
+])
+def test_bad_controller_options_are_one_line_and_exit_2(tmp_path, capsys, argv, match):
+    import re
+
+    code = main([*argv, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert re.search(match, err), err
+    assert not (tmp_path / "o").exists()

@@ -50,10 +50,17 @@ class Progress:
 
     def bar(self, total: float, desc: str, unit: str = "run", **options: Any):
         """A tqdm bar of ``total`` ``unit`` with an estimate of the time left (a no-op bar when
-        silent); use it as a context manager and call ``update(n)``."""
+        silent); use it as a context manager and call ``update(n)``.  A block left by an
+        exception clears its bar, so that the error's one line is all that stays."""
         from tqdm import tqdm
 
-        return tqdm(total=total, desc=desc, unit=unit, file=self.stream, dynamic_ncols=True,
+        class _Bar(tqdm):
+            def __exit__(self, exc_type, exc_value, traceback):
+                if exc_type is not None:
+                    self.leave = False
+                return super().__exit__(exc_type, exc_value, traceback)
+
+        return _Bar(total=total, desc=desc, unit=unit, file=self.stream, dynamic_ncols=True,
                     disable=self.stream is None, **options)
 
     @contextlib.contextmanager

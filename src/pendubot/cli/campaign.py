@@ -112,7 +112,7 @@ def add_commands(sub, positive_int) -> None:
 def _add_montecarlo(mc: argparse.ArgumentParser, positive_int) -> None:
     from ..analysis.campaign import DEFAULT_CHUNK_SIZE, DISTRIBUTIONS, VARIED_DEFAULT
     from ..control import CONTROLLERS
-    from .options import add_out_options, add_scenario_options
+    from .options import add_controller_option, add_out_options, add_scenario_options
 
     mc.add_argument("--controller", required=True, metavar="NAME",
                     help=f"{', '.join(CONTROLLERS)}, path/to/file.py:NAME or "
@@ -146,6 +146,7 @@ def _add_montecarlo(mc: argparse.ArgumentParser, positive_int) -> None:
     mc.add_argument("--balanced-within", type=float, default=None, metavar="S",
                     help="with a swing-up controller: a run succeeds when balanced within S "
                          "seconds (default 4)")
+    add_controller_option(mc)
     add_scenario_options(mc, seed=False)
     _add_criteria(mc)
     add_out_options(mc, "campaign directory (campaign.json, chunks/, runs.csv, summary.json, "
@@ -156,7 +157,7 @@ def _add_montecarlo(mc: argparse.ArgumentParser, positive_int) -> None:
 def _add_robustness(rb: argparse.ArgumentParser) -> None:
     from ..analysis.robustness_swingup import TASKS as SWINGUP_TASKS
     from ..control import CONTROLLERS
-    from .options import add_out_options, add_scenario_options
+    from .options import add_controller_option, add_out_options, add_scenario_options
 
     rb.add_argument("--controller", required=True, metavar="NAME",
                     help=f"controller to score ({', '.join(CONTROLLERS)}, "
@@ -183,6 +184,7 @@ def _add_robustness(rb: argparse.ArgumentParser) -> None:
                          "exact: the reference's amplitude ramped in, no start-up kick); "
                          "with --controller all, those three")
     rb.add_argument("--seed", type=int, default=0, metavar="S")
+    add_controller_option(rb)
     add_scenario_options(rb, seed=False)
     _add_criteria(rb)
     add_out_options(rb, "output directory for robustness.csv, .json, .md and figures")
@@ -206,7 +208,7 @@ def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str], progress: Pro
         distribution=args.distribution, seed=args.seed, varied=parse_vary(args.vary),
         scenario=scenario_from_args(args, seed=False), criteria=_campaign_criteria(args),
         chunk_size=args.chunk_size, nominal=params_from_file(args.params),
-        options={} if args.swingup is None else {"swingup": args.swingup})
+        options=_montecarlo_options(args))
     s = montecarlo(spec, args.out, resume=args.resume, scheduler=args.scheduler,
                    progress=progress, connect_timeout=args.connect_timeout, force=args.force)
     args.published = True
@@ -222,6 +224,19 @@ def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str], progress: Pro
         print(f"  mean |e| median {p['p50']:.4g} rad (5-95 %: {p['p5']:.4g} .. {p['p95']:.4g})")
     print(f"wrote {Path(args.out) / 'runs.csv'}, summary.json, histograms.png")
     return 0
+
+
+def _montecarlo_options(args: argparse.Namespace) -> dict:
+    """The design options of ``montecarlo``: ``--swingup`` and ``--controller-option``."""
+    from .options import controller_options
+
+    options = controller_options(args.controller_option)
+    if args.swingup is not None:
+        if "swingup" in options:
+            raise PendubotError("--controller-option swingup is also set by --swingup; give "
+                                "it once")
+        options["swingup"] = args.swingup
+    return options
 
 
 def _task_controllers(args: argparse.Namespace) -> list[str]:
@@ -281,11 +296,12 @@ def _cmd_robustness_swingup(args: argparse.Namespace, progress: Progress) -> int
 def _cmd_robustness(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
     from ..io import check_out_dir
     from ..report.campaigns import robustness, robustness_markdown
-    from .options import scenario_from_args
+    from .options import controller_options, scenario_from_args
 
     if args.task == "swingup":
-        if args.soft_start or args.protocol != "adapted":
-            raise PendubotError("--soft-start and --protocol go with --task tracking")
+        if args.soft_start or args.protocol != "adapted" or args.controller_option:
+            raise PendubotError("--soft-start, --protocol and --controller-option go with "
+                                "--task tracking")
         return _cmd_robustness_swingup(args, progress)
     for flag in ("plant", "swingup"):
         if getattr(args, flag) is not None:
@@ -293,13 +309,17 @@ def _cmd_robustness(args: argparse.Namespace, argv: Sequence[str], progress: Pro
     if args.plant_params is not None:
         raise PendubotError("robustness varies the plant itself; --plant-params does not apply")
     names = _task_controllers(args)
-    options = {}
+    design = controller_options(args.controller_option)
+    if design and args.controller == "all":
+        raise PendubotError("--controller-option sets an option of one controller's design; "
+                            "give one --controller, not all")
     if args.soft_start:
         from ..control import SwingUpSupervisor
 
         soft = SwingUpSupervisor.trackers()
         names = [n for n in names if n in soft] if args.controller == "all" else names
-        options = {"options": {"soft_start": True}}
+        design["soft_start"] = True
+    options = {"options": design} if design else {}
     scenario = scenario_from_args(args, seed=False)
     if args.protocol == "realistic" and args.max_error == _criteria_defaults()["--max-error"]:
         from ..analysis.robustness import REALISTIC_MAX_ERROR

@@ -193,6 +193,9 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
                    help="start a tracking controller (ts, smr, exact) without a kick: the "
                         "reference's amplitude ramped in over 3 s (smr and exact after a TS "
                         "bridge, 2 s after the ramp)")
+    from .options import add_controller_option
+
+    add_controller_option(g)
     g.add_argument("--amplitude", type=float, default=None, metavar="RAD",
                    help="reference amplitude k of y_ref = k sin(omega t) [rad] (default: "
                         "Exosystem.sine's)")
@@ -339,11 +342,18 @@ def _reference(args: argparse.Namespace) -> tuple[Exosystem, dict[str, Any]]:
 def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
     from ..control import CONTROLLERS
 
+    from .options import controller_options
+
     options = {k: v for k, v in (("switching", args.switching), ("phi", args.phi),
                                  ("then", args.then), ("swingup", args.swingup),
                                  ("soft_start", getattr(args, "soft_start", None)),
                                  ("trajectory", None if args.trajectory is None else str(args.trajectory)))
                if v is not None}
+    for key, value in controller_options(args.controller_option).items():
+        if key in options:
+            raise PendubotError(f"--controller-option {key} is also set by its own flag; "
+                                "give it once")
+        options[key] = value
     spec = CONTROLLERS.get(args.controller)
     if args.swingup is not None and (spec is None or spec.task != "swingup"):
         raise PendubotError(f"--swingup chooses the swing-up law of a swing-up controller "

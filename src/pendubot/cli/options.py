@@ -21,7 +21,8 @@ from ..simulation.imperfections import DEFAULT_PROCESS_COVARIANCE, OBSERVERS
 from ..simulation.kernel import METHODS
 
 __all__ = ["add_scenario_options", "scenario_from_args", "params_from_file", "IMPERFECTION_FLAGS",
-           "parse_x0", "add_out_options", "out_path"]
+           "parse_x0", "add_out_options", "out_path", "add_controller_option",
+           "controller_options"]
 
 
 def out_path(text: str) -> Path:
@@ -39,6 +40,42 @@ def add_out_options(p: argparse.ArgumentParser, help_: str, *, required: bool = 
                         "command in DIR is replaced whole)")
     p.add_argument("--force", action="store_true",
                    help="replace DIR even if it holds another command's results")
+
+
+def add_controller_option(p) -> None:
+    """``--controller-option KEY=VALUE`` (repeatable): a keyword option of the controller's
+    builder (:func:`pendubot.control.make_controller`), the value read as TOML."""
+    p.add_argument("--controller-option", action="append", default=None, metavar="KEY=VALUE",
+                   help="an option of the controller's design, repeatable (its names: the "
+                        "builder's keywords, e.g. exact's Q, R, friction); VALUE is read as "
+                        "TOML (1000, [1, 1, 1, 1], true, 'text'), a bare word as a string")
+
+
+def controller_options(items) -> dict[str, Any]:
+    """The options of ``--controller-option KEY=VALUE`` flags (None: none), in their order.
+
+    Raises
+    ------
+    PendubotError
+        A flag without ``KEY=``, a key given twice.
+    """
+    import tomllib
+
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, eq, text = str(item).partition("=")
+        key = key.strip()
+        if not eq or not key.isidentifier():
+            raise PendubotError(f"--controller-option takes KEY=VALUE (e.g. R=1000), got "
+                                f"{item!r}")
+        if key in out:
+            raise PendubotError(f"--controller-option {key} is given twice")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()  # a bare word: a string
+        out[key] = value
+    return out
 
 
 def _floats(text: str, n_max: int, what: str) -> float | tuple[float, ...]:
@@ -99,12 +136,14 @@ IMPERFECTION_FLAGS: dict[str, tuple[str, Any, str, str]] = {
                          "encoder counts per revolution (joint 1[,joint 2])"),
     "--velocity-cutoff": ("velocity_cutoff", lambda s: _floats(s, 1, "--velocity-cutoff"), "HZ",
                           "estimate velocities by filtered differencing of the measured angles "
-                          "with this low-pass cut-off [Hz] ('inf': plain differencing)"),
+                          "with this low-pass cut-off [Hz] ('inf': plain differencing); with "
+                          "--velocity-observer lowpass, the filter's cut-off"),
     "--velocity-observer": ("velocity_observer", lambda s: _observer(s), "|".join(OBSERVERS),
                             "velocity estimate of the controller: 'differentiator' (filtered "
-                            "differencing, --velocity-cutoff) or 'kalman' (a steady-state "
+                            "differencing, --velocity-cutoff), 'kalman' (a steady-state "
                             "extended Kalman observer on the measured angles and the applied "
-                            "torque); default the true velocity"),
+                            "torque) or 'lowpass' (a low-pass filter of the measured, noisy "
+                            "velocity, --velocity-cutoff); default the true velocity"),
     "--observer-process-covariance": ("observer_process_covariance",
                                       lambda s: _floats(s, 2, "--observer-process-covariance"),
                                       "W[,W]", "kalman observer: process-noise covariance, an "

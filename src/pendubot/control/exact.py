@@ -16,6 +16,8 @@ Law parameter array ``theta`` (flat float64)::
     along the orbit plus b1 dq1*, b1 the shoulder's viscous friction estimate [N m s/rad],
     sampled and fitted at design time: its harmonics fall below
     1e-12 of the largest by the 15th on the paper's orbit)
+    with an internal model (``internal_model > 0``, :func:`exact_im_law`), then
+    [omega^2, N_z, the series of its gains K_z0..K_z2 (2 N_z + 1 each), the offset of omega^2]
 """
 
 from __future__ import annotations
@@ -35,12 +37,14 @@ from .base import ControllerDesign
 from .orbit import (ZeroDynamicsOrbit, _fourier_fit, _pad, _pad4, block_series, block_value,
                     find_periodic_orbit, harmonics_next, harmonics_start, oscillator_modes,
                     output_derivatives, phase_sincos)
-from .periodic_lqr import floquet_multipliers, gain_at, periodic_lqr
+from .orbit import viscous_friction
+from .periodic_lqr import InternalModel, floquet_multipliers, gain_at, periodic_lqr
 
 __all__ = [
     "ExactRegulator",
     "exact_law",
     "exact_law_lanes",
+    "exact_im_law",
     "DEFAULT_LQR_Q",
     "DEFAULT_LQR_R",
 ]
@@ -194,6 +198,53 @@ def exact_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
                                        W[(o_x + 2) * L + l], W[(o_x + 3) * L + l])
 
 
+@kernel
+def internal_model_gains(theta, base, n, s1, c1):
+    """``K_z(psi)``: the three gain series of the internal model (coefficients
+    ``[c0, a_1..a_n, b_1..b_n]`` each, one after the other from ``theta[base]``, ``n`` a
+    multiple of 4), in one pass over the harmonics as :func:`orbit_and_gain`."""
+    c, s, c_prev, s_prev = harmonics_start(s1, c1)
+    t4 = 2.0 * c[3]
+    sk = 2 * n + 1
+    g0 = g1 = g2 = 0.0
+    for b in range(n // 4):
+        i = base + 4 * b + 1
+        g0 += block_value(theta, i, i + n, c, s)
+        g1 += block_value(theta, i + sk, i + sk + n, c, s)
+        g2 += block_value(theta, i + 2 * sk, i + 2 * sk + n, c, s)
+        c, c_prev = harmonics_next(t4, c, c_prev), c
+        s, s_prev = harmonics_next(t4, s, s_prev), s
+    return theta[base] + g0, theta[base + sk] + g1, theta[base + 2 * sk] + g2
+
+
+@kernel
+def exact_im_law(theta, t, x, trig, w, z, h):
+    """:func:`exact_law` with the internal model of
+    :class:`~pendubot.control.periodic_lqr.InternalModel` (robust output regulation)::
+
+        u = u*(psi) - K(psi) (x - x*(psi)) - K_z(psi) z
+
+    ``z = (z[0], z[1], z[2])`` the internal model's state, advanced at each controller sample
+    by one explicit Euler step of ``dz/dt = S_z z + E_z e`` over the sample period ``h``
+    with the measured error ``e = x[1] - q2*`` (``omega h = 1.3e-3`` at 1 kHz on the paper's
+    reference), after ``u`` is computed from the ``z`` before the step; ``z = 0`` at the start.
+    Same parameters as :func:`exact_law`; ``z`` (NZ,) is updated in place.
+    """
+    ff = exact_feedforward(theta, w)
+    u = exact_command(ff, x[0], x[1], x[2], x[3])
+    ib = int(theta[theta.size - 1])
+    s1, c1 = phase_sincos(w, int(theta[9]), int(theta[10]))
+    g0, g1, g2 = internal_model_gains(theta, ib + 2, int(theta[ib + 1]), s1, c1)
+    z0 = z[0]
+    z1 = z[1]
+    z2 = z[2]
+    e = x[1] - ff[2]
+    z[0] = z0 + h * e
+    z[1] = z1 + h * z2
+    z[2] = z2 + h * (e - theta[ib] * z1)
+    return u - ((g0 * z0 + g1 * z1) + g2 * z2)
+
+
 # --- the design ---------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class ExactRegulator(ControllerDesign):
@@ -216,8 +267,16 @@ class ExactRegulator(ControllerDesign):
         State-error weight.
     lqr_R : float
         Torque weight [1 / (N m)^2 relative to ``lqr_Q``].
-    floquet : ndarray, shape (4,)
-        Closed-loop Floquet multipliers (all of modulus < 1).
+    floquet : ndarray, shape (4,) or (7,)
+        Closed-loop Floquet multipliers (all of modulus < 1), of the loop with its internal
+        model when it has one.
+    Kz_coeffs : ndarray, shape (3, 2 NK + 1), or None
+        The internal model's gain series ``K_z(psi)`` (None: none, the paper's design).
+    internal_model : float
+        Its states' weight in the periodic LQR (0: no internal model).
+    gain_friction : (float, float) or None
+        Viscous friction [N m s/rad] of the linearisation the gains were designed on (None:
+        the orbit's).
     """
 
     LAW: ClassVar[Any] = exact_law
@@ -232,12 +291,16 @@ class ExactRegulator(ControllerDesign):
     lqr_R: float
     floquet: np.ndarray
     _theta: np.ndarray = field(default=None, repr=False)
+    Kz_coeffs: np.ndarray | None = None
+    internal_model: float = 0.0
+    gain_friction: tuple[float, float] | None = None
 
     @classmethod
     @checked_options
     def paper(cls, plant: Pendubot | None = None, reference: Exosystem | None = None, *,
               Q=DEFAULT_LQR_Q, R: float = DEFAULT_LQR_R, tol: float = 1e-9,
-              friction=(0.0, 0.0)) -> "ExactRegulator":
+              friction=(0.0, 0.0), internal_model: float = 0.0,
+              gain_friction=None) -> "ExactRegulator":
         """Design for ``plant`` (Table 1) and ``reference`` (``Exosystem.sine()``).
 
         Parameters
@@ -260,6 +323,18 @@ class ExactRegulator(ControllerDesign):
             actuated, so its friction cannot be cancelled by the torque: it changes the orbit
             the arm must follow, which only a model of it gives (an uncompensated 0.01 N m s/rad
             at the elbow already makes the paper run diverge).
+        internal_model : float
+            Weight (> 0) of an internal model's states in the periodic LQR, the same for its
+            three (:class:`~pendubot.control.periodic_lqr.InternalModel`: the integral of the
+            error ``q2 - y_ref`` and an oscillator at the reference's frequency, fed by it):
+            robust output regulation, which removes the error's constant part and its
+            component at ``omega`` that a model error leaves (law :func:`exact_im_law`, run
+            lane by lane in packs).  0 (default): none, the plain regulator.
+        gain_friction : float or (float, float), optional
+            Viscous joint friction [N m s/rad] of the linearisation the gains ``K`` (and
+            ``K_z``) are designed on, the orbit and feed-forward kept at ``friction``: a
+            gain for unknown friction about this value (``docs/robustness.md``).  None: the
+            orbit's.
 
         Raises
         ------
@@ -278,17 +353,28 @@ class ExactRegulator(ControllerDesign):
         if np.any(np.linalg.eigvalsh(Qw) < -1e-12):
             raise PendubotError("LQR weight Q must be positive semi-definite")
         R = require_positive("LQR weight R", R)
+        weight = float(require_positive("internal_model", internal_model)
+                       if internal_model != 0 else 0.0)
+        lin_friction = None if gain_friction is None else viscous_friction(gain_friction)
         orbit = find_periodic_orbit(plant, reference, tol=tol, friction=friction)
-        K_coeffs, _ = periodic_lqr(plant, orbit, Qw, R)
-        mult = floquet_multipliers(plant, orbit, K_coeffs)
+        im = InternalModel(orbit.omega) if weight > 0.0 else None
+        Qa = Qw if im is None else np.diag(np.concatenate([np.diag(Qw), [weight] * im.NZ]))
+        if im is not None:
+            Qa[:4, :4] = Qw
+        K_all, _ = periodic_lqr(plant, orbit, Qa, R, im, lin_friction)
+        mult = floquet_multipliers(plant, orbit, K_all, im)
         if not np.all(np.abs(mult) < 1.0):
             raise PendubotError(
                 f"periodic LQR does not stabilise the orbit: a closed-loop Floquet multiplier "
-                f"has modulus {np.max(np.abs(mult)):.3g} >= 1; try other weights Q, R")
-        K_coeffs.setflags(write=False)
-        Qw.setflags(write=False)
+                f"has modulus {np.max(np.abs(mult)):.3g} >= 1; try other weights Q, R"
+                + ("" if im is None else ", internal_model"))
+        K_coeffs = np.ascontiguousarray(K_all[:4])
+        Kz = None if im is None else np.ascontiguousarray(K_all[4:])
+        for a_ in (K_coeffs, Qw) + (() if Kz is None else (Kz,)):
+            a_.setflags(write=False)
         return cls(params=plant.params, reference=reference, orbit=orbit, K_coeffs=K_coeffs,
-                   lqr_Q=Qw, lqr_R=R, floquet=mult)
+                   lqr_Q=Qw, lqr_R=R, floquet=mult, Kz_coeffs=Kz, internal_model=weight,
+                   gain_friction=lin_friction)
 
     def __post_init__(self) -> None:
         i_s, i_c, a = oscillator_modes(self.reference)
@@ -301,6 +387,11 @@ class ExactRegulator(ControllerDesign):
             [self.reference.nw, i_s, i_c, a, n, n],
             Q, Q @ S, Q @ S @ S,
             *[_pad(c, n) for c in (self.orbit.coeffs, *self.K_coeffs, u_coeffs)]])
+        if self.Kz_coeffs is not None:
+            nz = _pad4((self.Kz_coeffs.shape[1] - 1) // 2)
+            ib = theta.size
+            theta = np.concatenate([theta, [self.orbit.omega ** 2, nz],
+                                    *[_pad(c, nz) for c in self.Kz_coeffs], [ib]])
         finite_law("exact regulator", theta)
         theta.setflags(write=False)
         object.__setattr__(self, "_theta", theta)
@@ -309,6 +400,13 @@ class ExactRegulator(ControllerDesign):
     def law_params(self) -> np.ndarray:
         """Flat ``theta`` of the compiled law (layout in the module docstring)."""
         return self._theta
+
+    def law_functions(self) -> tuple[Any, Any]:
+        """:func:`exact_im_law` (no lane law: its state is per run) with an internal model,
+        else :func:`exact_law` and :func:`exact_law_lanes`."""
+        if self.Kz_coeffs is not None:
+            return exact_im_law, None
+        return super().law_functions()
 
     def feedforward_coeffs(self) -> np.ndarray:
         """Fourier coefficients ``[c0, a_1..a_N, b_1..b_N]`` of the law's feed-forward
@@ -350,7 +448,18 @@ class ExactRegulator(ControllerDesign):
         ]
         for j, name in enumerate(("q1", "q2", "dq1", "dq2")):
             lines.append(f"    K_{name}(psi) in [{K[:, j].min():.4g}, {K[:, j].max():.4g}]")
+        if self.gain_friction is not None:
+            lines.append(f"    gains designed with viscous friction (b1, b2) = "
+                         f"({self.gain_friction[0]:g}, {self.gain_friction[1]:g}) N m s/rad")
+        if self.Kz_coeffs is not None:
+            Kz = gain_at(self.Kz_coeffs, psi)
+            lines.append(f"  internal model (integral of e, oscillator at {o.omega:.4g} rad/s), "
+                         f"weight {self.internal_model:g}: K_z in "
+                         + ", ".join(f"[{Kz[:, j].min():.4g}, {Kz[:, j].max():.4g}]"
+                                     for j in range(Kz.shape[1])))
         lines.append("  closed-loop Floquet multipliers |mu| = "
                      + np.array2string(np.sort(np.abs(self.floquet))[::-1], precision=3))
-        lines.append("  law: u = u*(psi) - K(psi) (x - x*(psi)), psi from the exosystem state")
+        lines.append("  law: u = u*(psi) - K(psi) (x - x*(psi))"
+                     + ("" if self.Kz_coeffs is None else " - K_z(psi) z")
+                     + ", psi from the exosystem state")
         return "\n".join(lines)

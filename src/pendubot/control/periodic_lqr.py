@@ -1,7 +1,8 @@
 r"""Periodic LQR along the orbit of the zero dynamics: the linearisation along the orbit, the
 periodic Riccati equation ``-dP/dt = A'P + PA - P B R^-1 B' P + Qw``, the gain
 ``K(psi) = R^-1 B' P`` as a Fourier series, and the Floquet test of ``A - B K`` (design notes:
-``docs/design/control.md``, exact output regulator).
+``docs/design/control.md``, exact output regulator); optionally on the linearisation augmented
+with an internal model of the tracking error (:class:`InternalModel`).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from ..model import Pendubot
 from .orbit import ZeroDynamicsOrbit, _fourier_fit, _pad, _series
 
 __all__ = [
+    "InternalModel",
     "periodic_lqr",
     "gain_at",
     "floquet_multipliers",
@@ -26,6 +28,10 @@ __all__ = [
 ]
 
 _K_SAMPLES = 128  # first number of samples of K(psi) per period for its FFT
+#: Most backward sweeps (two periods each) of the Riccati equation until its solution repeats
+#: over a period: the sweeps converge as the square of the closed loop's slowest Floquet
+#: multiplier per period, which a slow internal model brings near 1.
+_SWEEPS = 30
 #: Time bound of each ODE sweep of the design (Riccati, monodromy) [s] and of its right-hand
 #: side evaluations: beyond them the design gives up with a PendubotError.
 TIME_LIMIT = 60.0
@@ -40,6 +46,50 @@ MAX_CTRB_COND = 1e7
 
 class _GiveUp(Exception):
     """An ODE sweep of the design ran past its bound or left the finite numbers."""
+
+
+class InternalModel:
+    r"""An internal model of the tracking error ``e = q2 - y_ref``: ``dz/dt = S_z z + E_z e``.
+
+    The integral of ``e`` and an undamped oscillator at the reference's frequency ``omega``,
+    ``z = (int e, eta_1, eta_2)``::
+
+        dz_0/dt = e,    deta_1/dt = eta_2,    deta_2/dt = -omega^2 eta_1 + e
+
+    By the internal model principle (B. A. Francis and W. M. Wonham, "The internal model
+    principle of control theory", *Automatica* 12 (1976) 457-465; E. J. Davison, "The robust
+    control of a servomechanism problem for linear time-invariant multivariable systems",
+    *IEEE Trans. Autom. Control* 21 (1976) 25-34), a stabilising feedback of ``(x, z)`` drives
+    the error's constant part and its component at ``omega`` to zero for any plant perturbation
+    that keeps the loop stable, where the feed-forward alone leaves them.  The periodic LQR
+    then works on the augmented linearisation ``(dx, z)``::
+
+        A_a = [[A(psi), 0], [E_z C, S_z]],   B_a = [[B(psi)], [0]],   C = [0 1 0 0]
+
+    Parameters
+    ----------
+    omega : float
+        Reference frequency [rad/s].
+    """
+
+    #: Number of internal-model states.
+    NZ = 3
+
+    def __init__(self, omega: float) -> None:
+        self.omega = float(omega)
+        self.S = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -self.omega ** 2, 0.0]])
+        self.E = np.array([[1.0], [0.0], [1.0]])
+
+    def augment(self, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(A_a, B_a)`` of the augmented linearisation, shapes (7, 7) and (7, 1)."""
+        n = 4 + self.NZ
+        Aa = np.zeros((n, n))
+        Aa[:4, :4] = A
+        Aa[4:, 1] = self.E[:, 0]  # E_z C: C picks dq2 (= e on the orbit)
+        Aa[4:, 4:] = self.S
+        Ba = np.zeros((n, 1))
+        Ba[:4] = B
+        return Aa, Ba
 
 
 def _bounded(rhs, what: str):
@@ -76,15 +126,16 @@ def _controllability_condition(A: np.ndarray, B: np.ndarray) -> float:
     return float(np.linalg.cond(M / norms))
 
 
-def _linearisation_along(plant: Pendubot, orbit: ZeroDynamicsOrbit, psi: float):
-    """``(A(psi), B(psi))``: the Jacobians of the plant (with the orbit's viscous friction) at
-    the orbit's state and torque."""
+def _linearisation_along(plant: Pendubot, orbit: ZeroDynamicsOrbit, psi: float,
+                         friction=None):
+    """``(A(psi), B(psi))``: the Jacobians of the plant (with the orbit's viscous friction, or
+    ``friction`` when given) at the orbit's state and torque."""
     x = orbit.state(np.array(psi))
     u = float(orbit.feedforward(np.array(psi)))
-    return plant.jacobians(x, u, orbit.friction)
+    return plant.jacobians(x, u, orbit.friction if friction is None else friction)
 
 
-def _linearisation_series(plant: Pendubot, orbit: ZeroDynamicsOrbit):
+def _linearisation_series(plant: Pendubot, orbit: ZeroDynamicsOrbit, friction=None):
     """``psi -> (A(psi), B(psi))`` as Fourier series fitted to samples over one period.
 
     The Riccati integration calls the linearisation thousands of times; a resolved Fourier
@@ -96,7 +147,7 @@ def _linearisation_series(plant: Pendubot, orbit: ZeroDynamicsOrbit):
         psi = 2.0 * math.pi * np.arange(m) / m
         AB = np.empty((m, 20))
         for i, ps in enumerate(psi):
-            A, B = _linearisation_along(plant, orbit, ps)
+            A, B = _linearisation_along(plant, orbit, ps, friction)
             AB[i, :16] = A.ravel()
             AB[i, 16:] = B.ravel()
         f = np.fft.rfft(AB, axis=0) / m
@@ -119,7 +170,8 @@ def _linearisation_series(plant: Pendubot, orbit: ZeroDynamicsOrbit):
 
 
 def periodic_lqr(plant: Pendubot, orbit: ZeroDynamicsOrbit, Qw: np.ndarray,
-                 R: float) -> tuple[np.ndarray, np.ndarray]:
+                 R: float, internal_model: InternalModel | None = None,
+                 friction=None) -> tuple[np.ndarray, np.ndarray]:
     """Periodic stabilising solution of the Riccati equation along the orbit, and its gain.
 
     ``P`` is integrated backwards (LSODA) from the frozen ARE solution at ``psi = 0`` until it
@@ -132,16 +184,23 @@ def periodic_lqr(plant: Pendubot, orbit: ZeroDynamicsOrbit, Qw: np.ndarray,
         Design model.
     orbit : ZeroDynamicsOrbit
         The steady state to linearise along.
-    Qw : ndarray, shape (4, 4)
-        State-error weight (symmetric, positive semi-definite).
+    Qw : ndarray, shape (n, n)
+        State-error weight (symmetric, positive semi-definite); ``n = 4``, or ``4 + NZ`` with
+        an internal model (its states last).
     R : float
         Torque weight, > 0.
+    internal_model : InternalModel, optional
+        Design on the augmented linearisation (:meth:`InternalModel.augment`).
+    friction : (float, float), optional
+        Viscous joint friction [N m s/rad] of the linearisation (default the orbit's): a gain
+        for unknown friction about this value, the orbit kept.
 
     Returns
     -------
-    K_coeffs : ndarray, shape (4, 2 NK + 1)
-        ``[K0, Ka_1..Ka_NK, Kb_1..Kb_NK]`` of each entry of ``K(psi)``.
-    P0 : ndarray, shape (4, 4)
+    K_coeffs : ndarray, shape (n, 2 NK + 1)
+        ``[K0, Ka_1..Ka_NK, Kb_1..Kb_NK]`` of each entry of ``K(psi)`` (the internal model's
+        gains last).
+    P0 : ndarray, shape (n, n)
         ``P`` at ``psi = 0``.
 
     Raises
@@ -155,16 +214,18 @@ def periodic_lqr(plant: Pendubot, orbit: ZeroDynamicsOrbit, Qw: np.ndarray,
     a = orbit.omega
     T = 2.0 * math.pi / a
     Rinv = 1.0 / R
-    lin = _linearisation_series(plant, orbit)
+    plain = _linearisation_series(plant, orbit, friction)
+    lin = plain if internal_model is None else (lambda ps: internal_model.augment(*plain(ps)))
+    n = 4 if internal_model is None else 4 + internal_model.NZ
 
     def rhs(s, pv):
         A, B = lin(a * s)
-        P = pv.reshape(4, 4)
+        P = pv.reshape(n, n)
         P = 0.5 * (P + P.T)  # the flow of an antisymmetric error is unstable backwards
         PB = P @ B
         return -(A.T @ P + P @ A - Rinv * (PB @ PB.T) + Qw).ravel()
 
-    worst = max(_controllability_condition(*_linearisation_along(plant, orbit, ps))
+    worst = max(_controllability_condition(*_linearisation_along(plant, orbit, ps, friction))
                 for ps in np.linspace(0.0, 2 * math.pi, 16, endpoint=False))
     if not worst <= MAX_CTRB_COND:
         raise PendubotError(
@@ -172,13 +233,13 @@ def periodic_lqr(plant: Pendubot, orbit: ZeroDynamicsOrbit, Qw: np.ndarray,
             f"(controllability condition number {worst:.3g} > {MAX_CTRB_COND:g}; a link "
             "far lighter or heavier than the other?): the design is refused rather than "
             "left to run for minutes")
-    A0, B0 = _linearisation_along(plant, orbit, 0.0)
+    A0, B0 = lin(0.0)
     try:
         _, P_end, _ = ct.lqr(A0, B0, Qw, np.array([[R]]))
     except Exception:  # frozen point not stabilisable: start the Riccati sweep from zero
-        P_end = np.zeros((4, 4))
+        P_end = np.zeros((n, n))
     P_end = np.asarray(P_end, dtype=float)
-    for _ in range(6):
+    for _ in range(_SWEEPS):
         try:
             sol = scipy.integrate.solve_ivp(_bounded(rhs, "periodic LQR"), (2 * T, 0.0),
                                             P_end.ravel(), method="LSODA", rtol=1e-8,
@@ -188,8 +249,8 @@ def periodic_lqr(plant: Pendubot, orbit: ZeroDynamicsOrbit, Qw: np.ndarray,
         if not sol.success or not np.all(np.isfinite(sol.y)):
             raise PendubotError("periodic LQR: the Riccati equation along the orbit could not "
                                 "be integrated")
-        P0 = sol.y[:, -1].reshape(4, 4)
-        PT = sol.sol(T).reshape(4, 4)
+        P0 = sol.y[:, -1].reshape(n, n)
+        PT = sol.sol(T).reshape(n, n)
         if np.max(np.abs(P0 - PT)) <= 1e-6 * np.max(np.abs(P0)):
             break
         P_end = P0
@@ -199,11 +260,12 @@ def periodic_lqr(plant: Pendubot, orbit: ZeroDynamicsOrbit, Qw: np.ndarray,
     m = _K_SAMPLES
     while True:  # sample K(psi) until its Fourier series is resolved (nk < m / 4)
         s_grid = np.arange(m) * T / m
-        Ks = np.empty((m, 4))
+        Ks = np.empty((m, n))
         for i, s in enumerate(s_grid):
-            _, B = _linearisation_along(plant, orbit, a * s)
-            Ks[i] = Rinv * (B.T @ sol.sol(s).reshape(4, 4)).ravel()
-        fits = [_fourier_fit(Ks[:, j]) for j in range(4)]
+            _, B = _linearisation_along(plant, orbit, a * s, friction)
+            # B_a' P = B' P[:4]: the internal model's rows of B_a are zero
+            Ks[i] = Rinv * (B.T @ sol.sol(s).reshape(n, n)[:4]).ravel()
+        fits = [_fourier_fit(Ks[:, j]) for j in range(n)]
         nk = max((f.size - 1) // 2 for f in fits)
         if nk < m // 4 or m >= 8 * _K_SAMPLES:
             break
@@ -216,21 +278,23 @@ def gain_at(K_coeffs: np.ndarray, psi) -> np.ndarray:
 
     Parameters
     ----------
-    K_coeffs : ndarray, shape (4, 2 NK + 1)
+    K_coeffs : ndarray, shape (n, 2 NK + 1)
         As returned by :func:`periodic_lqr`.
     psi : float or ndarray
         Phases [rad].
 
     Returns
     -------
-    ndarray, shape ``psi.shape + (4,)``
+    ndarray, shape ``psi.shape + (n,)``
     """
     psi = np.asarray(psi, dtype=float)
-    return np.stack([_series(K_coeffs[j], 1.0, psi, 0) for j in range(4)], axis=-1)
+    return np.stack([_series(K_coeffs[j], 1.0, psi, 0) for j in range(K_coeffs.shape[0])],
+                    axis=-1)
 
 
 def floquet_multipliers(plant: Pendubot, orbit: ZeroDynamicsOrbit,
-                        K_coeffs: np.ndarray) -> np.ndarray:
+                        K_coeffs: np.ndarray, internal_model: InternalModel | None = None,
+                        friction=None) -> np.ndarray:
     """Floquet multipliers of ``d(dx)/dt = (A - B K)(psi) dx`` over one period.
 
     The eigenvalues of the monodromy matrix, integrated (LSODA) with the Jacobians of the
@@ -242,12 +306,16 @@ def floquet_multipliers(plant: Pendubot, orbit: ZeroDynamicsOrbit,
         Design model.
     orbit : ZeroDynamicsOrbit
         The steady state.
-    K_coeffs : ndarray, shape (4, 2 NK + 1)
+    K_coeffs : ndarray, shape (n, 2 NK + 1)
         Gain series (:func:`periodic_lqr`).
+    internal_model : InternalModel, optional
+        The loop's internal model (``n = 4 + NZ``): the augmented closed loop.
+    friction : (float, float), optional
+        Viscous joint friction [N m s/rad] of the plant (default the orbit's).
 
     Returns
     -------
-    ndarray, shape (4,), complex
+    ndarray, shape (n,), complex
         All of modulus < 1 when the closed loop is exponentially stable.
 
     Raises
@@ -256,19 +324,22 @@ def floquet_multipliers(plant: Pendubot, orbit: ZeroDynamicsOrbit,
         The monodromy could not be integrated within the bounds.
     """
     a = orbit.omega
+    n = K_coeffs.shape[0]
 
     def rhs(s, X):
         psi = a * s
-        A, B = _linearisation_along(plant, orbit, psi)
+        A, B = _linearisation_along(plant, orbit, psi, friction)
+        if internal_model is not None:
+            A, B = internal_model.augment(A, B)
         K = gain_at(K_coeffs, np.array(psi))[None, :]
-        return ((A - B @ K) @ X.reshape(4, 4)).ravel()
+        return ((A - B @ K) @ X.reshape(n, n)).ravel()
 
     try:
         sol = scipy.integrate.solve_ivp(_bounded(rhs, "periodic LQR, closed-loop monodromy"),
-                                        (0.0, 2 * math.pi / a), np.eye(4).ravel(),
+                                        (0.0, 2 * math.pi / a), np.eye(n).ravel(),
                                         method="LSODA", rtol=1e-9, atol=1e-14)
     except _GiveUp as exc:
         raise PendubotError(str(exc)) from None
     if not sol.success:
         raise PendubotError("periodic LQR: the closed-loop monodromy could not be integrated")
-    return np.linalg.eigvals(sol.y[:, -1].reshape(4, 4))
+    return np.linalg.eigvals(sol.y[:, -1].reshape(n, n))

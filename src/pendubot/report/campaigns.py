@@ -93,7 +93,8 @@ def robustness(controllers: Sequence[str], out: str | os.PathLike, *,
         write_json(stage / "robustness.json", {
             "scores": {r.controller: r.scores for r in results},
             "scenario": scenario.to_dict(), "criteria": asdict(criteria), "seed": seed,
-            "protocol": options.get("protocol", "adapted")})
+            "protocol": options.get("protocol", "adapted"),
+            "options": options.get("options") or {}})
         atomic_write_text(stage / "robustness.md", robustness_markdown(results) + "\n")
         for r in results:
             save_figure(robustness_figure(r), stage / f"robustness_{r.controller}.png")

@@ -64,7 +64,20 @@ of :func:`pendubot.simulation.kernel.loop_body` does:
      runs go to lockstep packs like any other (lane by lane there).  ``Result.config["observer"]`` records the model,
      ``L``, ``n_o`` and the covariances.
 
-   then ``dq_m = v + sigma_v n``;
+   then ``dq_m = v + sigma_v n``, the noise of the velocity the sensors deliver (the true
+   velocity's or the estimate's);
+
+   * ``"lowpass"``: the controller's first-order low-pass filter of that noisy measured
+     velocity, the double_pendulum project's ``"lowpass"`` measurement filter (their
+     ``lowpass_filter_rt``, ``x_f <- alpha x_meas + (1 - alpha) x_f``, here with
+     ``1 - alpha = a = exp(-2 pi f_c h)`` from its cut-off ``velocity_cutoff`` [Hz], at most
+     the Nyquist rate ``1 / (2 h)``; their simulator adds the noise to the measurement that
+     the controller's filter receives, ``get_measurement`` then ``get_control_output``)::
+
+         v_f[j] = dq_m[j] + a (v_f[j-1] - dq_m[j])          (v_f = dq_m at the first sample)
+
+     and the controller gets ``v_f``.  For a white ``dq_m`` the filter divides the noise's
+     standard deviation by ``sqrt((1 + a) / (1 - a))``;
 4. ``u = law(theta, t_k, x_m, w_k, z, h)``, held (zero-order hold) until the next sample.
 
 **Actuator and plant** (every step): the torque applied over ``[t_k, t_{k+1})`` is::
@@ -114,12 +127,14 @@ whenever any measurement noise is on; the torque stream gives one per sample whe
     14, 15 IMP_COULOMB1, 2      N m         0
     16     IMP_FRICTION_EPS     rad/s       (smoothing velocity of tanh)
     17     IMP_RESPONSIVENESS   1           1      (the torque responsiveness k)
-    18     IMP_OBSERVER         1           0      (1: the "kalman" observer; 0: slot 6 says)
+    18     IMP_OBSERVER         1           0      (1: the "kalman" observer; 2: "lowpass";
+                                                    0: slot 6 says)
     19     IMP_OBS_SUBSTEPS     1           0      (its Euler sub-steps n_o per sample)
     20-27  IMP_OBS_P            (8,)        0      (its model, PendubotParams.as_array order)
     28-35  IMP_OBS_GAIN         (4, 2)      0      (its gain L, row-major: L[i, j] at 28+2i+j)
 
-(``velocity_observer="differentiator"`` is slot 6 > 0 with slot 18 = 0, as before.)
+(``velocity_observer="differentiator"`` is slot 6 > 0 with slot 18 = 0, as before;
+``"lowpass"`` slot 6 its cut-off with slot 18 = 2.)
 """
 
 from __future__ import annotations
@@ -163,6 +178,7 @@ __all__ = [
     "IMP_OBS_GAIN",
     "OBSERVERS",
     "OBS_KALMAN",
+    "OBS_LOWPASS",
     "DEFAULT_PROCESS_COVARIANCE",
     "OBS_MAX_SUBSTEP",
     "kalman_gain",
@@ -199,9 +215,10 @@ IMP_OBS_GAIN = 28  # 8 slots, L (4, 2) row-major
 N_IMP = 36
 
 #: The velocity observers of ``Imperfections.velocity_observer`` (None: the true velocity).
-OBSERVERS = ("differentiator", "kalman")
-#: ``IMP_OBSERVER`` of the "kalman" observer.
+OBSERVERS = ("differentiator", "kalman", "lowpass")
+#: ``IMP_OBSERVER`` of the "kalman" observer and of the "lowpass" filter.
 OBS_KALMAN = 1
+OBS_LOWPASS = 2
 #: Default process-noise covariance of the "kalman" observer per joint [(rad/s^2)^2]: an
 #: acceleration disturbance of standard deviation 10 rad/s^2 held over each sample, enough
 #: to absorb a 20 % error of the model's masses and inertias (docs/robustness.md).
@@ -492,15 +509,17 @@ class Imperfections:
         Encoder counts per revolution per joint; 0 for exact angles.
     velocity_cutoff : float or None
         Cut-off of the velocity estimator's low-pass [Hz] (filtered differencing of the
-        measured angles at the controller rate), at most the controller's Nyquist rate
-        (half of ``controller_rate``, or of ``1 / dt``); ``inf`` for plain differencing;
-        None to measure the true velocity.  Alone it selects ``"differentiator"``.
-    velocity_observer : {None, "differentiator", "kalman"}
+        measured angles at the controller rate, or the ``"lowpass"`` filter of the measured
+        velocity), at most the controller's Nyquist rate (half of ``controller_rate``, or of
+        ``1 / dt``); ``inf`` for plain differencing (or no filtering); None to measure the
+        true velocity.  Alone it selects ``"differentiator"``.
+    velocity_observer : {None, "differentiator", "kalman", "lowpass"}
         How the controller's velocities are obtained (module docstring, step 3): None the
         true velocity (or, with ``velocity_cutoff``, the differentiator, as before);
         ``"differentiator"`` filtered differencing (needs ``velocity_cutoff``);
         ``"kalman"`` the steady-state extended Kalman observer on the measured angles and
-        the applied torque.
+        the applied torque; ``"lowpass"`` a first-order low-pass filter of the measured,
+        noisy velocity (needs ``velocity_cutoff``).
     observer_process_covariance : (float, float) or None
         ``"kalman"``: diagonal of the process-noise covariance ``W``, an acceleration
         disturbance [(rad/s^2)^2] per joint, > 0; None for
@@ -594,6 +613,9 @@ class Imperfections:
         if obs == "differentiator" and self.velocity_cutoff is None:
             raise PendubotError("velocity_observer 'differentiator' needs velocity_cutoff "
                                 "(its low-pass cut-off in Hz; inf for plain differencing)")
+        if obs == "lowpass" and self.velocity_cutoff is None:
+            raise PendubotError("velocity_observer 'lowpass' needs velocity_cutoff (the "
+                                "filter's cut-off in Hz)")
         if obs == "kalman" and self.velocity_cutoff is not None:
             raise PendubotError("velocity_cutoff is the differentiator's setting; "
                                 "velocity_observer 'kalman' does not use it (drop one)")
@@ -763,6 +785,8 @@ class Imperfections:
         a[IMP_COULOMB1], a[IMP_COULOMB2] = self.coulomb_friction
         a[IMP_FRICTION_EPS] = self.friction_smoothing
         a[IMP_RESPONSIVENESS] = self.torque_responsiveness
+        if self.velocity_observer == "lowpass":
+            a[IMP_OBSERVER] = OBS_LOWPASS
         if self.kalman:
             a[IMP_OBSERVER] = OBS_KALMAN
             a[IMP_OBS_SUBSTEPS] = self.observer_substeps(dt)

@@ -389,6 +389,7 @@ def imperfection_constants(imp, dt):
     if vel_est and not math.isinf(fc):
         a_v = math.exp(-2.0 * math.pi * fc * h)
     kal = imp[_imp.IMP_OBSERVER] == _imp.OBS_KALMAN
+    lowpass = imp[_imp.IMP_OBSERVER] == _imp.OBS_LOWPASS
     n_o = int(imp[_imp.IMP_OBS_SUBSTEPS])
     sq1 = imp[_imp.IMP_SIGMA_Q1]
     sq2 = imp[_imp.IMP_SIGMA_Q2]
@@ -404,7 +405,7 @@ def imperfection_constants(imp, dt):
     actuating = nd > 0 or k_resp != 1.0 or lag > 0.0 or stau > 0.0 or kal
     return (imp[_imp.IMP_TORQUE_LIMIT], k_resp, 1.0 if k_resp != 1.0 else 0.0,
             1.0 if lag > 0.0 else 0.0, a_lag, c_lag, float(nd), float(m), h, dl1, dl2,
-            1.0 if vel_est else 0.0, a_v, 1.0 if kal else 0.0, float(n_o),
+            (2.0 if lowpass else 1.0) if vel_est else 0.0, a_v, 1.0 if kal else 0.0, float(n_o),
             h / n_o if kal else 0.0, sq1, sq2, sv1, sv2, 1.0 if noisy else 0.0,
             1.0 if sensing else 0.0, stau, 1.0 if fric else 0.0, 1.0 if actuating else 0.0)
 
@@ -420,12 +421,13 @@ def constants_of_row(r):
 def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, n):
     """The measured state at the controller sample of step ``k`` (steps 1-3 of
     :mod:`pendubot.simulation.imperfections`: noise, encoder quantization, the differentiator
-    or the "kalman" observer, velocity noise) from the state ``(q1, q2, v1, v2)``.
+    or the "kalman" observer, velocity noise, the "lowpass" filter) from the state
+    ``(q1, q2, v1, v2)``.
 
     ``c`` the run's constants (the tuple of :func:`imperfection_constants`), ``po`` and ``Lo`` the
     observer's model and gain (slices of the imperfection row), ``f = (qp1, qp2, vh1, vh2,
-    xh1, xh2, xh3, xh4)`` the sensors' state (the differentiator's last angles and estimate,
-    the observer's ``x^``), ``usum`` the applied torques summed since the last sample, ``n``
+    xh1, xh2, xh3, xh4)`` the sensors' state (the differentiator's last angles and estimate
+    or the "lowpass" filter's output, the observer's ``x^``), ``usum`` the applied torques summed since the last sample, ``n``
     the sample's four deviates of the measurement stream (:func:`measurement_deviates`: the
     caller draws them).  Returns ``((q1m, q2m, v1m, v2m), f, usum)``, the
     sensors' new state and the sum (0 after an observer's sample).  A call, not inlined
@@ -447,7 +449,7 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, n):
         q1m = dl1 * math.floor(q1m / dl1 + 0.5)
     if dl2 > 0.0:
         q2m = dl2 * math.floor(q2m / dl2 + 0.5)
-    if c[C_VEL] != 0.0:
+    if c[C_VEL] == 1.0:
         if k == 0:
             qp1 = q1m
             qp2 = q2m
@@ -473,6 +475,15 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, n):
     if noisy:
         v1m += c[C_SV1] * n3
         v2m += c[C_SV2] * n4
+    if c[C_VEL] == 2.0:
+        if k == 0:
+            vh1 = v1m
+            vh2 = v2m
+        a_v = c[C_AV]
+        vh1 = v1m + a_v * (vh1 - v1m)
+        vh2 = v2m + a_v * (vh2 - v2m)
+        v1m = vh1
+        v2m = vh2
     return (q1m, q2m, v1m, v2m), (qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4), usum
 
 
