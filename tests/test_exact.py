@@ -12,6 +12,7 @@ import scipy.integrate
 import pendubot as pb
 from pendubot.control.exact import ExactRegulator
 from pendubot.control.orbit import find_periodic_orbit
+from batch_checks import assert_packs_equal_one_by_one
 from reference_impl import paper_params
 
 OTHER = pb.PendubotParams(m1=1.2, m2=0.5, l1=0.3, lc1=0.15, lc2=0.2, I1=0.01, I2=0.006)
@@ -339,12 +340,7 @@ def test_internal_model_runs_lane_by_lane_in_packs_as_its_single_runs(plant, exa
               for f in (0.9, 1.0, 1.1)]
     imps = [pb.Imperfections(controller_rate=1000.0, velocity_noise=0.05, seed=i)
             for i in range(3)]
-    kw = dict(duration=0.2, imperfections=imps)
-    b = pb.simulate_batch(plants, exact_im, lockstep=True, **kw)
-    one = pb.simulate_batch(plants, exact_im, lockstep=False, **kw)
-    assert b.lockstep and not one.lockstep
-    for k in b.metrics:
-        np.testing.assert_array_equal(b.metrics[k], one.metrics[k])
+    assert_packs_equal_one_by_one(plants, exact_im, duration=0.2, imperfections=imps)
 
 
 def test_gains_for_an_assumed_friction_keep_the_orbit(plant):

@@ -16,6 +16,7 @@ import pytest
 import scipy.linalg
 
 import pendubot as pb
+from batch_checks import assert_packs_equal_one_by_one
 from pendubot.cli.main import main
 from pendubot.simulation.imperfections import (DEFAULT_PROCESS_COVARIANCE, IMP_OBS_GAIN,
                                                IMP_OBS_P, IMP_OBSERVER, kalman_gain)
@@ -151,12 +152,7 @@ def test_a_python_controller_gets_the_observer_as_a_numba_law_does(plant):
 
 def test_kalman_runs_in_lockstep_packs_equal_their_single_runs(plant, ts):
     imps = [kalman(encoder_counts=4096, angle_noise=1e-3, seed=i) for i in range(3)]
-    kwargs = dict(duration=0.05, dt=5e-5, imperfections=imps)
-    b = pb.simulate_batch(plant, ts, lockstep=True, **kwargs)
-    one = pb.simulate_batch(plant, ts, lockstep=False, **kwargs)
-    assert b.lockstep and not one.lockstep
-    for k in b.metrics:
-        np.testing.assert_array_equal(b.metrics[k], one.metrics[k])
+    assert_packs_equal_one_by_one(plant, ts, duration=0.05, dt=5e-5, imperfections=imps)
     assert imps[0].as_array(5e-5, 1000, plant.params)[IMP_OBSERVER] == 1
 
 
@@ -204,12 +200,7 @@ def test_lowpass_divides_white_velocity_noise_by_its_theoretical_factor(plant):
 
 def test_lowpass_runs_in_lockstep_packs_equal_their_single_runs(plant, ts):
     imps = [lowpass(40.0, velocity_noise=0.1, encoder_counts=4096, seed=i) for i in range(3)]
-    kwargs = dict(duration=0.05, imperfections=imps)
-    b = pb.simulate_batch(plant, ts, lockstep=True, **kwargs)
-    one = pb.simulate_batch(plant, ts, lockstep=False, **kwargs)
-    assert b.lockstep and not one.lockstep
-    for k in b.metrics:
-        np.testing.assert_array_equal(b.metrics[k], one.metrics[k])
+    assert_packs_equal_one_by_one(plant, ts, duration=0.05, imperfections=imps)
     assert imps[0].as_array(5e-5, 1000, plant.params)[IMP_OBSERVER] == 2
 
 
