@@ -341,7 +341,6 @@ def _reference(args: argparse.Namespace) -> tuple[Exosystem, dict[str, Any]]:
 
 def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
     from ..control import CONTROLLERS
-
     from .options import controller_options
 
     options = {k: v for k, v in (("switching", args.switching), ("phi", args.phi),

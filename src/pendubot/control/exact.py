@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
+import scipy.linalg
 
 from .._jit import kernel
 from ..errors import PendubotError, array, require_positive
@@ -36,8 +37,7 @@ from ._inputs import checked_options, design_inputs, finite_law
 from .base import ControllerDesign
 from .orbit import (ZeroDynamicsOrbit, _fourier_fit, _pad, _pad4, block_series, block_value,
                     find_periodic_orbit, harmonics_next, harmonics_start, oscillator_modes,
-                    output_derivatives, phase_sincos)
-from .orbit import viscous_friction
+                    output_derivatives, phase_sincos, viscous_friction)
 from .periodic_lqr import InternalModel, floquet_multipliers, gain_at, periodic_lqr
 
 __all__ = [
@@ -358,9 +358,7 @@ class ExactRegulator(ControllerDesign):
         lin_friction = None if gain_friction is None else viscous_friction(gain_friction)
         orbit = find_periodic_orbit(plant, reference, tol=tol, friction=friction)
         im = InternalModel(orbit.omega) if weight > 0.0 else None
-        Qa = Qw if im is None else np.diag(np.concatenate([np.diag(Qw), [weight] * im.NZ]))
-        if im is not None:
-            Qa[:4, :4] = Qw
+        Qa = Qw if im is None else scipy.linalg.block_diag(Qw, weight * np.eye(im.NZ))
         K_all, _ = periodic_lqr(plant, orbit, Qa, R, im, lin_friction)
         mult = floquet_multipliers(plant, orbit, K_all, im)
         if not np.all(np.abs(mult) < 1.0):
