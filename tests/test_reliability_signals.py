@@ -145,3 +145,26 @@ def test_ctrl_c_stops_a_long_batch_soon(plant, ts, lockstep):
     finally:
         timer.cancel()
     assert returned - timer.sent < STOPPED_SOON
+
+
+@pytest.mark.parametrize("signum, exc", [(signal.SIGTERM, "Terminated"),
+                                          (signal.SIGINT, "KeyboardInterrupt")])
+def test_a_signal_raised_inside_a_c_callback_is_not_lost(signum, exc, capsys):
+    """llvmlite calls Python back from C while numba compiles; an exception raised there is
+    dropped by ctypes ("Exception ignored"), so the signal is sent again once it returns
+    (CI saw a SIGTERM lost this way: the command ran on and exited 0)."""
+    import ctypes
+
+    from pendubot.cli import main as cli_main
+
+    callback = ctypes.CFUNCTYPE(None)(lambda: signal.raise_signal(signum))
+    expected = cli_main.Terminated if exc == "Terminated" else KeyboardInterrupt
+    reached = []
+    with pytest.raises(expected):
+        with cli_main._sigterm_raises():
+            callback()  # the handler raises inside the callback: dropped
+            reached.append("after the callback")
+            time.sleep(5.0)  # the signal sent again arrives here
+            reached.append("not stopped")
+    assert reached == ["after the callback"]
+    assert "Exception ignored" not in capsys.readouterr().err

@@ -34,6 +34,7 @@ import argparse
 import contextlib
 import gc
 import inspect
+import os
 import re
 import shlex
 import shutil
@@ -534,14 +535,34 @@ def _kept(args: argparse.Namespace | None) -> str:
 
 @contextlib.contextmanager
 def _sigterm_raises() -> Iterator[None]:
-    """SIGTERM raises :class:`Terminated` in the main thread while the block runs."""
+    """SIGTERM raises :class:`Terminated` in the main thread while the block runs.
+
+    A signal's exception raised while Python code runs inside a C callback (llvmlite calls
+    one for every function numba compiles) is printed and dropped by ctypes, and the command
+    would go on as if not stopped.  ``sys.unraisablehook`` sees it dropped: the block's hook
+    prints nothing and has the signal sent again 10 ms later from a thread (sent from the
+    hook itself, it would be raised inside the hook and dropped again), so that it is raised
+    once the callback has returned; dropped again, it is sent again.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     old = signal.signal(signal.SIGTERM, _on_sigterm)
+    old_hook = sys.unraisablehook
+
+    def redeliver(unraisable) -> None:
+        exc = unraisable.exc_value
+        if isinstance(exc, KeyboardInterrupt):  # SIGINT's, or Terminated (SIGTERM's)
+            signum = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
+            threading.Timer(0.01, os.kill, (os.getpid(), signum)).start()
+            return
+        old_hook(unraisable)
+
+    sys.unraisablehook = redeliver
     try:
         yield
     finally:
+        sys.unraisablehook = old_hook
         signal.signal(signal.SIGTERM, old)
 
 
