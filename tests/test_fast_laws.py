@@ -284,9 +284,12 @@ _X, _TRIG, _U, _TMP = 0, 4, 8, 9
 
 
 def _lanes(rng, q1=(-0.6, 3.8)):
-    """``W`` of ``_TMP + 4`` rows of ``L`` lanes: states (breakpoints, outside every support,
-    random), their sines and cosines."""
-    W = np.full((_TMP + 4) * L, np.nan)
+    """``W`` of ``_TMP + LANE_SCRATCH`` rows of ``L`` lanes (the scratch NaN, as stale
+    values would be): states (breakpoints, outside every support, random), their sines and
+    cosines."""
+    from pendubot.simulation.pack import LANE_SCRATCH
+
+    W = np.full((_TMP + LANE_SCRATCH) * L, np.nan)
     X = np.column_stack([rng.uniform(*q1, L), rng.uniform(-2, 2, L), rng.uniform(-4, 4, L),
                          rng.uniform(-4, 4, L)])
     X[:7, 0] = np.radians([-15.0, 20.0, 55.0, 90.0, 195.0, -40.0, 230.0])

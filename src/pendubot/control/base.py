@@ -11,8 +11,9 @@ needs only these from it, the same for every controller (and for a user's numba 
     class attribute, optional: the law across the lanes of a lockstep pack,
     ``lane_law(theta, w, W, L, row_x, row_trig, row_u, row_scratch)``, which writes the
     command of every lane ``l`` at ``W[row_u * L + l]`` from the lanes' states at rows
-    ``row_x ..`` and their sines and cosines at rows ``row_trig ..`` of ``W``, and gives the
-    bits of ``LAW`` lane by lane (:mod:`pendubot.simulation.pack`); None: lane by lane;
+    ``row_x ..`` and their sines and cosines at rows ``row_trig ..`` of ``W`` (rows
+    ``row_scratch .. row_scratch + 10`` its own scratch, ``pack.LANE_SCRATCH``), and gives
+    the bits of ``LAW`` lane by lane (:mod:`pendubot.simulation.pack`); None: lane by lane;
 ``law_params()``
     the flat float64 parameter array ``theta`` that the law reads;
 ``initial_law_state()``

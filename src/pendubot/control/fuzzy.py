@@ -33,7 +33,7 @@ from .._jit import kernel
 
 __all__ = ["triangle", "slopes", "membership", "membership_slope", "triangle_slope", "interval",
            "fall_rule", "rise_rule", "active_rules", "blend_weights", "normalised_weights",
-           "normalised_pair", "memberships", "normalised_memberships"]
+           "normalised_pair", "normalised_from", "memberships", "normalised_memberships"]
 
 
 # --- compiled kernels ------------------------------------------------------------------------
@@ -181,15 +181,24 @@ def normalised_pair(a, off, x1, i_fall, i_rise):
         r_rise, r_fall = slopes(lo, mid, hi)
         m_r = triangle(lo, hi, x1, r_rise, r_fall)
         dm_r = triangle_slope(lo, mid, hi, x1)
+    return normalised_from(m_f, dm_f, m_r, dm_r)
+
+
+@kernel
+def normalised_from(m_f, dm_f, m_r, dm_r):
+    """``(mu_fall, mu_rise, dmu_fall, dmu_rise)`` from the two active rules' memberships
+    ``m`` and slopes ``dm`` (``m_r = dm_r = 0`` when one rule acts): ``mu_i = m_i / (m_f +
+    m_r)`` and its derivative; outside every support (``m_f + m_r <= 0``) the nearest rule
+    alone, ``(1, 0, 0, 0)``.  Both cases are computed and one chosen, so that a loop over
+    lanes (:func:`pendubot.control.sliding_mode_regulator.smr_law_lanes`) vectorizes."""
     tot = m_f + m_r
-    if tot <= 0.0:  # outside every support: the nearest rule alone
-        mu_f, mu_r, dmu_f, dmu_r = 1.0, 0.0, 0.0, 0.0
-    else:
-        dtot = dm_f + dm_r
-        mu_f = m_f / tot
-        mu_r = m_r / tot
-        dmu_f = (dm_f * tot - m_f * dtot) / (tot * tot)
-        dmu_r = (dm_r * tot - m_r * dtot) / (tot * tot)
+    dtot = dm_f + dm_r
+    tt = tot * tot
+    inside = not tot <= 0.0  # (a NaN membership stays NaN, as the plain branch had it)
+    mu_f = m_f / tot if inside else 1.0
+    mu_r = m_r / tot if inside else 0.0
+    dmu_f = (dm_f * tot - m_f * dtot) / tt if inside else 0.0
+    dmu_r = (dm_r * tot - m_r * dtot) / tt if inside else 0.0
     return mu_f, mu_r, dmu_f, dmu_r
 
 

@@ -117,8 +117,9 @@ from .orbit import (ZeroDynamicsOrbit, _pad, _pad4, find_periodic_orbit, orbit_s
                     oscillator_modes, output_derivatives, phase_sincos)
 from .sliding_mode import SUPER_TWISTING, SWITCHING, ST_RISE_TIME, super_twisting, \
     super_twisting_gains, switching_function
-from .fuzzy import (fall_rule, interval, normalised_memberships, normalised_pair,
-                    normalised_weights, rise_rule)
+from .fuzzy import (fall_rule, interval, normalised_from, normalised_memberships,
+                    normalised_pair, normalised_weights, rise_rule, slopes, triangle,
+                    triangle_slope)
 from .ts_fuzzy import PAPER_BREAKPOINTS_DEG, TSFuzzyRegulator
 
 __all__ = ["SlidingModeRegulator", "SMRRule", "smr_law", "smr_law_lanes",
@@ -264,8 +265,16 @@ def surface_terms(theta, bf, br, mu_f, mu_r, dmu_f, dmu_r, ss, q1, q2, dq1, dq2,
     """
     f = np.uint64(bf)  # (unsigned: no check for a negative index)
     r = np.uint64(br)
-    kf0, kf1, kf2 = theta[f + _U4], theta[f + _U5], theta[f + _U6]
-    kr0, kr1, kr2 = theta[r + _U4], theta[r + _U5], theta[r + _U6]
+    return surface_terms_gains(theta, theta[f + _U4], theta[f + _U5], theta[f + _U6],
+                               theta[r + _U4], theta[r + _U5], theta[r + _U6], mu_f, mu_r,
+                               dmu_f, dmu_r, ss, q1, q2, dq1, dq2, s1, c1, s2, c2)
+
+
+@kernel
+def surface_terms_gains(theta, kf0, kf1, kf2, kr0, kr1, kr2, mu_f, mu_r, dmu_f, dmu_r, ss, q1,
+                        q2, dq1, dq2, s1, c1, s2, c2):
+    """:func:`surface_terms` from the active rules' gains ``k_f``, ``k_r`` (3 each) as values
+    (the lanes' loop of :func:`smr_law_lanes` selects them per lane)."""
     k0 = mu_f * kf0 + mu_r * kr0
     k1 = mu_f * kf1 + mu_r * kr1
     k2 = mu_f * kf2 + mu_r * kr2
@@ -354,12 +363,16 @@ def smr_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
 
     ``W`` holds rows of ``L`` values: the states at rows ``o_x .. o_x + 3``, their
     ``(sin q1, cos q1, sin q2, cos q2)`` at rows ``o_trig .. o_trig + 3``; the torques go to row
-    ``o_u``; row ``o_tmp`` is not used.  The lanes share ``theta`` and ``w``: the orbit steady
-    state (:func:`orbit_steady_state`) is evaluated once.  One loop over the lanes does the
-    operations of :func:`smr_law` in its order (:func:`pendubot.control.fuzzy.interval`,
-    :func:`pendubot.control.fuzzy.normalised_pair`, :func:`surface_terms`, the rules' data
-    read at each lane's indices), so the same bits (``tests/test_fast_laws.py``).  Lane by
-    lane (scalar: each lane reads its own rules), the lanes' chains independent.
+    ``o_u``; rows ``o_tmp .. o_tmp + 10`` are scratch.  The lanes share ``theta`` and ``w``:
+    the steady state is evaluated once with the orbit (:func:`orbit_steady_state`).  Then in
+    loops over the lanes that the compiler vectorizes, as
+    :func:`pendubot.control.ts_fuzzy.ts_law_lanes`: the interval of
+    :func:`pendubot.control.fuzzy.interval` counted, each rule's membership, slope and gains
+    kept where it is a lane's falling or rising rule (a choice of values, not of addresses),
+    then :func:`pendubot.control.fuzzy.normalised_from` and :func:`surface_terms_gains`: the
+    operations of :func:`smr_law` in its order, so the same bits
+    (``tests/test_fast_laws.py``).  With the Francis steady state, lane by lane (scalar:
+    each lane reads its own rules' steady state).
     """
     nr = int(theta[8])
     nw = int(theta[9])
@@ -371,15 +384,52 @@ def smr_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
     s1r, c1r, s2r, c2r = o_trig * L, (o_trig + 1) * L, (o_trig + 2) * L, (o_trig + 3) * L
     if int(theta[16]) == _SS_ORBIT:
         ss = orbit_steady_state(theta, w)
+        # across the lanes (vectorizable loops, as ts_law_lanes): the interval counted, then
+        # per rule its membership, slope and gains kept where it is a lane's falling or
+        # rising rule, then the blend and the surface; the operations of smr_law, so its bits
+        cnt, mf, dmf, mr, dmr = o_tmp * L, (o_tmp + 1) * L, (o_tmp + 2) * L, (o_tmp + 3) * L, \
+            (o_tmp + 4) * L
+        kf, kr = (o_tmp + 5) * L, (o_tmp + 8) * L  # 3 rows each
         for l in range(L):
-            q1 = W[q1r + l]
-            j = interval(theta, _OFF, nr + 2, q1)
-            i_f = fall_rule(j, nr)
-            i_r = rise_rule(j, nr)
-            mu_f, mu_r, dmu_f, dmu_r = normalised_pair(theta, _OFF, q1, i_f, i_r)
-            s, F = surface_terms(theta, r0 + stride * i_f, r0 + stride * i_r, mu_f, mu_r,
-                                 dmu_f, dmu_r, ss, q1, W[q2r + l], W[v1r + l], W[v2r + l],
-                                 W[s1r + l], W[c1r + l], W[s2r + l], W[c2r + l])
+            W[cnt + l] = -1.0
+        for k in range(nr + 2):
+            b = theta[_OFF + k]
+            for l in range(L):
+                W[cnt + l] += 1.0 if b <= W[q1r + l] else 0.0
+        for i in range(nr):
+            lo, mid, hi = theta[_OFF + i], theta[_OFF + i + 1], theta[_OFF + i + 2]
+            r_rise, r_fall = slopes(lo, mid, hi)
+            g = r0 + stride * i
+            g0, g1, g2 = theta[g + 4], theta[g + 5], theta[g + 6]
+            fi = float(i)
+            for l in range(L):
+                q1 = W[q1r + l]
+                j = W[cnt + l]
+                m = triangle(lo, hi, q1, r_rise, r_fall)
+                dm = triangle_slope(lo, mid, hi, q1)
+                is_f = fall_rule(j, nr) == fi
+                is_r = rise_rule(j, nr) == fi
+                W[mf + l] = m if is_f else W[mf + l]
+                W[dmf + l] = dm if is_f else W[dmf + l]
+                W[kf + l] = g0 if is_f else W[kf + l]
+                W[kf + L + l] = g1 if is_f else W[kf + L + l]
+                W[kf + 2 * L + l] = g2 if is_f else W[kf + 2 * L + l]
+                W[mr + l] = m if is_r else W[mr + l]
+                W[dmr + l] = dm if is_r else W[dmr + l]
+                W[kr + l] = g0 if is_r else W[kr + l]
+                W[kr + L + l] = g1 if is_r else W[kr + L + l]
+                W[kr + 2 * L + l] = g2 if is_r else W[kr + 2 * L + l]
+        for l in range(L):
+            j = W[cnt + l]
+            one = fall_rule(j, nr) == rise_rule(j, nr)  # one rule acts: normalised_pair's
+            mu_f, mu_r, dmu_f, dmu_r = normalised_from(W[mf + l], W[dmf + l],
+                                                       0.0 if one else W[mr + l],
+                                                       0.0 if one else W[dmr + l])
+            s, F = surface_terms_gains(theta, W[kf + l], W[kf + L + l], W[kf + 2 * L + l],
+                                       W[kr + l], W[kr + L + l], W[kr + 2 * L + l], mu_f,
+                                       mu_r, dmu_f, dmu_r, ss, W[q1r + l], W[q2r + l],
+                                       W[v1r + l], W[v2r + l], W[s1r + l], W[c1r + l],
+                                       W[s2r + l], W[c2r + l])
             W[o_u * L + l] = -F - kappa * s - eta * switching_function(kind, s, phi)
     else:
         for l in range(L):

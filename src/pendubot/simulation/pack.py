@@ -85,16 +85,18 @@ _F = 29  # 8 rows: the sensors' state (qp1, qp2, vh1, vh2, xh1 .. xh4 of kernel.
 _USUM, _SLAG, _SRESP, _IRING, _TOS = 37, 38, 39, 40, 41  # actuator state, sample countdown
 _M = 42  # 4 rows: the measured state of the last sample
 _MT = 46  # 4 rows: its sines and cosines
-_T = 50  # 4 rows: scratch of the lane laws
-_NTAU, _STAU = 54, 55  # the sample's deviate of the torque stream (held), its sigma
-_D = 56  # the step's disturbance torque
-_NOISY = 57  # 1 if the lane's run has measurement noise
-_NM = 58  # 4 rows: the sample's deviates of the measurement stream (kernel.measurement_deviates)
-_SG = 62  # 2 rows: the step's smooth signs tanh(dq_i / eps) of the Coulomb friction
-_UD = 64  # the step's command out of the delay line
-_KRESP, _CLAG, _ALAG = 65, 66, 67  # the actuator's constants (kernel.imperfection_constants)
-_FX = 68  # 2 rows: the arguments dq_i / eps of those signs
-N_ROWS = 70
+_T = 50  # LANE_SCRATCH rows: scratch of the lane laws
+#: Scratch rows a lane law may use from its ``row_scratch`` on (:mod:`pendubot.control.base`).
+LANE_SCRATCH = 11
+_NTAU, _STAU = 61, 62  # the sample's deviate of the torque stream (held), its sigma
+_D = 63  # the step's disturbance torque
+_NOISY = 64  # 1 if the lane's run has measurement noise
+_NM = 65  # 4 rows: the sample's deviates of the measurement stream (kernel.measurement_deviates)
+_SG = 69  # 2 rows: the step's smooth signs tanh(dq_i / eps) of the Coulomb friction
+_UD = 71  # the step's command out of the delay line
+_KRESP, _CLAG, _ALAG = 72, 73, 74  # the actuator's constants (kernel.imperfection_constants)
+_FX = 75  # 2 rows: the arguments dq_i / eps of those signs
+N_ROWS = 77
 
 
 @kernel
