@@ -194,7 +194,7 @@ def _add_robustness(rb: argparse.ArgumentParser) -> None:
 def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str], progress: Progress) -> int:
     from ..analysis.campaign import MonteCarloSpec
     from ..report.campaigns import montecarlo
-    from .options import params_from_file, scenario_from_args
+    from .options import controller_options, params_from_file, scenario_from_args
 
     if args.plant_params is not None:
         raise PendubotError("montecarlo draws the plant parameters itself; use --params for the "
@@ -208,7 +208,8 @@ def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str], progress: Pro
         distribution=args.distribution, seed=args.seed, varied=parse_vary(args.vary),
         scenario=scenario_from_args(args, seed=False), criteria=_campaign_criteria(args),
         chunk_size=args.chunk_size, nominal=params_from_file(args.params),
-        options=_montecarlo_options(args))
+        options=controller_options(args.controller_option,
+                                   {"swingup": ("--swingup", args.swingup)}))
     s = montecarlo(spec, args.out, resume=args.resume, scheduler=args.scheduler,
                    progress=progress, connect_timeout=args.connect_timeout, force=args.force)
     args.published = True
@@ -224,19 +225,6 @@ def _cmd_montecarlo(args: argparse.Namespace, argv: Sequence[str], progress: Pro
         print(f"  mean |e| median {p['p50']:.4g} rad (5-95 %: {p['p5']:.4g} .. {p['p95']:.4g})")
     print(f"wrote {Path(args.out) / 'runs.csv'}, summary.json, histograms.png")
     return 0
-
-
-def _montecarlo_options(args: argparse.Namespace) -> dict:
-    """The design options of ``montecarlo``: ``--swingup`` and ``--controller-option``."""
-    from .options import controller_options
-
-    options = controller_options(args.controller_option)
-    if args.swingup is not None:
-        if "swingup" in options:
-            raise PendubotError("--controller-option swingup is also set by --swingup; give "
-                                "it once")
-        options["swingup"] = args.swingup
-    return options
 
 
 def _task_controllers(args: argparse.Namespace) -> list[str]:
@@ -309,16 +297,16 @@ def _cmd_robustness(args: argparse.Namespace, argv: Sequence[str], progress: Pro
     if args.plant_params is not None:
         raise PendubotError("robustness varies the plant itself; --plant-params does not apply")
     names = _task_controllers(args)
-    design = controller_options(args.controller_option)
-    if design and args.controller == "all":
+    if args.controller_option and args.controller == "all":
         raise PendubotError("--controller-option sets an option of one controller's design; "
                             "give one --controller, not all")
+    design = controller_options(args.controller_option,
+                                {"soft_start": ("--soft-start", True if args.soft_start else None)})
     if args.soft_start:
         from ..control import SwingUpSupervisor
 
         soft = SwingUpSupervisor.trackers()
         names = [n for n in names if n in soft] if args.controller == "all" else names
-        design["soft_start"] = True
     options = {"options": design} if design else {}
     scenario = scenario_from_args(args, seed=False)
     if args.protocol == "realistic" and args.max_error == _criteria_defaults()["--max-error"]:

@@ -344,16 +344,11 @@ def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
     from ..control import CONTROLLERS
     from .options import controller_options
 
-    options = {k: v for k, v in (("switching", args.switching), ("phi", args.phi),
-                                 ("then", args.then), ("swingup", args.swingup),
-                                 ("soft_start", getattr(args, "soft_start", None)),
-                                 ("trajectory", None if args.trajectory is None else str(args.trajectory)))
-               if v is not None}
-    for key, value in controller_options(args.controller_option).items():
-        if key in options:
-            raise PendubotError(f"--controller-option {key} is also set by its own flag; "
-                                "give it once")
-        options[key] = value
+    options = controller_options(args.controller_option, {
+        "switching": ("--switching", args.switching), "phi": ("--phi", args.phi),
+        "then": ("--then", args.then), "swingup": ("--swingup", args.swingup),
+        "soft_start": ("--soft-start", getattr(args, "soft_start", None)),
+        "trajectory": ("--trajectory", None if args.trajectory is None else str(args.trajectory))})
     spec = CONTROLLERS.get(args.controller)
     if args.swingup is not None and (spec is None or spec.task != "swingup"):
         raise PendubotError(f"--swingup chooses the swing-up law of a swing-up controller "

@@ -51,23 +51,30 @@ def add_controller_option(p) -> None:
                         "TOML (1000, [1, 1, 1, 1], true, 'text'), a bare word as a string")
 
 
-def controller_options(items) -> dict[str, Any]:
-    """The options of ``--controller-option KEY=VALUE`` flags (None: none), in their order.
+def controller_options(items, flags: dict[str, tuple[str, Any]] | None = None
+                       ) -> dict[str, Any]:
+    """The design options: those of a command's own flags, ``flags`` (option -> (its flag,
+    its value or None when not given)), then the ``--controller-option KEY=VALUE`` flags
+    ``items`` (None: none), in their order.
 
     Raises
     ------
     PendubotError
-        A flag without ``KEY=``, a key given twice.
+        A flag without ``KEY=``, a key given twice, a key also set by its own flag.
     """
     import tomllib
 
-    out: dict[str, Any] = {}
+    own = {k: flag for k, (flag, v) in (flags or {}).items() if v is not None}
+    out: dict[str, Any] = {k: v for k, (_, v) in (flags or {}).items() if v is not None}
     for item in items or ():
         key, eq, text = str(item).partition("=")
         key = key.strip()
         if not eq or not key.isidentifier():
             raise PendubotError(f"--controller-option takes KEY=VALUE (e.g. R=1000), got "
                                 f"{item!r}")
+        if key in own:
+            raise PendubotError(f"--controller-option {key} is also set by {own[key]}; give "
+                                "it once")
         if key in out:
             raise PendubotError(f"--controller-option {key} is given twice")
         try:
