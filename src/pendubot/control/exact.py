@@ -133,8 +133,15 @@ def exact_feedforward(theta, w):
     k0, k1, k2, k3 : float
         ``K(psi)``.
     """
-    nw = int(theta[8])
     s1, c1 = phase_sincos(w, int(theta[9]), int(theta[10]))
+    return feedforward_at(theta, w, s1, c1)
+
+
+@kernel
+def feedforward_at(theta, w, s1, c1):
+    """:func:`exact_feedforward` at the phase whose ``(sin psi, cos psi)`` are ``(s1, c1)``
+    (:func:`pendubot.control.orbit.phase_sincos` of ``w``), for a law that needs them too."""
+    nw = int(theta[8])
     q2s, dq2s, _ = output_derivatives(theta, _HDR, nw, w)
     q1s, dq1s, _, k0, k1, k2, k3, u_ff = orbit_and_gain(theta, _HDR + 3 * nw, int(theta[12]),
                                                         s1, c1, theta[11])
@@ -230,10 +237,10 @@ def exact_im_law(theta, t, x, trig, w, z, h):
     reference), after ``u`` is computed from the ``z`` before the step; ``z = 0`` at the start.
     Same parameters as :func:`exact_law`; ``z`` (NZ,) is updated in place.
     """
-    ff = exact_feedforward(theta, w)
+    s1, c1 = phase_sincos(w, int(theta[9]), int(theta[10]))
+    ff = feedforward_at(theta, w, s1, c1)
     u = exact_command(ff, x[0], x[1], x[2], x[3])
     ib = int(theta[theta.size - 1])
-    s1, c1 = phase_sincos(w, int(theta[9]), int(theta[10]))
     g0, g1, g2 = internal_model_gains(theta, ib + 2, int(theta[ib + 1]), s1, c1)
     z0 = z[0]
     z1 = z[1]

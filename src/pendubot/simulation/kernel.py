@@ -359,6 +359,9 @@ def _load_step_sums(acc):
  C_AV, C_KAL, C_NO, C_HO, C_SQ1, C_SQ2, C_SV1, C_SV2, C_NOISY, C_SENSING, C_STAU, C_FRIC,
  C_ACTUATING) = range(25)
 N_C = 25
+#: ``C_VEL`` of the differentiator and of the "lowpass" filter (0.0: neither).
+VEL_DIFFERENTIATOR = 1.0
+VEL_LOWPASS = 2.0
 
 
 @called_kernel
@@ -405,7 +408,8 @@ def imperfection_constants(imp, dt):
     actuating = nd > 0 or k_resp != 1.0 or lag > 0.0 or stau > 0.0 or kal
     return (imp[_imp.IMP_TORQUE_LIMIT], k_resp, 1.0 if k_resp != 1.0 else 0.0,
             1.0 if lag > 0.0 else 0.0, a_lag, c_lag, float(nd), float(m), h, dl1, dl2,
-            (2.0 if lowpass else 1.0) if vel_est else 0.0, a_v, 1.0 if kal else 0.0, float(n_o),
+            (VEL_LOWPASS if lowpass else VEL_DIFFERENTIATOR) if vel_est else 0.0, a_v,
+            1.0 if kal else 0.0, float(n_o),
             h / n_o if kal else 0.0, sq1, sq2, sv1, sv2, 1.0 if noisy else 0.0,
             1.0 if sensing else 0.0, stau, 1.0 if fric else 0.0, 1.0 if actuating else 0.0)
 
@@ -427,11 +431,12 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, n):
     ``c`` the run's constants (the tuple of :func:`imperfection_constants`), ``po`` and ``Lo`` the
     observer's model and gain (slices of the imperfection row), ``f = (qp1, qp2, vh1, vh2,
     xh1, xh2, xh3, xh4)`` the sensors' state (the differentiator's last angles and estimate
-    or the "lowpass" filter's output, the observer's ``x^``), ``usum`` the applied torques summed since the last sample, ``n``
-    the sample's four deviates of the measurement stream (:func:`measurement_deviates`: the
-    caller draws them).  Returns ``((q1m, q2m, v1m, v2m), f, usum)``, the
-    sensors' new state and the sum (0 after an observer's sample).  A call, not inlined
-    (:data:`pendubot._jit.called_kernel`: compiled once for every law's loops).
+    or the "lowpass" filter's output, the observer's ``x^``), ``usum`` the applied torques
+    summed since the last sample, ``n`` the sample's four deviates of the measurement stream
+    (:func:`measurement_deviates`: the caller draws them).  Returns
+    ``((q1m, q2m, v1m, v2m), f, usum)``, the sensors' new state and the sum (0 after an
+    observer's sample).  A call, not inlined (:data:`pendubot._jit.called_kernel`: compiled
+    once for every law's loops).
     """
     qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4 = f
     noisy = c[C_NOISY] != 0.0
@@ -449,7 +454,7 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, n):
         q1m = dl1 * math.floor(q1m / dl1 + 0.5)
     if dl2 > 0.0:
         q2m = dl2 * math.floor(q2m / dl2 + 0.5)
-    if c[C_VEL] == 1.0:
+    if c[C_VEL] == VEL_DIFFERENTIATOR:
         if k == 0:
             qp1 = q1m
             qp2 = q2m
@@ -475,7 +480,7 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, n):
     if noisy:
         v1m += c[C_SV1] * n3
         v2m += c[C_SV2] * n4
-    if c[C_VEL] == 2.0:
+    if c[C_VEL] == VEL_LOWPASS:
         if k == 0:
             vh1 = v1m
             vh2 = v2m
