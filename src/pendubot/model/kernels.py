@@ -40,10 +40,11 @@ __all__ = [
 ]
 
 
-@kernel
+@called_kernel
 def angle_trig(q1, q2):
     """``(sin q1, cos q1, sin q2, cos q2)``: the trigonometric values every ``*_trig`` kernel
-    takes, computed in this one place (:func:`pendubot.model.trig.sincos`)."""
+    takes, computed in this one place (:func:`pendubot.model.trig.sincos`).  A call, as
+    ``sincos`` is; :func:`angle_trig_bounded` is inlined, for the lanes of a pack."""
     s1, c1 = sincos(q1)
     s2, c2 = sincos(q2)
     return s1, c1, s2, c2

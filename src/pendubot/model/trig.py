@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from .._jit import kernel
+from .._jit import called_kernel, kernel
 
 __all__ = ["sincos", "sincos_reduced", "SINCOS_EXACT_BELOW"]
 
@@ -73,10 +73,15 @@ def sincos_reduced(x):
     return s, c
 
 
-@kernel
+@called_kernel
 def sincos(x):
     """``(sin x, cos x)`` [x in rad]: :func:`sincos_reduced`, or the C library's functions for
-    ``|x| > SINCOS_EXACT_BELOW``."""
+    ``|x| > SINCOS_EXACT_BELOW``.
+
+    A call, compiled once (:data:`pendubot._jit.called_kernel`; LLVM inlines it where that
+    pays): its two levels copied into each of its callers in numba's IR were a quarter of a
+    cold ``pendubot reproduce``'s compile.  The lanes of a pack use :func:`sincos_reduced`,
+    which is inlined, so that their loops vectorize."""
     if abs(x) <= SINCOS_EXACT_BELOW:
         return sincos_reduced(x)
     return math.sin(x), math.cos(x)

@@ -543,16 +543,10 @@ def _normal(rng, stream):
 
 
 @called_kernel
-def _trig(q1, q2):
-    """:func:`~pendubot.model.kernels.angle_trig` as a call: numba compiles it once and LLVM
-    inlines it into the loops (inlined in numba's IR, its copies were a fifth of each law's
-    loop to type, with the same machine code)."""
-    return angle_trig(q1, q2)
-
-
-@called_kernel
 def _trig_bounded(q1, q2):
-    """:func:`~pendubot.model.kernels.angle_trig_bounded` as a call (see :func:`_trig`)."""
+    """:func:`~pendubot.model.kernels.angle_trig_bounded` as a call: numba compiles it once
+    and LLVM inlines it into the loops (inlined in numba's IR, its copies were a fifth of each
+    law's loop to type, with the same machine code)."""
     return angle_trig_bounded(q1, q2)
 
 
@@ -696,7 +690,7 @@ def loop_body(law, inputs, state, k_end, final, external):
                     xm[1] = q2m
                     xm[2] = v1m
                     xm[3] = v2m
-                    trig_m = _trig(q1m, q2m)
+                    trig_m = angle_trig(q1m, q2m)
                 else:
                     xm[0] = q1
                     xm[1] = q2
