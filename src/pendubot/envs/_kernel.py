@@ -29,7 +29,7 @@ import numpy as np
 from numba import prange
 
 from .._jit import borrowed, kernel, loop_kernel, parallel_kernel
-from ..model.kernels import angle_trig
+from ..model.kernels import angle_trig_inlined
 from ..simulation.imperfections import N_IMP
 from ..simulation.kernel import _state_ok, _step, saturate
 
@@ -117,7 +117,7 @@ def _advance(cfg, pl, st, tau_cmd, imp, out):
     v2 = st[3]
     ok = True
     for _ in range(n_sub):
-        trig = angle_trig(q1, q2)
+        trig = angle_trig_inlined(q1, q2)
         n1, n2, n3, n4 = _step(p, method, dt, q1, q2, v1, v2, trig, u, imp, False)
         if not _state_ok(n1, n2, n3, n4, max_speed):
             ok = False  # keep the last state that passed
@@ -151,7 +151,7 @@ def _advance(cfg, pl, st, tau_cmd, imp, out):
         if abs(e1) > cfg[CFG_LO] or abs(e2) > cfg[CFG_LO]:
             terminated = True
     else:
-        s1, c1, s2, c2 = angle_trig(q1, q2)
+        s1, c1, s2, c2 = angle_trig_inlined(q1, q2)
         l1 = p[2]
         l2 = 2.0 * p[4]
         y_tip = l1 * s1 + l2 * (s1 * c2 + c1 * s2)
@@ -177,7 +177,7 @@ def _advance(cfg, pl, st, tau_cmd, imp, out):
 @kernel
 def _observe(task, pl, st, obs):
     """Write the observation of one environment (layout in :mod:`pendubot.envs.pendubot_env`)."""
-    s1, c1, s2, c2 = angle_trig(st[0], st[1])
+    s1, c1, s2, c2 = angle_trig_inlined(st[0], st[1])
     obs[0] = c1
     obs[1] = s1
     obs[2] = c2

@@ -14,11 +14,12 @@ import math
 
 from .._jit import called_kernel, kernel
 from .hyperbolic import TANH_ONE_FROM, tanh
-from .trig import sincos, sincos_reduced
+from .trig import SINCOS_EXACT_BELOW, sincos, sincos_reduced
 
 __all__ = [
     "angle_trig",
     "angle_trig_bounded",
+    "angle_trig_inlined",
     "mass_matrix_terms",
     "mass_matrix_terms_trig",
     "coriolis_matrix_terms_trig",
@@ -57,6 +58,16 @@ def angle_trig_bounded(q1, q2):
     s1, c1 = sincos_reduced(q1)
     s2, c2 = sincos_reduced(q2)
     return s1, c1, s2, c2
+
+
+@kernel
+def angle_trig_inlined(q1, q2):
+    """:func:`angle_trig` (the same values) inlined for the loops that need it in their own
+    code, as the vector environments' loop over its environments does: the branch-free
+    :func:`angle_trig_bounded` within the bound, else the call."""
+    if abs(q1) <= SINCOS_EXACT_BELOW and abs(q2) <= SINCOS_EXACT_BELOW:
+        return angle_trig_bounded(q1, q2)
+    return angle_trig(q1, q2)
 
 
 @kernel
