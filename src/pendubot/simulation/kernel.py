@@ -37,8 +37,8 @@ from typing import NamedTuple
 import numpy as np
 from .._jit import body_kernel, borrowed, called_kernel, kernel
 
-from ..model.kernels import (accelerations_trig, angle_trig, angle_trig_bounded,
-                             angle_trig_inlined, friction_torques)
+from ..model.kernels import (accelerations, accelerations_trig, angle_trig, angle_trig_bounded,
+                             friction_torques)
 from ..model.trig import SINCOS_EXACT_BELOW
 from . import imperfections as _imp
 from .imperfections import standard_normal
@@ -231,11 +231,8 @@ def _friction(imp, fric, v1, v2):
 def _eq2(p, q1, q2, v1, v2, tau1, tau2):
     """:func:`~pendubot.model.kernels.accelerations` (eq. (2)) as a call, compiled once for the
     RK4 step's three stages and the observer's prediction: inlined, their copies of eq. (2)
-    with its sines and cosines took most of their compile (8 s for the RK4 step, cold).  The
-    sines and cosines are inlined here (:func:`~pendubot.model.kernels.angle_trig_inlined`,
-    compiled once with the call): as a call of their own they cost the RK4 step some 7%."""
-    s1, c1, s2, c2 = angle_trig_inlined(q1, q2)
-    return accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau1, tau2)
+    with its sines and cosines took most of their compile (8 s for the RK4 step, cold)."""
+    return accelerations(p, q1, q2, v1, v2, tau1, tau2)
 
 
 @kernel
