@@ -135,7 +135,8 @@ _OFF = 21  # start of the breakpoints in theta
 #: Steady-state kinds -> id in the compiled law.
 STEADY_STATES = {"orbit": 0, "francis": 1}
 _SS_ORBIT = 0
-_U4, _U5, _U6 = np.uint64(4), np.uint64(5), np.uint64(6)
+_K = 4  # where a rule's gains k (3) begin, after its x0 (4)
+_U4, _U5, _U6 = np.uint64(_K), np.uint64(_K + 1), np.uint64(_K + 2)  # (unsigned indexing)
 
 
 @kernel
@@ -400,7 +401,7 @@ def smr_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
             lo, mid, hi = theta[_OFF + i], theta[_OFF + i + 1], theta[_OFF + i + 2]
             r_rise, r_fall = slopes(lo, mid, hi)
             g = r0 + stride * i
-            g0, g1, g2 = theta[g + 4], theta[g + 5], theta[g + 6]
+            g0, g1, g2 = theta[g + _K], theta[g + _K + 1], theta[g + _K + 2]
             fi = float(i)
             for l in range(L):
                 q1 = W[q1r + l]
