@@ -21,7 +21,7 @@ import pendubot as pb
 from batch_checks import same_metrics
 from pendubot.control.exact import (_HDR, ExactRegulator, exact_law, exact_law_lanes,
                                     orbit_and_gain)
-from pendubot.control.orbit import orbit_series, phase_sincos
+from pendubot.control.orbit import phase_sincos
 from pendubot.control.periodic_lqr import gain_at
 from pendubot.control.sliding_mode_regulator import (SlidingModeRegulator, input_direction,
                                                      input_direction_trig, smr_law,
@@ -163,21 +163,6 @@ def _samples(rng, n, q1=(-0.6, 3.8)):
 
 
 # --- the series ---------------------------------------------------------------------------
-@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 7, 8, 15, 16, 17, 64])
-def test_orbit_series_equals_the_direct_sum(n):
-    rng = np.random.default_rng(n)
-    for _ in range(200):
-        decay = np.exp(-rng.uniform(0.0, 1.0) * np.arange(n + 1))  # (none to e^-k)
-        coeffs = rng.standard_normal(2 * n + 1) * np.concatenate([decay, decay[1:]])
-        psi = rng.uniform(-4.0, 4.0) if rng.random() < 0.8 else rng.integers(-8, 9) * math.pi / 4
-        a = rng.uniform(0.1, 5.0)
-        theta = np.concatenate([[7.0, 8.0], coeffs, [9.0]])  # at an offset, more after
-        got = orbit_series(theta, 2, n, math.sin(psi), math.cos(psi), a)
-        want, scale = series_numpy(coeffs, psi, a)
-        for g, v, sc in zip(got, want, scale):
-            assert abs(g - v) <= TOL * sc, (n, psi)
-
-
 def test_phase_from_the_exosystem_state():
     rng = np.random.default_rng(3)
     for _ in range(500):

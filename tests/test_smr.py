@@ -15,8 +15,7 @@ import pytest
 import pendubot as pb
 from pendubot.control import sliding_mode_regulator as smr_mod
 from pendubot.control.sliding_mode_regulator import (SlidingModeRegulator, input_direction,
-                                                     sliding_surface_vector)
-from pendubot.control.orbit import orbit_series
+                                                     orbit_steady_state, sliding_surface_vector)
 from reference_impl import paper_params, random_params, ts_membership
 
 EPS = 1e-6  # central-difference step for ds/dt
@@ -131,13 +130,17 @@ def test_input_direction_derivative_matches_finite_differences(sym):
         assert np.allclose([dg3, dg4], fd, rtol=1e-6, atol=1e-6)
 
 
-def test_compiled_orbit_series_matches_the_orbit(smr):
+def test_compiled_orbit_steady_state_matches_the_orbit(smr):
+    """``q1*``, ``dq1*``, ``ddq1*`` of the law's layout against the orbit's own series."""
     o = smr.orbit
-    theta = np.concatenate([[0.0], o.coeffs])
+    theta = smr.law_params()
+    i_s, i_c = int(theta[17]), int(theta[18])
     for psi in np.linspace(0.1, 6.2, 9):
-        q, dq, ddq = orbit_series(theta, 1, o.harmonics, math.sin(psi), math.cos(psi), o.omega)
-        assert (q, dq, ddq) == pytest.approx((o.q1(psi), o.q1(psi, 1), o.q1(psi, 2)),
-                                             rel=1e-10, abs=1e-10)
+        w = np.zeros(smr.reference.nw)
+        w[i_s], w[i_c] = 0.7 * math.sin(psi), 0.7 * math.cos(psi)
+        ss = orbit_steady_state(theta, w)
+        assert (ss[0], ss[2], ss[10]) == pytest.approx(
+            (o.q1(psi), o.q1(psi, 1), o.q1(psi, 2)), rel=1e-10, abs=1e-10)
 
 
 # --- the law ---------------------------------------------------------------------------------

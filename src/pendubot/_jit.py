@@ -42,7 +42,8 @@ _COMPILED_PACKAGES = ("model", "control", "simulation")
 
 
 _COMPILED = re.compile(
-    r"^\s*@(kernel|body_kernel|called_kernel|loop_kernel|parallel_kernel|njit|numba\.njit)\b"
+    r"^\s*@(kernel|body_kernel|called_kernel|loop_kernel|parallel_kernel|njit|numba\.njit"
+    r"|intrinsic)\b"
     r"|njit\(", re.M)
 
 

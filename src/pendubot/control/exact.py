@@ -7,17 +7,19 @@ exosystems: ``docs/design/control.md``, exact output regulator.
 Law parameter array ``theta`` (flat float64)::
 
     [0:8]   design-model parameters            [8]  nw     [9] s   [10] c   (mode indices)
-    [11]    a [rad/s]    [12] N    [13] N: the harmonics of every series below, those of q1*
-            K and u* zero-padded to the largest count rounded up to a multiple of 4 (the
-            blocks of orbit_and_gain, one pass for the six series)
+    [11]    a [rad/s]    [12] N    [13] N: the harmonics of the series below (those of q1*, K
+            and u* zero-padded to the largest count rounded up to a multiple of 4)
     [14 : 14+nw] Q    [14+nw : 14+2nw] Q S    [14+2nw : 14+3nw] Q S^2
-    then (2 N + 1 each: c0, a_1..a_N, b_1..b_N) the series of q1* [rad], of the gains
-    K_0..K_3 [N m / state unit] and of the feed-forward u* [N m] (the first row of eq. (1)
-    along the orbit plus b1 dq1*, b1 the shoulder's viscous friction estimate [N m s/rad],
-    sampled and fitted at design time: its harmonics fall below
-    1e-12 of the largest by the 15th on the paper's orbit)
+    then eight series in the row layout of :func:`pendubot.control.fourier.rows_layout`
+    ((2 N + 1) x 8 values): q1* [rad] and its psi-derivatives dq1*/dpsi, d2q1*/dpsi2
+    (:func:`~pendubot.control.fourier.psi_derivatives`), the gains K_0..K_3 [N m / state
+    unit] and the feed-forward u* [N m] (the first row of eq. (1) along the orbit plus
+    b1 dq1*, b1 the shoulder's viscous friction estimate [N m s/rad], sampled and fitted at
+    design time: its harmonics fall below 1e-12 of the largest by the 15th on the paper's
+    orbit)
     with an internal model (``internal_model > 0``, :func:`exact_im_law`), then
-    [omega^2, N_z, the series of its gains K_z0..K_z2 (2 N_z + 1 each), the offset of omega^2]
+    [omega^2, N_z, the gains K_z0..K_z2 in the row layout of width 4 ((2 N_z + 1) x 4),
+    the offset of omega^2]
 """
 
 from __future__ import annotations
@@ -35,9 +37,9 @@ from ..model import Pendubot, PendubotParams
 from ..reference import Exosystem
 from ._inputs import checked_options, design_inputs, finite_law
 from .base import ControllerDesign
-from .orbit import (ZeroDynamicsOrbit, _fourier_fit, _pad, _pad4, block_series, block_value,
-                    find_periodic_orbit, harmonics_next, harmonics_start, oscillator_modes,
-                    output_derivatives, phase_sincos, viscous_friction)
+from .fourier import fourier_rows4, fourier_rows8, psi_derivatives, rows_layout
+from .orbit import (ZeroDynamicsOrbit, _fourier_fit, _pad4, find_periodic_orbit,
+                    oscillator_modes, output_derivatives, phase_sincos, viscous_friction)
 from .periodic_lqr import InternalModel, floquet_multipliers, gain_at, periodic_lqr
 
 __all__ = [
@@ -62,16 +64,15 @@ FEEDFORWARD_TOL = 1e-12
 @kernel
 def orbit_and_gain(theta, base, n, s1, c1, a):
     """The orbit ``q1*`` and its time derivatives, the periodic gain ``K(psi)`` and the
-    feed-forward ``u*(psi)``, in one pass over the harmonics (the blocks of
-    :func:`pendubot.control.orbit.orbit_series`, shared by the six series).
+    feed-forward ``u*(psi)``: the eight series at ``theta[base:]`` (module docstring) side by
+    side (:func:`pendubot.control.fourier.fourier_rows8`).
 
     Parameters
     ----------
     theta : ndarray, shape (ntheta,)
-        Law parameters: at ``theta[base:]`` the coefficients ``[c0, a_1..a_n, b_1..b_n]``
-        (2 n + 1 each) of ``q1*``, ``K_0``, .., ``K_3``, ``u*`` (module docstring).
+        Law parameters (module docstring).
     base, n : int
-        Where the series start; their number of harmonics, a multiple of 4.
+        Where the rows start; their number of harmonics, a multiple of 4.
     s1, c1 : float
         ``sin psi``, ``cos psi`` (:func:`pendubot.control.orbit.phase_sincos`).
     a : float
@@ -85,30 +86,10 @@ def orbit_and_gain(theta, base, n, s1, c1, a):
     k0, k1, k2, k3 : float
         ``K(psi)`` [N m per state unit].
     u : float
-        ``u*(psi)`` [N m], the sixth series.
+        ``u*(psi)`` [N m].
     """
-    c, s, c_prev, s_prev = harmonics_start(s1, c1)
-    t4 = 2.0 * c[3]
-    sk = 2 * n + 1
-    f = d1 = d2 = 0.0
-    g0 = g1 = g2 = g3 = g4 = 0.0
-    for b in range(n // 4):
-        k = 4 * b + 1
-        i = base + k
-        fb, d1b, d2b = block_series(theta, i, i + n, k, c, s)
-        f += fb
-        d1 += d1b
-        d2 += d2b
-        g0 += block_value(theta, i + sk, i + sk + n, c, s)
-        g1 += block_value(theta, i + 2 * sk, i + 2 * sk + n, c, s)
-        g2 += block_value(theta, i + 3 * sk, i + 3 * sk + n, c, s)
-        g3 += block_value(theta, i + 4 * sk, i + 4 * sk + n, c, s)
-        g4 += block_value(theta, i + 5 * sk, i + 5 * sk + n, c, s)
-        c, c_prev = harmonics_next(t4, c, c_prev), c
-        s, s_prev = harmonics_next(t4, s, s_prev), s
-    return (theta[base] + f, a * d1, -(a * a) * d2, theta[base + sk] + g0,
-            theta[base + 2 * sk] + g1, theta[base + 3 * sk] + g2, theta[base + 4 * sk] + g3,
-            theta[base + 5 * sk] + g4)
+    f = fourier_rows8(theta, base, n, s1, c1)
+    return f[0], a * f[1], (a * a) * f[2], f[3], f[4], f[5], f[6], f[7]
 
 
 @kernel
@@ -207,21 +188,10 @@ def exact_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
 
 @kernel
 def internal_model_gains(theta, base, n, s1, c1):
-    """``K_z(psi)``: the three gain series of the internal model (coefficients
-    ``[c0, a_1..a_n, b_1..b_n]`` each, one after the other from ``theta[base]``, ``n`` a
-    multiple of 4), in one pass over the harmonics as :func:`orbit_and_gain`."""
-    c, s, c_prev, s_prev = harmonics_start(s1, c1)
-    t4 = 2.0 * c[3]
-    sk = 2 * n + 1
-    g0 = g1 = g2 = 0.0
-    for b in range(n // 4):
-        i = base + 4 * b + 1
-        g0 += block_value(theta, i, i + n, c, s)
-        g1 += block_value(theta, i + sk, i + sk + n, c, s)
-        g2 += block_value(theta, i + 2 * sk, i + 2 * sk + n, c, s)
-        c, c_prev = harmonics_next(t4, c, c_prev), c
-        s, s_prev = harmonics_next(t4, s, s_prev), s
-    return theta[base] + g0, theta[base + sk] + g1, theta[base + 2 * sk] + g2
+    """``K_z(psi)``: the internal model's three gain series at ``theta[base:]`` (the row layout
+    of width 4, ``n`` harmonics; :func:`pendubot.control.fourier.fourier_rows4`)."""
+    g = fourier_rows4(theta, base, n, s1, c1)
+    return g[0], g[1], g[2]
 
 
 @kernel
@@ -384,19 +354,17 @@ class ExactRegulator(ControllerDesign):
     def __post_init__(self) -> None:
         i_s, i_c, a = oscillator_modes(self.reference)
         S, Q = self.reference.S, self.reference.Q
-        u_coeffs = self.feedforward_coeffs()
-        n = _pad4(max((self.K_coeffs.shape[1] - 1) // 2, self.orbit.harmonics,
-                      (u_coeffs.size - 1) // 2))
+        q1 = self.orbit.coeffs
+        rows, n = rows_layout([q1, *psi_derivatives(q1), *self.K_coeffs,
+                               self.feedforward_coeffs()], 8)
         theta = np.concatenate([
             self.params.as_array(),
             [self.reference.nw, i_s, i_c, a, n, n],
-            Q, Q @ S, Q @ S @ S,
-            *[_pad(c, n) for c in (self.orbit.coeffs, *self.K_coeffs, u_coeffs)]])
+            Q, Q @ S, Q @ S @ S, rows])
         if self.Kz_coeffs is not None:
-            nz = _pad4((self.Kz_coeffs.shape[1] - 1) // 2)
+            rows_z, nz = rows_layout(list(self.Kz_coeffs), 4)
             ib = theta.size
-            theta = np.concatenate([theta, [self.orbit.omega ** 2, nz],
-                                    *[_pad(c, nz) for c in self.Kz_coeffs], [ib]])
+            theta = np.concatenate([theta, [self.orbit.omega ** 2, nz], rows_z, [ib]])
         finite_law("exact regulator", theta)
         theta.setflags(write=False)
         object.__setattr__(self, "_theta", theta)

@@ -72,18 +72,21 @@ def membership(a, i, x1):
 @kernel
 def membership_slope(a, i, x1):
     """``dM_i/dx1`` of :func:`membership` [1/rad] (0 outside its support)."""
-    return triangle_slope(a[i], a[i + 1], a[i + 2], x1)
+    s = a[i:]
+    r_rise, r_fall = slopes(s[0], s[1], s[2])
+    return triangle_slope(s[0], s[2], x1, r_rise, r_fall)
 
 
 @kernel
-def triangle_slope(lo, mid, hi, x1):
-    """``dM/dx1`` [1/rad] of the triangle on ``lo < mid < hi`` (:func:`triangle`) at ``x1``
-    (0 outside its support)."""
-    rise = (x1 - lo) / (mid - lo)
-    fall = (hi - x1) / (hi - mid)
+def triangle_slope(lo, hi, x1, r_rise, r_fall):
+    """``dM/dx1`` [1/rad] of :func:`triangle` (same arguments) at ``x1``: ``r_rise`` on its
+    rising side, ``-r_fall`` on its falling side (the smaller of the two sides' values, as
+    :func:`triangle` takes it), 0 outside its support; no division."""
+    rise = (x1 - lo) * r_rise
+    fall = (hi - x1) * r_fall
     if min(rise, fall) <= 0.0:
         return 0.0
-    return 1.0 / (mid - lo) if rise < fall else -1.0 / (hi - mid)
+    return r_rise if rise < fall else -r_fall
 
 
 @kernel
@@ -172,7 +175,7 @@ def normalised_pair(a, off, x1, i_fall, i_rise):
     lo, mid, hi = a[j], a[j + _U1], a[j + _U2]
     r_rise, r_fall = slopes(lo, mid, hi)
     m_f = triangle(lo, hi, x1, r_rise, r_fall)
-    dm_f = triangle_slope(lo, mid, hi, x1)
+    dm_f = triangle_slope(lo, hi, x1, r_rise, r_fall)
     m_r = 0.0
     dm_r = 0.0
     if i_rise != i_fall:
@@ -180,7 +183,7 @@ def normalised_pair(a, off, x1, i_fall, i_rise):
         lo, mid, hi = a[j], a[j + _U1], a[j + _U2]
         r_rise, r_fall = slopes(lo, mid, hi)
         m_r = triangle(lo, hi, x1, r_rise, r_fall)
-        dm_r = triangle_slope(lo, mid, hi, x1)
+        dm_r = triangle_slope(lo, hi, x1, r_rise, r_fall)
     return normalised_from(m_f, dm_f, m_r, dm_r)
 
 
@@ -193,12 +196,13 @@ def normalised_from(m_f, dm_f, m_r, dm_r):
     lanes (:func:`pendubot.control.sliding_mode_regulator.smr_law_lanes`) vectorizes."""
     tot = m_f + m_r
     dtot = dm_f + dm_r
-    tt = tot * tot
+    inv = 1.0 / tot  # (one division for the four quotients)
+    inv2 = inv * inv
     inside = not tot <= 0.0  # (a NaN membership stays NaN, as the plain branch had it)
-    mu_f = m_f / tot if inside else 1.0
-    mu_r = m_r / tot if inside else 0.0
-    dmu_f = (dm_f * tot - m_f * dtot) / tt if inside else 0.0
-    dmu_r = (dm_r * tot - m_r * dtot) / tt if inside else 0.0
+    mu_f = m_f * inv if inside else 1.0
+    mu_r = m_r * inv if inside else 0.0
+    dmu_f = (dm_f * tot - m_f * dtot) * inv2 if inside else 0.0
+    dmu_r = (dm_r * tot - m_r * dtot) * inv2 if inside else 0.0
     return mu_f, mu_r, dmu_f, dmu_r
 
 

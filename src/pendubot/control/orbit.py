@@ -29,7 +29,6 @@ __all__ = [
     "viscous_friction",
     "ZeroDynamicsOrbit",
     "find_periodic_orbit",
-    "orbit_series",
     "phase_sincos",
     "oscillator_modes",
 ]
@@ -40,7 +39,7 @@ _HARMONICS = (16, 32, 64)  # adaptive Fourier sizes of the orbit
 # --- Fourier series in the phase psi ----------------------------------------------------------
 # The compiled laws evaluate ``f(psi) = c0 + sum_{k=1..n} (a_k cos k psi + b_k sin k psi)`` from
 # the exosystem state alone, with no trigonometric call: ``(sin psi, cos psi)`` from ``w``
-# (:func:`phase_sincos`), the harmonics by the Chebyshev recurrence in blocks of four.
+# (:func:`phase_sincos`), the series by :mod:`pendubot.control.fourier`.
 
 @kernel
 def phase_sincos(w, i_s, i_c):
@@ -71,148 +70,9 @@ def output_derivatives(theta, off, nw, w):
     return y, dy, ddy
 
 
-@kernel
-def harmonics_start(s1, c1):
-    """The first block of harmonics from ``s1 = sin psi``, ``c1 = cos psi``.
-
-    ``cos 2 psi = 2 c1^2 - 1``, ``sin 2 psi = 2 c1 s1``, then ``c_3 = 2 c1 c_2 - c1``,
-    ``s_3 = 2 c1 s_2 - s1``, ``c_4 = 2 c_2^2 - 1``, ``s_4 = 2 c_2 s_2`` (angle addition).
-
-    Returns
-    -------
-    c, s : (4,) tuples
-        ``cos k psi``, ``sin k psi`` for ``k = 1..4``.
-    c_prev, s_prev : (4,) tuples
-        The same for ``k - 4 = -3..0`` (``c_{-j} = c_j``, ``s_{-j} = -s_j``), which
-        :func:`harmonics_next` needs.
-    """
-    c2 = 2.0 * c1 * c1 - 1.0
-    s2 = 2.0 * c1 * s1
-    c3 = 2.0 * c1 * c2 - c1
-    s3 = 2.0 * c1 * s2 - s1
-    c4 = 2.0 * c2 * c2 - 1.0
-    s4 = 2.0 * c2 * s2
-    return (c1, c2, c3, c4), (s1, s2, s3, s4), (c3, c2, c1, 1.0), (-s3, -s2, -s1, 0.0)
-
-
-@kernel
-def harmonics_next(t4, v, v_prev):
-    """The next block of four harmonics, ``k + 4`` from ``k`` and ``k - 4``.
-
-    The Chebyshev recurrence with step 4, ``cos (k + 4) psi = 2 cos 4 psi cos k psi -
-    cos (k - 4) psi`` (the same for ``sin``): ``t4 = 2 cos 4 psi``, ``v`` and ``v_prev`` the
-    (4,) tuples of the block and of the one before.  The four chains are independent (the
-    processor runs them side by side), each a quarter as long as the plain recurrence
-    ``c_{k+1} = 2 c1 c_k - c_{k-1}``; a rounding error grows at most with the number of steps
-    of a chain (its amplification is ``|sin(j 4 psi) / sin(4 psi)| <= j`` after ``j`` steps).
-    """
-    return (t4 * v[0] - v_prev[0], t4 * v[1] - v_prev[1], t4 * v[2] - v_prev[2],
-            t4 * v[3] - v_prev[3])
-
-
-# unsigned offsets: numba indexes an array with a signed integer through a check for a negative
-# index (four instructions per load), with an unsigned one directly
-_U1 = np.uint64(1)
-_U2 = np.uint64(2)
-_U3 = np.uint64(3)
-
-
-@kernel
-def block_value(theta, ia, ib, c, s):
-    """``sum_{r=0..3} a_{k+r} cos (k+r) psi + b_{k+r} sin (k+r) psi`` for one block: the
-    coefficients ``a_k..a_{k+3}`` at ``theta[ia:ia+4]``, ``b_k..b_{k+3}`` at
-    ``theta[ib:ib+4]`` (``ia, ib >= 0``), the harmonics ``c, s`` (4,) of
-    :func:`harmonics_start` / :func:`harmonics_next` (summed pairwise)."""
-    i = np.uint64(ia)
-    j = np.uint64(ib)
-    v0 = theta[i] * c[0] + theta[j] * s[0]
-    v1 = theta[i + _U1] * c[1] + theta[j + _U1] * s[1]
-    v2 = theta[i + _U2] * c[2] + theta[j + _U2] * s[2]
-    v3 = theta[i + _U3] * c[3] + theta[j + _U3] * s[3]
-    return (v0 + v1) + (v2 + v3)
-
-
-@kernel
-def _term(theta, ia, ib, k, ck, sk):
-    """``(v, k (b c - a s), k^2 v)``, ``v = a c + b s``, of harmonic ``k`` (coefficients at
-    ``theta[ia]``, ``theta[ib]``; ``ck, sk`` its cosine and sine)."""
-    a = theta[np.uint64(ia)]
-    b = theta[np.uint64(ib)]
-    v = a * ck + b * sk
-    fk = float(k)
-    return v, fk * (b * ck - a * sk), fk * fk * v
-
-
-@kernel
-def block_series(theta, ia, ib, k, c, s):
-    """:func:`block_value` and the sums of its ``psi``-derivatives, for the block of
-    harmonics ``k..k+3``.
-
-    Returns
-    -------
-    f, d1, d2 : float
-        ``sum v_j``, ``sum j (b_j c_j - a_j s_j)`` and ``sum j^2 v_j`` over ``j = k..k+3``,
-        ``v_j = a_j c_j + b_j s_j`` (``df/dpsi = sum j (b_j c_j - a_j s_j)``,
-        ``d2f/dpsi2 = -sum j^2 v_j``), each summed pairwise.
-    """
-    v0, e0, w0 = _term(theta, ia, ib, k, c[0], s[0])
-    v1, e1, w1 = _term(theta, ia + 1, ib + 1, k + 1, c[1], s[1])
-    v2, e2, w2 = _term(theta, ia + 2, ib + 2, k + 2, c[2], s[2])
-    v3, e3, w3 = _term(theta, ia + 3, ib + 3, k + 3, c[3], s[3])
-    return (v0 + v1) + (v2 + v3), (e0 + e1) + (e2 + e3), (w0 + w1) + (w2 + w3)
-
-
-@kernel
-def orbit_series(theta, base, n, s1, c1, a):
-    """A Fourier series in the phase ``psi`` and its first two time derivatives.
-
-    ``f(psi) = c0 + sum_{k=1..n} (a_k cos k psi + b_k sin k psi)`` with the coefficients
-    ``[c0, a_1..a_n, b_1..b_n]`` at ``theta[base:]`` (the layout of :class:`ZeroDynamicsOrbit`
-    and of the periodic gains), ``s1 = sin psi``, ``c1 = cos psi`` (:func:`phase_sincos`) and
-    ``dpsi/dt = a``::
-
-        df/dt = a sum_k k (b_k cos k psi - a_k sin k psi)
-        d2f/dt2 = -a^2 sum_k k^2 (a_k cos k psi + b_k sin k psi)
-
-    The harmonics come in blocks of four (:func:`harmonics_start`, :func:`harmonics_next`),
-    so no trigonometric call is needed; the laws pad ``n`` to a multiple of 4 with zero
-    coefficients (:func:`_pad`), any ``n`` works.  Equal to the direct sum to about
-    ``1e-15`` of ``sum |a_k| + |b_k|`` (``tests/test_fast_laws.py``).
-
-    Returns
-    -------
-    f, df/dt, d2f/dt2 : float
-    """
-    c, s, c_prev, s_prev = harmonics_start(s1, c1)
-    t4 = 2.0 * c[3]
-    f = 0.0
-    d1 = 0.0
-    d2 = 0.0
-    blocks = n // 4
-    for b in range(blocks):
-        k = 4 * b + 1
-        fb, d1b, d2b = block_series(theta, base + k, base + n + k, k, c, s)
-        f += fb
-        d1 += d1b
-        d2 += d2b
-        c, c_prev = harmonics_next(t4, c, c_prev), c
-        s, s_prev = harmonics_next(t4, s, s_prev), s
-    rest = n - 4 * blocks  # a last, partial block (n not a multiple of 4)
-    k = 4 * blocks + 1
-    if rest > 0:
-        v, e, q = _term(theta, base + k, base + n + k, k, c[0], s[0])
-        f, d1, d2 = f + v, d1 + e, d2 + q
-    if rest > 1:
-        v, e, q = _term(theta, base + k + 1, base + n + k + 1, k + 1, c[1], s[1])
-        f, d1, d2 = f + v, d1 + e, d2 + q
-    if rest > 2:
-        v, e, q = _term(theta, base + k + 2, base + n + k + 2, k + 2, c[2], s[2])
-        f, d1, d2 = f + v, d1 + e, d2 + q
-    return theta[np.uint64(base)] + f, a * d1, -(a * a) * d2
-
-
 def _pad4(n: int) -> int:
-    """``n`` rounded up to a multiple of 4 (the block size of :func:`orbit_series`)."""
+    """``n`` rounded up to a multiple of 4 (the block size of
+    :data:`pendubot.control.fourier.BLOCK`)."""
     return -(-int(n) // 4) * 4
 
 

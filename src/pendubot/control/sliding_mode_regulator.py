@@ -10,7 +10,8 @@ stable third-order motion of ``(q1, q2, dq1, dq2)`` about the steady state.
 * ``"orbit"`` (default): the exact steady state in which ``q2 = y_ref`` holds, the periodic
   orbit ``x*(psi) = [q1*(psi), y_ref, dq1*(psi), dy_ref]`` of the zero dynamics, computed by
   :func:`pendubot.control.orbit.find_periodic_orbit` (Fourier collocation) and evaluated in
-  the law from the exosystem state (``sin psi``, ``cos psi`` from ``w``, :func:`pendubot.control.orbit.orbit_series`).
+  the law from the exosystem state (``sin psi``, ``cos psi`` from ``w``,
+  :func:`pendubot.control.fourier.fourier_rows4`).
 * ``"francis"``: the TS regulator's Francis solutions (4) of each rule, ``x0_i + Pi_i w``
   (corrections 1-3), blended by the normalised memberships ``mu_i(q1)`` of eq. (3) exactly as
   the TS law blends its rules, ``x_ss(q1, w) = sum_i mu_i(q1) (x0_i + Pi_i w)``.
@@ -90,11 +91,12 @@ Law parameter array ``theta`` (flat float64)::
     [0:8] design-model parameters   [8] nr   [9] nw   [10] kappa   [11] eta   [12] phi
     [13] switching id   [14] k1   [15] k2   [16] steady-state id (STEADY_STATES)
     [17] i_s   [18] i_c   (sine/cosine modes of w)   [19] a [rad/s]
-    [20] nq (harmonics of q1*, zero-padded to a multiple of 4: the blocks of orbit_series)
+    [20] nq (harmonics of q1*, zero-padded to a multiple of 4)
     [21 : 23+nr] breakpoints a [rad]
     then per rule (stride 7 + 8 nw): x0 (4), k (3), Pi (4 x nw, row-major),
     Pi S (4 x nw, row-major)
-    then Q (nw), Q S (nw), Q S^2 (nw), and the q1* coefficients (2 nq + 1)
+    then Q (nw), Q S (nw), Q S^2 (nw), and q1* [rad] with dq1*/dpsi and d2q1*/dpsi2 in the
+    row layout of :func:`pendubot.control.fourier.rows_layout` of width 4 ((2 nq + 1) x 4)
 """
 
 from __future__ import annotations
@@ -113,8 +115,9 @@ from ..model.trig import sincos
 from ..reference import Exosystem
 from ._inputs import checked_options, design_inputs, finite_law
 from .base import ControllerDesign
-from .orbit import (ZeroDynamicsOrbit, _pad, _pad4, find_periodic_orbit, orbit_series,
-                    oscillator_modes, output_derivatives, phase_sincos)
+from .fourier import fourier_rows4, psi_derivatives, rows_layout
+from .orbit import (ZeroDynamicsOrbit, find_periodic_orbit, oscillator_modes,
+                    output_derivatives, phase_sincos)
 from .sliding_mode import SUPER_TWISTING, SWITCHING, ST_RISE_TIME, super_twisting, \
     super_twisting_gains, switching_function
 from .fuzzy import (fall_rule, interval, normalised_from, normalised_memberships,
@@ -180,8 +183,9 @@ def input_direction(p, q2):
 def orbit_steady_state(theta, w):
     """The orbit steady state of the law (``steady_state="orbit"``) at the exosystem state
     ``w`` (nw,), with its rates: ``x* = [q1*, y, dq1*, dy]`` (``y = Q w``, ``dy = Q S w``,
-    ``ddy = Q S^2 w``; ``q1*`` by :func:`pendubot.control.orbit.orbit_series` at the phase of
-    :func:`pendubot.control.orbit.phase_sincos`).
+    ``ddy = Q S^2 w``; ``q1*`` and its derivatives ``dq1* = a dq1*/dpsi``,
+    ``ddq1* = a^2 d2q1*/dpsi2`` by :func:`pendubot.control.fourier.fourier_rows4` at the phase
+    of :func:`pendubot.control.orbit.phase_sincos`).
 
     Returns
     -------
@@ -194,7 +198,9 @@ def orbit_steady_state(theta, w):
     ob = _OFF + nr + 2 + (7 + 8 * nw) * nr  # Q, Q S, Q S^2, then the q1* coefficients
     o1, o3, v3 = output_derivatives(theta, ob, nw, w)
     s1, c1 = phase_sincos(w, int(theta[17]), int(theta[18]))
-    o0, o2, v2 = orbit_series(theta, ob + 3 * nw, int(theta[20]), s1, c1, theta[19])
+    f = fourier_rows4(theta, ob + 3 * nw, int(theta[20]), s1, c1)
+    a = theta[19]
+    o0, o2, v2 = f[0], a * f[1], (a * a) * f[2]
     return o0, o1, o2, o3, 0.0, 0.0, 0.0, 0.0, o2, o3, v2, v3
 
 
@@ -407,7 +413,7 @@ def smr_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
                 q1 = W[q1r + l]
                 j = W[cnt + l]
                 m = triangle(lo, hi, q1, r_rise, r_fall)
-                dm = triangle_slope(lo, mid, hi, q1)
+                dm = triangle_slope(lo, hi, q1, r_rise, r_fall)
                 is_f = fall_rule(j, nr) == fi
                 is_r = rise_rule(j, nr) == fi
                 W[mf + l] = m if is_f else W[mf + l]
@@ -690,19 +696,19 @@ class SlidingModeRegulator(ControllerDesign):
         Q = self.reference.Q
         if self.orbit is not None:
             i_s, i_c, a = oscillator_modes(self.reference)
-            nq = _pad4(self.orbit.harmonics)  # blocks of 4 harmonics (orbit_series)
-            coeffs = _pad(self.orbit.coeffs, nq)
+            q1 = self.orbit.coeffs
+            rows, nq = rows_layout([q1, *psi_derivatives(q1)], 4)
         else:
-            i_s = i_c = nq = 0
+            i_s = i_c = 0
             a = 0.0
-            coeffs = np.zeros(1)
+            rows, nq = rows_layout([], 4)
         parts = [self.params.as_array(),
                  [len(self.rules), nw, kappa, eta, phi, SWITCHING[self.switching], k1, k2,
                   STEADY_STATES[self.steady_state], i_s, i_c, a, nq],
                  self.breakpoints]
         for r in self.rules:
             parts += [r.x0, r.k, r.Pi.ravel(), (r.Pi @ S).ravel()]
-        parts += [Q, Q @ S, Q @ S @ S, coeffs]
+        parts += [Q, Q @ S, Q @ S @ S, rows]
         theta = np.concatenate([np.asarray(p, dtype=float) for p in parts])
         finite_law("sliding-mode regulator", theta)
         theta.setflags(write=False)
