@@ -93,8 +93,9 @@ def body_kernel(fn):
 #: whatever :data:`INLINE` says): the RK4 step, the sensors and the actuator with their
 #: imperfections (``simulation.kernel.sense``, ``actuate``; off the ideal loop's path), the
 #: Coulomb friction's branch-free ``tanh`` (``model.kernels.smooth_sign``, the packs'
-#: ``_friction_signs``: inlined, it tripled TS's single-loop compile) and the
-#: swing-up supervisor's laws and mode switch.  Inlining copies the
+#: ``_friction_signs``: inlined, it tripled TS's single-loop compile), the sliding-mode
+#: regulator's Francis steady state (off its default path) and the swing-up supervisor's laws
+#: and mode switch.  Inlining copies the
 #: callee's IR into every caller, block by block (numba issue #8989), and these are the
 #: largest callees: measured, the RK4 step took 5 of a law's 27 s of compile, inlining the
 #: supervisor's hand-off to exact 19 of its 82 s (docs/design/infrastructure.md), and the

@@ -107,7 +107,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import called_kernel, kernel
 from ..errors import PendubotError, array, choice, require_positive
 from ..model import Pendubot, PendubotParams
 from ..model.kernels import accelerations_trig, mass_matrix_terms_trig, regular_form_terms
@@ -204,12 +204,14 @@ def orbit_steady_state(theta, w):
     return o0, o1, o2, o3, 0.0, 0.0, 0.0, 0.0, o2, o3, v2, v3
 
 
-@kernel
+@called_kernel
 def francis_steady_state(theta, bf, br, mu_f, mu_r, dmu_f, dmu_r, w):
     """The blended Francis steady state (``steady_state="francis"``), ``x_ss = sum mu_i(q1)
     (x0_i + Pi_i w)``, over the active rules at ``theta[bf:]``, ``theta[br:]`` with their
     normalised memberships and ``q1``-derivatives
-    (:func:`pendubot.control.fuzzy.normalised_weights`).
+    (:func:`pendubot.control.fuzzy.normalised_weights`).  A call of its own, not inlined: the
+    default steady state is the orbit's, and inlined this branch made a third of the smr
+    loop's compile time (8.7 against 5.5 s).
 
     Returns
     -------
