@@ -4,6 +4,7 @@ equal to the direct sums, the derivative coefficients, the layout's padding."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -111,3 +112,11 @@ def test_a_strided_view_is_refused_at_compile_time():
     rows = np.zeros(2 * ((2 * 4 + 1) * 4))[::2]  # (rows are loaded as contiguous vectors)
     with pytest.raises(TypingError):
         rows4(rows, 0, 4, 0.0, 1.0)
+
+
+def test_the_compile_cache_key_covers_a_module_of_intrinsics_only():
+    """An edit here changes machine code, so it must change the cache directory's hash."""
+    import pendubot._jit as jit
+    import pendubot.control.fourier as fourier
+
+    assert jit._compiles(Path(fourier.__file__))

@@ -1,18 +1,11 @@
 r"""Several Fourier series in one phase, evaluated side by side in SIMD registers.
 
-The orbit-based laws (:mod:`pendubot.control.exact`, :mod:`pendubot.control.sliding_mode_regulator`)
-evaluate, at every controller sample, ``m`` series in the reference phase ``psi``::
-
-    f_j(psi) = c0_j + sum_{k=1..n} (A_kj cos k psi + B_kj sin k psi),      j = 0..m-1
-
-stored row by row (:func:`rows_layout`): the constants ``c0`` (m), then for each harmonic
-``k`` the row ``A_k`` (m) and the row ``B_k`` (m).  :func:`fourier_rows4` and
-:func:`fourier_rows8` (``m = 4``, ``8``) load each row as one vector and add its terms to all
-``m`` series at once; the harmonics come from ``(sin psi, cos psi)`` with no trigonometric
-call (the recurrences of :func:`fourier_rows_numpy`).  Numba does not vectorize this itself
-(its LLVM pipeline runs without the SLP vectorizer, and scalar code sums the series one after
-the other), so the loop is written in LLVM IR: the same IEEE operations in the same order as
-:func:`fourier_rows_numpy`, hence its bits (``tests/test_fourier.py``).
+The orbit-based laws (:mod:`pendubot.control.exact`,
+:mod:`pendubot.control.sliding_mode_regulator`) evaluate ``m`` series ``f_j(psi) = c0_j + sum_{k=1..n} (A_kj cos k psi + B_kj sin k psi)``
+at every controller sample.  Stored row by row (:func:`rows_layout`), each row of ``m``
+coefficients is one vector: :func:`fourier_rows4` and :func:`fourier_rows8` (LLVM-IR
+intrinsics; why: ``docs/design/control.md``, "Law without t") do the operations of
+:func:`fourier_rows_numpy` in its order, so its bits (``tests/test_fourier.py``).
 """
 
 from __future__ import annotations
