@@ -29,8 +29,9 @@ BLOCK = 4
 
 
 def psi_derivatives(coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The coefficients ``[c0, a_1..a_n, b_1..b_n]`` of ``df/dpsi`` and ``d2f/dpsi2`` for those
-    of ``f`` (term by term)::
+    """The coefficients of the ``psi``-derivatives of a series.
+
+    For ``f`` with ``[c0, a_1..a_n, b_1..b_n]``, term by term::
 
         df/dpsi   = sum_k  (k b_k) cos k psi + (-k a_k) sin k psi
         d2f/dpsi2 = sum_k (-k^2 a_k) cos k psi + (-k^2 b_k) sin k psi
