@@ -37,9 +37,9 @@ from ..model import Pendubot, PendubotParams
 from ..reference import Exosystem
 from ._inputs import checked_options, design_inputs, finite_law
 from .base import ControllerDesign
-from .fourier import fourier_rows4, fourier_rows8, psi_derivatives, rows_layout
-from .orbit import (ZeroDynamicsOrbit, _fourier_fit, _pad4, find_periodic_orbit,
-                    oscillator_modes, output_derivatives, phase_sincos, viscous_friction)
+from .fourier import fourier_rows4, fourier_rows8, psi_derivatives, rows_layout, whole_blocks
+from .orbit import (ZeroDynamicsOrbit, _fourier_fit, find_periodic_orbit, oscillator_modes,
+                    output_derivatives, phase_sincos, viscous_friction)
 from .periodic_lqr import InternalModel, floquet_multipliers, gain_at, periodic_lqr
 
 __all__ = [
@@ -386,7 +386,7 @@ class ExactRegulator(ControllerDesign):
         ``u*(psi)`` [N m] (:meth:`ZeroDynamicsOrbit.feedforward`, with the shoulder friction
         estimate), from 16 samples per harmonic of the orbit's series, ``N`` the last
         harmonic above ``FEEDFORWARD_TOL`` of the largest sample."""
-        m = 16 * _pad4(max(self.orbit.harmonics, 4))
+        m = 16 * whole_blocks(max(self.orbit.harmonics, 4))
         psi = 2.0 * math.pi * np.arange(m) / m
         return _fourier_fit(self.orbit.feedforward(psi), rel_tol=FEEDFORWARD_TOL)
 

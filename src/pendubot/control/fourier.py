@@ -1,8 +1,9 @@
 r"""Several Fourier series in one phase, evaluated side by side in SIMD registers.
 
 The orbit-based laws (:mod:`pendubot.control.exact`,
-:mod:`pendubot.control.sliding_mode_regulator`) evaluate ``m`` series ``f_j(psi) = c0_j + sum_{k=1..n} (A_kj cos k psi + B_kj sin k psi)``
-at every controller sample.  Stored row by row (:func:`rows_layout`), each row of ``m``
+:mod:`pendubot.control.sliding_mode_regulator`) evaluate ``m`` series
+``f_j(psi) = c0_j + sum_{k=1..n} (A_kj cos k psi + B_kj sin k psi)`` at every controller
+sample.  Stored row by row (:func:`rows_layout`), each row of ``m``
 coefficients is one vector: :func:`fourier_rows4` and :func:`fourier_rows8` (LLVM-IR
 intrinsics; why: ``docs/design/control.md``, "Law without t") do the operations of
 :func:`fourier_rows_numpy` in its order, so its bits (``tests/test_fourier.py``).
@@ -21,11 +22,16 @@ from numba.extending import intrinsic
 from ..errors import PendubotError
 
 __all__ = ["fourier_rows4", "fourier_rows8", "fourier_rows_numpy", "rows_layout",
-           "psi_derivatives", "BLOCK"]
+           "psi_derivatives", "whole_blocks", "BLOCK"]
 
 #: Harmonics per block: the recurrence runs as four independent chains, so ``n`` (the
 #: harmonics of a layout) is a multiple of 4 (:func:`rows_layout` zero-pads).
 BLOCK = 4
+
+
+def whole_blocks(n: int) -> int:
+    """``n`` harmonics rounded up to a multiple of :data:`BLOCK`."""
+    return -(-int(n) // BLOCK) * BLOCK
 
 
 def psi_derivatives(coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -72,8 +78,7 @@ def rows_layout(series: Sequence[np.ndarray], width: int) -> tuple[np.ndarray, i
         raise PendubotError(f"rows_layout: {len(series)} series in a width of {width} "
                             "(4 or 8 series at most)")
     cs = [np.asarray(c, dtype=float) for c in series]
-    n = max([(c.size - 1) // 2 for c in cs] + [0])
-    n = -(-n // BLOCK) * BLOCK
+    n = whole_blocks(max([(c.size - 1) // 2 for c in cs] + [0]))
     out = np.zeros((2 * n + 1, width))
     for j, c in enumerate(cs):
         m = (c.size - 1) // 2

@@ -70,12 +70,6 @@ def output_derivatives(theta, off, nw, w):
     return y, dy, ddy
 
 
-def _pad4(n: int) -> int:
-    """``n`` rounded up to a multiple of 4 (the block size of
-    :data:`pendubot.control.fourier.BLOCK`)."""
-    return -(-int(n) // 4) * 4
-
-
 def _basis(psi: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(k, cos k psi, sin k psi)``, ``k = 1..n``; matrices of shape ``psi.shape + (n,)``."""
     k = np.arange(1, n + 1)
