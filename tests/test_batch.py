@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import pendubot as pb
+from pendubot.simulation.kernel import MAX_ANGLE, REC_COLUMNS
 from batch_checks import same_metrics
 
 DT = 1e-4
@@ -108,7 +109,7 @@ def test_decimated_trajectories_and_metrics_without_trajectories(plant, ts, scen
     none = pb.simulate_batch(plants, ts, duration=DURATION, dt=DT, x0=x0, disturbance=dist,
                              imperfections=imps)
     assert none.trajectories is None and none.record_every is None
-    assert rec.trajectories.shape == (5, 2000 // 50 + 1, len(pb.simulation.kernel.REC_COLUMNS))
+    assert rec.trajectories.shape == (5, 2000 // 50 + 1, len(REC_COLUMNS))
     for i in range(5):
         res = single(plants, ts, x0, dist, imps, i, record_every=50)
         assert np.array_equal(rec.result(i).table(), res.table())
@@ -227,7 +228,7 @@ def test_lockstep_packs_equal_single_runs_bit_for_bit(plant, name, kw):
     n = 37  # a full pack of 32 and one of 5 with spare lanes
     plants, x0, dist, imps = _pack_scenario(plant, n)
     designs = [design] * (n - 1) + [_nan_gain(design)]
-    x0[5] = (pb.simulation.kernel.MAX_ANGLE - 1e-3, 0.0, 1.0, 0.0)  # leaves the angle bound
+    x0[5] = (MAX_ANGLE - 1e-3, 0.0, 1.0, 0.0)  # leaves the angle bound
     kwargs = dict(duration=0.2, dt=DT, max_speed=8.0)  # some runs leave the speed bound
     batch = pb.simulate_batch(plants, designs, x0=x0, disturbance=dist, imperfections=imps,
                               **kwargs)
@@ -420,7 +421,7 @@ def test_lockstep_shared_ts_design_equals_single_runs(plant, ts):
     # (ts_law_lanes), which must still give every run's own bits
     n = 37
     plants, x0, dist, imps = _pack_scenario(plant, n)
-    x0[5] = (pb.simulation.kernel.MAX_ANGLE - 1e-3, 0.0, 1.0, 0.0)
+    x0[5] = (MAX_ANGLE - 1e-3, 0.0, 1.0, 0.0)
     x0[6] = (-0.5, 0.0, 0.0, 0.0)  # below every membership's support
     x0[7] = (math.radians(55.0), 0.0, 0.0, 0.0)  # on a breakpoint
     kwargs = dict(duration=0.2, dt=DT, max_speed=8.0)

@@ -28,6 +28,7 @@ from pendubot.control.sliding_mode_regulator import (SlidingModeRegulator, input
                                                      smr_law_lanes)
 from pendubot.model.kernels import angle_trig
 from pendubot.model.trig import sincos
+from pendubot.simulation.kernel import MAX_ANGLE
 
 TOL = 1e-12  # relative to the size of the terms summed
 
@@ -320,7 +321,7 @@ def _pack_scenario(plant, n):
               for s, t in rng.uniform(0.9, 1.1, (n, 2))]
     x0 = [(math.pi / 2 + 0.05 * rng.standard_normal(), 0.05 * rng.standard_normal(),
            rng.uniform(-0.5, 0.5), 0.0) for _ in range(n)]
-    x0[5] = (pb.simulation.kernel.MAX_ANGLE - 1e-3, 0.0, 1.0, 0.0)
+    x0[5] = (MAX_ANGLE - 1e-3, 0.0, 1.0, 0.0)
     x0[6] = (-0.5, 0.0, 0.0, 0.0)  # below every membership's support
     x0[7] = (math.radians(55.0), 0.0, 0.0, 0.0)  # on a breakpoint
     dist = [pb.Disturbance.none() if i % 3 else
