@@ -21,7 +21,7 @@ import pendubot as pb
 from batch_checks import same_metrics
 from pendubot.control.exact import (_HDR, ExactRegulator, exact_law, exact_law_lanes,
                                     orbit_and_gain)
-from pendubot.control.orbit import phase_sincos
+from pendubot.control.orbit import PHASE_NEWTON_BAND, phase_sincos
 from pendubot.control.periodic_lqr import gain_at
 from pendubot.control.sliding_mode_regulator import (SlidingModeRegulator, input_direction,
                                                      input_direction_trig, smr_law,
@@ -165,13 +165,36 @@ def _samples(rng, n, q1=(-0.6, 3.8)):
 
 # --- the series ---------------------------------------------------------------------------
 def test_phase_from_the_exosystem_state():
+    """Without a hint (``inv_r0 = 0``) or with one outside the Newton band: the square root."""
     rng = np.random.default_rng(3)
     for _ in range(500):
         psi = rng.uniform(-math.pi, math.pi)
         r = 10.0 ** rng.uniform(-3, 3)
         w = np.array([0.3, r * math.sin(psi), r * math.cos(psi)])
-        s, c = phase_sincos(w, 1, 2)
-        assert abs(s - math.sin(psi)) <= 4e-16 and abs(c - math.cos(psi)) <= 4e-16
+        for hint in (0.0, 1.0 / (r * (1.0 + 3 * PHASE_NEWTON_BAND))):
+            s, c = phase_sincos(w, 1, 2, hint)
+            assert abs(s - math.sin(psi)) <= 4e-16 and abs(c - math.cos(psi)) <= 4e-16
+
+
+def test_phase_by_a_newton_step_from_the_design_amplitude():
+    """Within the band, one Newton step from ``1 / r0`` is within a few ulp of the square
+    root's quotient."""
+    rng = np.random.default_rng(4)
+    for _ in range(2000):
+        psi = rng.uniform(-math.pi, math.pi)
+        r0 = 10.0 ** rng.uniform(-3, 3)
+        r = r0 * (1.0 + rng.uniform(-0.49, 0.49) * PHASE_NEWTON_BAND)
+        w = np.array([0.3, r * math.sin(psi), r * math.cos(psi)])
+        s, c = phase_sincos(w, 1, 2, 1.0 / r0)
+        s_ref, c_ref = phase_sincos(w, 1, 2, 0.0)
+        assert abs(s - s_ref) <= 8e-16 and abs(c - c_ref) <= 8e-16
+        assert abs(s - math.sin(psi)) <= 8e-16 and abs(c - math.cos(psi)) <= 8e-16
+
+
+def test_the_laws_carry_their_reference_amplitude(smr, exact):
+    for d, slot in ((smr, 21), (exact, 13)):
+        w0 = d.reference.w0
+        assert d.law_params()[slot] == 1.0 / math.hypot(w0[1], w0[2])
 
 
 def test_zero_padding_to_blocks_of_four_changes_no_series(smr, exact):
@@ -181,7 +204,7 @@ def test_zero_padding_to_blocks_of_four_changes_no_series(smr, exact):
     n = int(th[20])
     assert n % 4 == 0 and n >= o.harmonics
     th = exact.law_params()
-    assert int(th[12]) == int(th[13]) and int(th[12]) % 4 == 0
+    assert int(th[12]) % 4 == 0
 
 
 def test_exact_series_in_one_pass_equal_the_direct_sums(plant, exact):

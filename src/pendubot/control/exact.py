@@ -7,8 +7,10 @@ exosystems: ``docs/design/control.md``, exact output regulator.
 Law parameter array ``theta`` (flat float64)::
 
     [0:8]   design-model parameters            [8]  nw     [9] s   [10] c   (mode indices)
-    [11]    a [rad/s]    [12] N    [13] N: the harmonics of the series below (those of q1*, K
-            and u* zero-padded to the largest count rounded up to a multiple of 4)
+    [11]    a [rad/s]    [12] N: the harmonics of the series below (those of q1*, K and u*
+            zero-padded to the largest count rounded up to a multiple of 4)
+    [13]    1 / r0 [1 / state unit], the reference's inverse amplitude
+            (:func:`pendubot.control.orbit.phase_sincos`)
     [14 : 14+nw] Q    [14+nw : 14+2nw] Q S    [14+2nw : 14+3nw] Q S^2
     then eight series in the row layout of :func:`pendubot.control.fourier.rows_layout`
     ((2 N + 1) x 8 values): q1* [rad] and its psi-derivatives dq1*/dpsi, d2q1*/dpsi2
@@ -38,8 +40,8 @@ from ..reference import Exosystem
 from ._inputs import checked_options, design_inputs, finite_law
 from .base import ControllerDesign
 from .fourier import fourier_rows4, fourier_rows8, psi_derivatives, rows_layout, whole_blocks
-from .orbit import (ZeroDynamicsOrbit, _fourier_fit, find_periodic_orbit, oscillator_modes,
-                    output_derivatives, phase_sincos, viscous_friction)
+from .orbit import (ZeroDynamicsOrbit, _fourier_fit, find_periodic_orbit, inverse_amplitude,
+                    oscillator_modes, output_derivatives, phase_sincos, viscous_friction)
 from .periodic_lqr import InternalModel, floquet_multipliers, gain_at, periodic_lqr
 
 __all__ = [
@@ -114,7 +116,7 @@ def exact_feedforward(theta, w):
     k0, k1, k2, k3 : float
         ``K(psi)``.
     """
-    s1, c1 = phase_sincos(w, int(theta[9]), int(theta[10]))
+    s1, c1 = phase_sincos(w, int(theta[9]), int(theta[10]), theta[13])
     return feedforward_at(theta, w, s1, c1)
 
 
@@ -207,7 +209,7 @@ def exact_im_law(theta, t, x, trig, w, z, h):
     reference), after ``u`` is computed from the ``z`` before the step; ``z = 0`` at the start.
     Same parameters as :func:`exact_law`; ``z`` (NZ,) is updated in place.
     """
-    s1, c1 = phase_sincos(w, int(theta[9]), int(theta[10]))
+    s1, c1 = phase_sincos(w, int(theta[9]), int(theta[10]), theta[13])
     ff = feedforward_at(theta, w, s1, c1)
     u = exact_command(ff, x[0], x[1], x[2], x[3])
     ib = int(theta[theta.size - 1])
@@ -359,7 +361,7 @@ class ExactRegulator(ControllerDesign):
                                self.feedforward_coeffs()], 8)
         theta = np.concatenate([
             self.params.as_array(),
-            [self.reference.nw, i_s, i_c, a, n, n],
+            [self.reference.nw, i_s, i_c, a, n, inverse_amplitude(self.reference)],
             Q, Q @ S, Q @ S @ S, rows])
         if self.Kz_coeffs is not None:
             rows_z, nz = rows_layout(list(self.Kz_coeffs), 4)

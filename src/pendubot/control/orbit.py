@@ -30,6 +30,8 @@ __all__ = [
     "ZeroDynamicsOrbit",
     "find_periodic_orbit",
     "phase_sincos",
+    "inverse_amplitude",
+    "PHASE_NEWTON_BAND",
     "oscillator_modes",
 ]
 
@@ -41,18 +43,43 @@ _HARMONICS = (16, 32, 64)  # adaptive Fourier sizes of the orbit
 # the exosystem state alone, with no trigonometric call: ``(sin psi, cos psi)`` from ``w``
 # (:func:`phase_sincos`), the series by :mod:`pendubot.control.fourier`.
 
+#: How close ``(r / r0)^2`` must be to 1 for :func:`phase_sincos`'s Newton step (the step's
+#: relative error is then below ``(3/8) 1e-16``, under the rounding of its own operations).
+PHASE_NEWTON_BAND = 1e-8
+
+
 @kernel
-def phase_sincos(w, i_s, i_c):
+def phase_sincos(w, i_s, i_c, inv_r0):
     """``(sin psi, cos psi)`` of the exosystem state ``w`` (nw,).
 
     The rotation pair of ``S`` (:func:`oscillator_modes`) is ``w_s = r sin psi``,
-    ``w_c = r cos psi``; ``r = sqrt(w_s^2 + w_c^2)`` (one square root and one division: the C
-    library's ``hypot`` is a call the compiler cannot inline).
+    ``w_c = r cos psi``, ``r = sqrt(w_s^2 + w_c^2)``.  ``1 / r`` is one Newton step for
+    ``x^(-1/2)`` from the design reference's ``inv_r0 = 1 / r0``
+    (:func:`inverse_amplitude`), ``inv_r0 (3 - e) / 2`` with ``e = r^2 inv_r0^2`` (computed as
+    ``1.5 inv_r0 - (0.5 inv_r0^3) r^2``), while ``|e - 1| <= PHASE_NEWTON_BAND``: with ``inv_r0 = (1 + d) / r`` the step's relative error
+    is ``-(3/2) d^2 - d^3 / 2``, at most ``4e-17``, so the result is within the rounding of
+    its few operations of the square root's (a few ulp; the exosystem's rotation keeps ``r``
+    to about ``1e-16`` per step).  Otherwise, or with ``inv_r0 = 0``, a square root and a
+    division (the C library's ``hypot`` is a call the compiler cannot inline).  The Newton
+    step is off the chain of a square root and a division that every orbit law waits for
+    at each sample: 10 ns per step of the exact regulator, 8 of smr (measured 2026-12-21).
     """
     ws = w[i_s]
     wc = w[i_c]
-    inv = 1.0 / math.sqrt(ws * ws + wc * wc)
+    r2 = ws * ws + wc * wc
+    q = inv_r0 * inv_r0
+    if abs(r2 * q - 1.0) <= PHASE_NEWTON_BAND:
+        inv = 1.5 * inv_r0 - (0.5 * inv_r0 * q) * r2  # (its coefficients do not wait for w)
+    else:
+        inv = 1.0 / math.sqrt(r2)
     return ws * inv, wc * inv
+
+
+def inverse_amplitude(reference: Exosystem) -> float:
+    """``1 / r0``: the inverse amplitude of the reference's rotation pair at ``w0``
+    (:func:`oscillator_modes`), the hint of :func:`phase_sincos`."""
+    i, j, _ = oscillator_modes(reference)
+    return 1.0 / math.hypot(reference.w0[i], reference.w0[j])
 
 
 @kernel

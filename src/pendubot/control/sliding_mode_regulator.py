@@ -92,7 +92,8 @@ Law parameter array ``theta`` (flat float64)::
     [13] switching id   [14] k1   [15] k2   [16] steady-state id (STEADY_STATES)
     [17] i_s   [18] i_c   (sine/cosine modes of w)   [19] a [rad/s]
     [20] nq (harmonics of q1*, zero-padded to a multiple of 4)
-    [21 : 23+nr] breakpoints a [rad]
+    [21] 1 / r0, the reference's inverse amplitude (:func:`pendubot.control.orbit.phase_sincos`)
+    [22 : 24+nr] breakpoints a [rad]
     then per rule (stride 7 + 8 nw): x0 (4), k (3), Pi (4 x nw, row-major),
     Pi S (4 x nw, row-major)
     then Q (nw), Q S (nw), Q S^2 (nw), and q1* [rad] with dq1*/dpsi and d2q1*/dpsi2 in the
@@ -116,8 +117,8 @@ from ..reference import Exosystem
 from ._inputs import checked_options, design_inputs, finite_law
 from .base import ControllerDesign
 from .fourier import fourier_rows4, psi_derivatives, rows_layout
-from .orbit import (ZeroDynamicsOrbit, find_periodic_orbit, oscillator_modes,
-                    output_derivatives, phase_sincos)
+from .orbit import (ZeroDynamicsOrbit, find_periodic_orbit, inverse_amplitude,
+                    oscillator_modes, output_derivatives, phase_sincos)
 from .sliding_mode import SUPER_TWISTING, SWITCHING, ST_RISE_TIME, super_twisting, \
     super_twisting_gains, switching_function
 from .fuzzy import (fall_rule, interval, normalised_from, normalised_memberships,
@@ -134,7 +135,7 @@ DEFAULT_SLIDING_POLES = (-8.0, -10.0, -12.0)
 #: Smallest admissible input gain ``lambda^T B(x)`` of the surface (design value 1).
 MIN_INPUT_GAIN = 0.2
 
-_OFF = 21  # start of the breakpoints in theta
+_OFF = 22  # start of the breakpoints in theta
 #: Steady-state kinds -> id in the compiled law.
 STEADY_STATES = {"orbit": 0, "francis": 1}
 _SS_ORBIT = 0
@@ -197,7 +198,7 @@ def orbit_steady_state(theta, w):
     nw = int(theta[9])
     ob = _OFF + nr + 2 + (7 + 8 * nw) * nr  # Q, Q S, Q S^2, then the q1* coefficients
     o1, o3, v3 = output_derivatives(theta, ob, nw, w)
-    s1, c1 = phase_sincos(w, int(theta[17]), int(theta[18]))
+    s1, c1 = phase_sincos(w, int(theta[17]), int(theta[18]), theta[21])
     f = fourier_rows4(theta, ob + 3 * nw, int(theta[20]), s1, c1)
     a = theta[19]
     o0, o2, v2 = f[0], a * f[1], (a * a) * f[2]
@@ -700,13 +701,14 @@ class SlidingModeRegulator(ControllerDesign):
             i_s, i_c, a = oscillator_modes(self.reference)
             q1 = self.orbit.coeffs
             rows, nq = rows_layout([q1, *psi_derivatives(q1)], 4)
+            inv_r0 = inverse_amplitude(self.reference)
         else:
             i_s = i_c = 0
-            a = 0.0
+            a = inv_r0 = 0.0
             rows, nq = rows_layout([], 4)
         parts = [self.params.as_array(),
                  [len(self.rules), nw, kappa, eta, phi, SWITCHING[self.switching], k1, k2,
-                  STEADY_STATES[self.steady_state], i_s, i_c, a, nq],
+                  STEADY_STATES[self.steady_state], i_s, i_c, a, nq, inv_r0],
                  self.breakpoints]
         for r in self.rules:
             parts += [r.x0, r.k, r.Pi.ravel(), (r.Pi @ S).ravel()]
