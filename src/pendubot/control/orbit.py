@@ -59,9 +59,10 @@ def phase_sincos(w, i_s, i_c, inv_r0):
     ``1.5 inv_r0 - (0.5 inv_r0^3) r^2``), while ``|e - 1| <= PHASE_NEWTON_BAND``.  With
     ``inv_r0 = (1 + d) / r`` the step's relative error is ``-(3/2) d^2 - d^3 / 2``, at most
     ``4e-17``, so the result is within the rounding of its few operations of the square
-    root's (a few ulp; the exosystem's rotation keeps ``r`` to about ``1e-16`` per step).  Otherwise, or with ``inv_r0 = 0``, a square root and a
-    division (the C library's ``hypot`` is a call the compiler cannot inline).  Why: the
-    orbit laws wait for this at every sample (``docs/design/control.md``, "Law without t").
+    root's (a few ulp; the exosystem's rotation keeps ``r`` to about ``1e-16`` per step).
+    Otherwise, or with ``inv_r0 = 0``, a square root and a division (the C library's
+    ``hypot`` is a call the compiler cannot inline).  Why: the orbit laws wait for this at
+    every sample (``docs/design/control.md``, "Law without t").
     """
     ws = w[i_s]
     wc = w[i_c]
