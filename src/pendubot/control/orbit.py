@@ -24,6 +24,7 @@ from ..errors import PendubotError, number, require_positive
 from ..model import Pendubot, PendubotParams
 from ..model.kernels import inverse_dynamics, mass_matrix_terms
 from ..reference import Exosystem
+from .fourier import psi_derivatives
 
 __all__ = [
     "viscous_friction",
@@ -105,17 +106,16 @@ def _basis(psi: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def _series_basis(coeffs: np.ndarray, a: float, basis, order: int) -> np.ndarray:
-    """``d^order/dt^order`` of ``c0 + sum a_k cos k psi + b_k sin k psi``, ``dpsi/dt = a``."""
+    """``d^order/dt^order`` of ``c0 + sum a_k cos k psi + b_k sin k psi``, ``dpsi/dt = a``:
+    ``a^order`` times the series of ``d^order f / dpsi^order``
+    (:func:`pendubot.control.fourier.psi_derivatives`)."""
+    if order not in (0, 1, 2):
+        raise ValueError("order must be 0, 1 or 2")
     k, cos, sin = basis
     n = k.size
-    ak, bk = coeffs[1:n + 1], coeffs[n + 1:]
-    if order == 0:
-        return coeffs[0] + cos @ ak + sin @ bk
-    if order == 1:
-        return a * (cos @ (k * bk) - sin @ (k * ak))
-    if order == 2:
-        return -a * a * (cos @ (k * k * ak) + sin @ (k * k * bk))
-    raise ValueError("order must be 0, 1 or 2")
+    c = coeffs if order == 0 else psi_derivatives(coeffs)[order - 1]
+    value = c[0] + cos @ c[1:n + 1] + sin @ c[n + 1:]
+    return value if order == 0 else (a if order == 1 else a * a) * value
 
 
 def _series(coeffs: np.ndarray, a: float, psi: np.ndarray, order: int) -> np.ndarray:
