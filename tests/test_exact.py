@@ -260,6 +260,22 @@ def test_friction_compensation_keeps_the_accuracy_with_elbow_friction():
     assert pb.simulate(plant, plain, duration=20.0, x0=x0, imperfections=imp).status == "diverged"
 
 
+def test_friction_compensation_holds_elbow_friction_of_0_05_with_lower_gains():
+    """Elbow friction 0.05 N m s/rad, 6 % below where the upright loses controllability
+    (0.0532), known to the design: with ``R = 100`` the periodic LQR has a periodic solution
+    and the loop started on the orbit tracks as it does without friction (3.2e-5 rad
+    measured; 1.6e-4 sampled at 1 kHz), inside the torque bound."""
+    plant = pb.Pendubot()
+    comp = ExactRegulator.paper(plant, friction=(0.0, 0.05), R=100.0)
+    assert comp.orbit.friction == (0.0, 0.05)
+    x0 = comp.steady_state(0.0)[0]
+    for rate, bound in ((None, 1e-4), (1000.0, 1e-3)):
+        imp = pb.Imperfections(viscous_friction=(0.0, 0.05), controller_rate=rate)
+        r = pb.simulate(plant, comp, duration=20.0, x0=x0, imperfections=imp)
+        assert r.status == "ok" and r.metrics()["mean_abs_error_second_half"] < bound
+        assert np.max(np.abs(r.tau)) < 10.0  # the robustness rule's torque bound
+
+
 def test_friction_must_be_non_negative_numbers():
     with pytest.raises(pb.PendubotError, match="friction b2"):
         ExactRegulator.paper(friction=(0.0, -0.1))
