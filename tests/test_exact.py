@@ -260,13 +260,15 @@ def test_friction_compensation_keeps_the_accuracy_with_elbow_friction():
     assert pb.simulate(plant, plain, duration=20.0, x0=x0, imperfections=imp).status == "diverged"
 
 
-def test_friction_compensation_holds_elbow_friction_of_0_05_with_lower_gains():
+@pytest.mark.parametrize("R", [1.0, 100.0])
+def test_friction_compensation_holds_elbow_friction_of_0_05(R):
     """Elbow friction 0.05 N m s/rad, 6 % below where the upright loses controllability
-    (0.0532), known to the design: with ``R = 100`` the periodic LQR has a periodic solution
-    and the loop started on the orbit tracks as it does without friction (3.2e-5 rad
-    measured; 1.6e-4 sampled at 1 kHz), inside the torque bound."""
+    (0.0532), known to the design: the periodic LQR has a periodic solution (with ``R = 1``
+    only to the integrator's accuracy, :data:`~pendubot.control.periodic_lqr.PERIODIC_FLOOR`;
+    peak gains of some 1.7e4), and the loop started on the orbit tracks as it does without
+    friction (about 3e-5 rad measured, also sampled at 1 kHz), inside the torque bound."""
     plant = pb.Pendubot()
-    comp = ExactRegulator.paper(plant, friction=(0.0, 0.05), R=100.0)
+    comp = ExactRegulator.paper(plant, friction=(0.0, 0.05), R=R)
     assert comp.orbit.friction == (0.0, 0.05)
     x0 = comp.steady_state(0.0)[0]
     for rate, bound in ((None, 1e-4), (1000.0, 1e-3)):

@@ -302,9 +302,9 @@ class ExactRegulator(ControllerDesign):
             actuated, so its friction cannot be cancelled by the torque: it changes the orbit
             the arm must follow, which only a model of it gives (an uncompensated 0.01 N m s/rad
             at the elbow already makes the paper run diverge).  Near ``b2 = 0.0532``, where
-            the upright of Table 1 loses controllability, the gains grow: up to ``b2 = 0.05``
-            the periodic LQR needs ``R >= 10`` (with ``R = 1`` it has no periodic solution
-            there), and the estimate must be close (measured in ``docs/robustness.md``).
+            the upright of Table 1 loses controllability, the gains grow (a larger ``R``
+            keeps them lower) and the estimate must be close (measured in
+            ``docs/robustness.md``).
         internal_model : float
             Weight (> 0) of an internal model's states in the periodic LQR, the same for its
             three (:class:`~pendubot.control.periodic_lqr.InternalModel`: the integral of the

@@ -25,6 +25,8 @@ __all__ = [
     "TIME_LIMIT",
     "MAX_RHS_EVALS",
     "MAX_CTRB_COND",
+    "PERIODIC_TOL",
+    "PERIODIC_FLOOR",
 ]
 
 _K_SAMPLES = 128  # first number of samples of K(psi) per period for its FFT
@@ -32,6 +34,15 @@ _K_SAMPLES = 128  # first number of samples of K(psi) per period for its FFT
 #: over a period: the sweeps converge as the square of the closed loop's slowest Floquet
 #: multiplier per period, which a slow internal model brings near 1.
 _SWEEPS = 30
+#: Periodicity of the Riccati solution, ``max |P(0) - P(T)| / max |P(0)|``, that ends the
+#: sweeps.
+PERIODIC_TOL = 1e-6
+#: The larger periodicity accepted once a sweep no longer halves it: the integrator's own
+#: error (``rtol = 1e-8`` over tens of thousands of steps) when ``P`` is large, as near a loss
+#: of controllability, where the mismatch wanders between sweeps instead of contracting (an
+#: elbow friction of 0.05 N m s/rad with ``R = 1``: 4e-6 to 2e-5 for 30 sweeps).  The closed
+#: loop's Floquet test checks the gains either way.
+PERIODIC_FLOOR = 1e-4
 #: Time bound of each ODE sweep of the design (Riccati, monodromy) [s] and of its right-hand
 #: side evaluations: beyond them the design gives up with a PendubotError.
 TIME_LIMIT = 60.0
@@ -239,6 +250,7 @@ def periodic_lqr(plant: Pendubot, orbit: ZeroDynamicsOrbit, Qw: np.ndarray,
     except Exception:  # frozen point not stabilisable: start the Riccati sweep from zero
         P_end = np.zeros((n, n))
     P_end = np.asarray(P_end, dtype=float)
+    last = math.inf
     for _ in range(_SWEEPS):
         try:
             sol = scipy.integrate.solve_ivp(_bounded(rhs, "periodic LQR"), (2 * T, 0.0),
@@ -251,8 +263,10 @@ def periodic_lqr(plant: Pendubot, orbit: ZeroDynamicsOrbit, Qw: np.ndarray,
                                 "be integrated")
         P0 = sol.y[:, -1].reshape(n, n)
         PT = sol.sol(T).reshape(n, n)
-        if np.max(np.abs(P0 - PT)) <= 1e-6 * np.max(np.abs(P0)):
+        mismatch = np.max(np.abs(P0 - PT)) / np.max(np.abs(P0))
+        if mismatch <= PERIODIC_TOL or PERIODIC_FLOOR >= mismatch > 0.5 * last:
             break
+        last = mismatch
         P_end = P0
     else:
         raise PendubotError("periodic LQR: the Riccati solution did not become periodic "
