@@ -256,6 +256,9 @@ class ExactRegulator(ControllerDesign):
     gain_friction : (float, float) or None
         Viscous friction [N m s/rad] of the linearisation the gains were designed on (None:
         the orbit's).
+    P0 : ndarray, shape (4, 4) or (7, 7), or None
+        The periodic Riccati solution at ``psi = 0`` (the terminal cost of a transition onto
+        the orbit, :mod:`pendubot.control.transition`).
     """
 
     LAW: ClassVar[Any] = exact_law
@@ -273,6 +276,7 @@ class ExactRegulator(ControllerDesign):
     Kz_coeffs: np.ndarray | None = None
     internal_model: float = 0.0
     gain_friction: tuple[float, float] | None = None
+    P0: np.ndarray | None = None
 
     @classmethod
     @checked_options
@@ -341,7 +345,7 @@ class ExactRegulator(ControllerDesign):
         orbit = find_periodic_orbit(plant, reference, tol=tol, friction=friction)
         im = InternalModel(orbit.omega) if weight > 0.0 else None
         Qa = Qw if im is None else scipy.linalg.block_diag(Qw, weight * np.eye(im.NZ))
-        K_all, _ = periodic_lqr(plant, orbit, Qa, R, im, lin_friction)
+        K_all, P0 = periodic_lqr(plant, orbit, Qa, R, im, lin_friction)
         mult = floquet_multipliers(plant, orbit, K_all, im)
         if not np.all(np.abs(mult) < 1.0):
             raise PendubotError(
@@ -350,11 +354,12 @@ class ExactRegulator(ControllerDesign):
                 + ("" if im is None else ", internal_model"))
         K_coeffs = np.ascontiguousarray(K_all[:4])
         Kz = None if im is None else np.ascontiguousarray(K_all[4:])
-        for a_ in (K_coeffs, Qw) + (() if Kz is None else (Kz,)):
+        P0 = np.ascontiguousarray(0.5 * (P0 + P0.T))
+        for a_ in (K_coeffs, Qw, P0) + (() if Kz is None else (Kz,)):
             a_.setflags(write=False)
         return cls(params=plant.params, reference=reference, orbit=orbit, K_coeffs=K_coeffs,
                    lqr_Q=Qw, lqr_R=R, floquet=mult, Kz_coeffs=Kz, internal_model=weight,
-                   gain_friction=lin_friction)
+                   gain_friction=lin_friction, P0=P0)
 
     def __post_init__(self) -> None:
         i_s, i_c, a = oscillator_modes(self.reference)

@@ -274,6 +274,9 @@ def make_controller(name: str, plant: Pendubot | None = None,
         controller the swing-up supervisor hands over to (ts, smr, exact) also takes
         ``soft_start=True``: its design wrapped in
         :meth:`~pendubot.control.supervisor.SwingUpSupervisor.soft_start` (no start-up kick).
+        ``exact`` also takes ``transition=True``: its design started from rest along a
+        tracked trajectory onto its orbit
+        (:meth:`~pendubot.control.transition.OrbitTransition.design`).
 
     Returns
     -------
@@ -296,6 +299,14 @@ def make_controller(name: str, plant: Pendubot | None = None,
     soft = options.pop("soft_start", False)
     if soft not in (True, False):
         raise PendubotError(f"soft_start must be True or False, got {soft!r}")
+    transition = options.pop("transition", False)
+    if transition not in (True, False):
+        raise PendubotError(f"transition must be True or False, got {transition!r}")
+    if transition and name != "exact":
+        raise PendubotError(f"controller {name!r} has no transition onto an orbit; the "
+                            f"controller with one: exact")
+    if transition and soft:
+        raise PendubotError("soft_start and transition are two starts: choose one")
     if soft:
         from .supervisor import SwingUpSupervisor
 
@@ -322,6 +333,10 @@ def make_controller(name: str, plant: Pendubot | None = None,
                             f"{exc}") from None
     if soft:
         controller = SwingUpSupervisor.soft_start(controller)
+    if transition:
+        from .transition import OrbitTransition
+
+        controller = OrbitTransition.design(controller)
     from .protocol import bind
 
     bind(controller)  # refuses what the simulator cannot run, here, with the name

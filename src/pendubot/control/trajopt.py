@@ -30,7 +30,7 @@ import hashlib
 import json
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -41,7 +41,8 @@ from ..errors import PendubotError, require_positive
 from ..model import Pendubot, PendubotParams
 from .state_feedback import wrap_angle
 
-__all__ = ["CRITERIA", "GUESSES", "SwingUpTrajectory", "optimize_swingup", "tvlqr_tables", "DEFECT_TOL",
+__all__ = ["CRITERIA", "GUESSES", "SwingUpTrajectory", "optimize_swingup", "tvlqr_tables",
+           "tvlqr_table", "hermite_nominal", "DEFECT_TOL",
            "default_cache_dir",
            "tvlqr_command", "effort_cost", "TRACKER_Q", "TRACKER_R", "FORMAT"]
 
@@ -69,16 +70,35 @@ def effort_cost(c: Mapping[str, float]) -> float:
     return c["tau_cost"] + 0.01 * c["velocity_cost"] + 1e-4 * c["tau_rate"]
 
 
+def hermite_nominal(plant: Pendubot, t: np.ndarray, X: np.ndarray, U: np.ndarray,
+                    friction=(0.0, 0.0)) -> Callable[[Any], tuple[np.ndarray, np.ndarray]]:
+    """Knots ``t`` (N,) [s], ``X`` (N, 4), ``U`` (N,) as a function of time: ``t`` (n,) ->
+    the state (n, 4) and the torque (n,), cubic Hermite pieces through the knots with slopes
+    ``f(x_k, u_k)`` (eq. (2) with viscous joint ``friction``), the torque linear; the end's
+    after the last knot."""
+    from scipy.interpolate import CubicHermiteSpline
+
+    spline = CubicHermiteSpline(t, X, _knot_dynamics(plant, X, U, friction), axis=0)
+    T = float(t[-1])
+
+    def at(tq):
+        tq = np.clip(np.asarray(tq, dtype=float), 0.0, T)
+        return spline(tq), np.interp(tq, t, U)
+
+    return at
+
+
 # -- the collocation problem -------------------------------------------------------------------
 
-def _knot_dynamics(plant: Pendubot, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-    """``f(x_k, u_k)`` of eq. (2), shape (N, 4)."""
-    return np.array([plant.dynamics(x, u) for x, u in zip(X, U)])
+def _knot_dynamics(plant: Pendubot, X: np.ndarray, U: np.ndarray,
+                   friction=(0.0, 0.0)) -> np.ndarray:
+    """``f(x_k, u_k)`` of eq. (2) with viscous joint ``friction``, shape (N, 4)."""
+    return np.array([plant.dynamics(x, u, friction) for x, u in zip(X, U)])
 
 
-def _knot_jacobians(plant: Pendubot, X: np.ndarray, U: np.ndarray):
+def _knot_jacobians(plant: Pendubot, X: np.ndarray, U: np.ndarray, friction=(0.0, 0.0)):
     """The Jacobians ``A_k`` (N, 4, 4) and ``B_k`` (N, 4) of eq. (2) at the knots."""
-    AB = [plant.jacobians(x, u) for x, u in zip(X, U)]
+    AB = [plant.jacobians(x, u, friction) for x, u in zip(X, U)]
     return np.array([a for a, _ in AB]), np.array([b[:, 0] for _, b in AB])
 
 
@@ -142,13 +162,17 @@ def _criteria(X: np.ndarray, U: np.ndarray, s: float, h: float, params: Pendubot
 @dataclass(frozen=True, eq=False)
 class _Collocation:
     """The collocation problem (module docstring) on ``z = [x_0 .. x_{N-1}, u_0 .. u_{N-1},
-    s]`` (``s`` bounds ``|u_k|``: the max-torque criterion), with its analytic gradients."""
+    s]`` (``s`` bounds ``|u_k|``: the max-torque criterion), with its analytic gradients; from
+    ``x_start`` to ``x_end`` (the upright at rest for a swing-up), with viscous joint
+    ``friction`` (b1, b2) [N m s/rad] in eq. (2)."""
 
     plant: Pendubot
     cost: Callable
     knots: int
     h: float
     x_start: np.ndarray
+    x_end: np.ndarray = field(default_factory=lambda: _UP)
+    friction: tuple[float, float] = (0.0, 0.0)
 
     @property
     def nz(self) -> int:
@@ -181,17 +205,17 @@ class _Collocation:
 
     def defects(self, z):
         """The trapezoidal defects (N-1, 4) flattened, then ``x_0 - x_start`` and
-        ``x_{N-1} - upright``."""
+        ``x_{N-1} - x_end``."""
         X, U, _ = self.split(z)
-        F = _knot_dynamics(self.plant, X, U)
+        F = _knot_dynamics(self.plant, X, U, self.friction)
         d = X[1:] - X[:-1] - 0.5 * self.h * (F[1:] + F[:-1])
-        return np.concatenate([d.ravel(), X[0] - self.x_start, X[-1] - _UP])
+        return np.concatenate([d.ravel(), X[0] - self.x_start, X[-1] - self.x_end])
 
     def defects_jac(self, z):
         """Jacobian of :meth:`defects`, shape (4 (N-1) + 8, nz)."""
         n, nx, h = self.knots, 4 * self.knots, self.h
         X, U, _ = self.split(z)
-        A, B = _knot_jacobians(self.plant, X, U)
+        A, B = _knot_jacobians(self.plant, X, U, self.friction)
         J = np.zeros((4 * (n - 1) + 8, self.nz))
         eye = np.eye(4)
         for k in range(n - 1):
@@ -207,14 +231,17 @@ class _Collocation:
 
 
 def _solve(plant: Pendubot, cost: Callable, u_max: float, duration: float, knots: int,
-           X0: np.ndarray, U0: np.ndarray, x_start: np.ndarray, max_iter: int):
-    """One SLSQP solve of the collocation problem (module docstring)."""
+           X0: np.ndarray, U0: np.ndarray, x_start: np.ndarray, max_iter: int,
+           x_end: np.ndarray = _UP, friction=(0.0, 0.0)):
+    """One SLSQP solve of the collocation problem (module docstring), from ``x_start`` to
+    ``x_end``: the knots ``X`` (N, 4), torques ``U`` (N,), the cost, the largest defect and
+    scipy's result."""
     from scipy.optimize import minimize
     from threadpoolctl import threadpool_limits
 
     n = knots
     nx = 4 * n
-    prob = _Collocation(plant, cost, knots, duration / (knots - 1), x_start)
+    prob = _Collocation(plant, cost, knots, duration / (knots - 1), x_start, x_end, friction)
     G = np.zeros((2 * n, prob.nz))  # s - u_k >= 0 and s + u_k >= 0
     G[:n, nx:nx + n] = -np.eye(n)
     G[n:, nx:nx + n] = np.eye(n)
@@ -304,20 +331,8 @@ class SwingUpTrajectory:
         return float(self.t[-1])
 
     def nominal(self) -> Callable[[Any], tuple[np.ndarray, np.ndarray]]:
-        """The nominal trajectory as a function of time: ``t`` (n,) [s] -> the state (n, 4)
-        and the torque (n,), cubic Hermite pieces through the knots with slopes
-        ``f(x_k, u_k)`` (eq. (2)), the torque linear; the end's after the duration."""
-        from scipy.interpolate import CubicHermiteSpline
-
-        F = _knot_dynamics(Pendubot(self.params), self.X, self.U)
-        spline = CubicHermiteSpline(self.t, self.X, F, axis=0)
-        knots, U, T = self.t, self.U, self.duration
-
-        def at(t):
-            t = np.clip(np.asarray(t, dtype=float), 0.0, T)
-            return spline(t), np.interp(t, knots, U)
-
-        return at
+        """The nominal trajectory as a function of time (:func:`hermite_nominal`)."""
+        return hermite_nominal(Pendubot(self.params), self.t, self.X, self.U)
 
     def save(self, path: str | Path) -> Path:
         """Write it as ``.npz`` (the knots, the plant, ``u_max``, the cost) and return the path."""
@@ -468,20 +483,32 @@ def optimize_swingup(plant: Pendubot, u_max: float, *, cost: Callable | None = N
 
 def tvlqr_tables(plant: Pendubot, traj: SwingUpTrajectory, P_end: np.ndarray, *,
                  Q=TRACKER_Q, R: float = TRACKER_R, table_dt: float = 1e-3) -> np.ndarray:
-    """The tracker's table (module docstring), shape (n, 9): rows ``[x_0 (4), u_0, K (4)]`` at
-    ``t = j table_dt``, ``j = 0 .. n-1``, the last at the trajectory's end."""
+    """The tracker's table along the swing-up ``traj`` (:func:`tvlqr_table`)."""
+    return tvlqr_table(plant, traj.nominal(), traj.duration, P_end, Q=Q, R=R,
+                       table_dt=table_dt)
+
+
+def tvlqr_table(plant: Pendubot, nominal: Callable, duration: float, P_end: np.ndarray, *,
+                Q=TRACKER_Q, R: float = TRACKER_R, table_dt: float = 1e-3,
+                friction=(0.0, 0.0)) -> np.ndarray:
+    """The tracker's table (module docstring) along ``nominal`` (:func:`hermite_nominal`) on
+    ``[0, duration]`` [s], with viscous joint ``friction`` in the linearisation, shape
+    (n, 9): rows ``[x_0 (4), u_0, K (4)]`` at ``t = j table_dt``, ``j = 0 .. n-1``, the last
+    at the end.  ``P`` is symmetrised in the right-hand side: the flow of an antisymmetric
+    error is unstable backwards (near a loss of controllability it grew to 1e17 in 110 s of
+    integration; symmetrised, 0.1 s)."""
     from scipy.integrate import solve_ivp
 
     Qm = np.diag(np.asarray(Q, dtype=float))
-    nominal = traj.nominal()
-    T = traj.duration
+    T = float(duration)
     n = int(math.ceil(T / table_dt - 1e-9)) + 1
     tj = np.minimum(np.arange(n) * table_dt, T)
 
     def rhs(t, p):
         x, u = nominal([t])
-        A, B = plant.jacobians(x[0], u[0])
+        A, B = plant.jacobians(x[0], u[0], friction)
         P = p.reshape(4, 4)
+        P = 0.5 * (P + P.T)
         PB = P @ B
         dP = -(A.T @ P + P @ A - PB @ PB.T / R + Qm)
         return dP.ravel()
@@ -496,7 +523,7 @@ def tvlqr_tables(plant: Pendubot, traj: SwingUpTrajectory, P_end: np.ndarray, *,
     table[:, :4] = x0
     table[:, 4] = u0
     for j in range(n):
-        _, B = plant.jacobians(x0[j], u0[j])
+        _, B = plant.jacobians(x0[j], u0[j], friction)
         table[j, 5:] = (B.T @ P[j])[0] / R
     return table
 
