@@ -80,9 +80,6 @@ def test_transition_refuses_bad_settings(regulator):
         OrbitTransition.design(regulator, knots_per_second=-1.0)
     with pytest.raises(pb.PendubotError, match="exact regulator"):
         OrbitTransition.design(make_controller("ts"))
-    im = ExactRegulator.paper(pb.Pendubot(), R=1000.0, internal_model=100.0)
-    with pytest.raises(pb.PendubotError, match="internal model"):
-        OrbitTransition.design(im)
 
 
 def test_a_batch_of_transitions_equals_single_runs_bit_for_bit(transition):
@@ -96,3 +93,21 @@ def test_a_batch_of_transitions_equals_single_runs_bit_for_bit(transition):
         r = pb.simulate(plant, transition, duration=6.0, x0=x0[i], imperfections=imp)
         assert batch.metrics["mean_abs_error"][i] == r.metrics()["mean_abs_error"]
         assert batch.metrics["max_abs_tau"][i] == r.metrics()["max_abs_tau"]
+
+
+def test_transition_onto_a_regulator_with_an_internal_model_hands_it_a_zero_state():
+    """Onto ``exact_im_law``: its internal model starts at ``T`` from zero (the law state is
+    untouched before), and the run from rest tracks."""
+    reg = ExactRegulator.paper(pb.Pendubot(), R=1000.0, internal_model=100.0)
+    tr = OrbitTransition.design(reg)
+    x = np.array(reg.steady_state(np.array(7.3))[0])
+    z = np.zeros(4)
+    tr.control(2.0, x, z=z, h=1e-3)
+    assert not np.any(z)  # the tracker leaves the internal model's state alone
+    z_reg = np.zeros(4)
+    assert tr.control(7.3, x, z=z, h=1e-3) == reg.control(7.3, x, z=z_reg, h=1e-3)
+    assert np.array_equal(z, z_reg) and np.any(z)
+    r = pb.simulate(pb.Pendubot(), tr, duration=20.0,
+                    imperfections=pb.Imperfections(controller_rate=1000.0))
+    assert r.status == "ok" and r.metrics()["mean_abs_error_second_half"] < 0.02
+    assert np.max(np.abs(r.tau)) < 10.0

@@ -492,14 +492,16 @@ def tvlqr_table(plant: Pendubot, nominal: Callable, duration: float, P_end: np.n
                 Q=TRACKER_Q, R: float = TRACKER_R, table_dt: float = 1e-3,
                 friction=(0.0, 0.0)) -> np.ndarray:
     """The tracker's table (module docstring) along ``nominal`` (:func:`hermite_nominal`) on
-    ``[0, duration]`` [s], with viscous joint ``friction`` in the linearisation, shape
+    ``[0, duration]`` [s], with viscous joint ``friction`` in the linearisation and the
+    state weight ``Q`` a diagonal (4,) or a matrix (4, 4), shape
     (n, 9): rows ``[x_0 (4), u_0, K (4)]`` at ``t = j table_dt``, ``j = 0 .. n-1``, the last
     at the end.  ``P`` is symmetrised in the right-hand side: the flow of an antisymmetric
     error is unstable backwards (near a loss of controllability it grew to 1e17 in 110 s of
     integration; symmetrised, 0.1 s)."""
     from scipy.integrate import solve_ivp
 
-    Qm = np.diag(np.asarray(Q, dtype=float))
+    Qm = np.asarray(Q, dtype=float)
+    Qm = np.diag(Qm) if Qm.ndim == 1 else Qm
     T = float(duration)
     n = int(math.ceil(T / table_dt - 1e-9)) + 1
     tj = np.minimum(np.arange(n) * table_dt, T)

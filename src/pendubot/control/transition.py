@@ -14,7 +14,10 @@ periodic gains do not bring the arm from there (``docs/robustness.md``).  The tr
 2. the tracker, the time-varying LQR of :func:`~pendubot.control.trajopt.tvlqr_table` along it
    with the regulator's weights ``Q, R`` (Tedrake, *Underactuated Robotics*, TVLQR), ``P(T)
    = P(0)`` of the periodic LQR (:attr:`~pendubot.control.exact.ExactRegulator.P0`);
-3. at ``t >= T`` the regulator's law, unchanged (:func:`~pendubot.control.exact.exact_law`).
+3. at ``t >= T`` the regulator's law, unchanged (:func:`~pendubot.control.exact.exact_law`,
+   or :func:`~pendubot.control.exact.exact_im_law` with an internal model, whose state starts
+   at zero at ``T``: the tracker's terminal cost is then the plant block of ``P(0)``, the
+   cost-to-go with the internal model's state at zero).
 """
 
 from __future__ import annotations
@@ -29,11 +32,12 @@ from .._jit import kernel
 from ..errors import PendubotError, integer, require_positive
 from ..model import Pendubot
 from .base import ControllerDesign
-from .exact import ExactRegulator, exact_law
+from .exact import ExactRegulator, exact_im_law, exact_law
 from .trajopt import (DEFECT_TOL, _solve, effort_cost, hermite_nominal, tvlqr_command,
                       tvlqr_table)
 
-__all__ = ["OrbitTransition", "orbit_transition_law", "TRANSITION_U_MAX"]
+__all__ = ["OrbitTransition", "orbit_transition_law", "orbit_transition_im_law",
+           "TRANSITION_U_MAX"]
 
 #: Torque bound of the transition's trajectory [N m] (the robustness rule's bound).
 TRANSITION_U_MAX = 10.0
@@ -53,6 +57,16 @@ def orbit_transition_law(theta, t, x, trig, w, z, h):
     return exact_law(theta[2:off], t, x, trig, w, z, h)
 
 
+@kernel
+def orbit_transition_im_law(theta, t, x, trig, w, z, h):
+    """:func:`orbit_transition_law` onto :func:`~pendubot.control.exact.exact_im_law` (its
+    internal model's state ``z`` untouched, zero, until ``T``)."""
+    off = int(theta[1])
+    if t < theta[0]:
+        return tvlqr_command(theta, off, t, x)
+    return exact_im_law(theta[2:off], t, x, trig, w, z, h)
+
+
 @dataclass(frozen=True, eq=False)
 class OrbitTransition(ControllerDesign):
     """The exact regulator started from rest at the upright by a tracked trajectory onto its
@@ -61,7 +75,7 @@ class OrbitTransition(ControllerDesign):
     Attributes
     ----------
     regulator : ExactRegulator
-        The regulator handed over to at :attr:`duration` (without an internal model).
+        The regulator handed over to at :attr:`duration`.
     duration : float
         ``T`` [s]: whole periods of the orbit's phase from ``t = 0``.
     t : ndarray, shape (N,)
@@ -103,16 +117,12 @@ class OrbitTransition(ControllerDesign):
         Raises
         ------
         PendubotError
-            A regulator that is not an :class:`~pendubot.control.exact.ExactRegulator` or
-            has an internal model, bad settings, or a trajectory that the solver does not
-            make feasible.
+            A regulator that is not an :class:`~pendubot.control.exact.ExactRegulator`, bad
+            settings, or a trajectory that the solver does not make feasible.
         """
         if not isinstance(regulator, ExactRegulator):
             raise PendubotError(f"a transition onto the orbit is built for an exact regulator, "
                                 f"got {type(regulator).__name__}")
-        if regulator.Kz_coeffs is not None or regulator.P0 is None:
-            raise PendubotError("a transition onto the orbit needs an exact regulator without "
-                                "an internal model")
         periods = integer("periods", periods, minimum=1)
         rate = float(require_positive("knots_per_second", knots_per_second))
         table_dt = float(require_positive("table_dt", table_dt))
@@ -139,7 +149,7 @@ class OrbitTransition(ControllerDesign):
                                 f"defect is {defect:.3g} after the solver's end "
                                 f"({res.message})")
         nominal = hermite_nominal(plant, tk, X, U, friction)
-        table = tvlqr_table(plant, nominal, T, regulator.P0, Q=np.diag(regulator.lqr_Q),
+        table = tvlqr_table(plant, nominal, T, regulator.P0[:4, :4], Q=regulator.lqr_Q,
                             R=regulator.lqr_R, table_dt=table_dt, friction=friction)
         for a in (tk, X, U, table):
             a.setflags(write=False)
@@ -167,6 +177,13 @@ class OrbitTransition(ControllerDesign):
     def law_params(self) -> np.ndarray:
         """Flat ``theta`` of :func:`orbit_transition_law`."""
         return self._theta
+
+    def law_functions(self) -> tuple[Any, Any]:
+        """:func:`orbit_transition_im_law` onto a regulator with an internal model, else
+        :func:`orbit_transition_law`; no lane law (packs run it lane by lane)."""
+        if self.regulator.Kz_coeffs is not None:
+            return orbit_transition_im_law, None
+        return orbit_transition_law, None
 
     def describe(self) -> str:
         """Human-readable listing (used by ``pendubot design``)."""
