@@ -8,9 +8,10 @@ periodic gains do not bring the arm from there (``docs/robustness.md``).  The tr
 
 1. the trajectory, by the trapezoidal collocation of :mod:`pendubot.control.trajopt` (Betts
    2010, sec. 4.6) with the regulator's own friction estimate in eq. (2), from
-   ``x(0) = (pi/2, 0, 0, 0)`` to ``x(T) = x*(psi(T))``, ``T`` the first ``periods`` whole
-   periods of the orbit's phase (so that ``psi(T) = 0`` and the periodic Riccati solution
-   ``P(0)`` is the tracker's terminal cost), ``|u| <=`` ``u_max``, the default effort cost;
+   ``x(0) = (pi/2, 0, 0, 0)`` to ``x(T) = x*(psi(T))``, ``T`` the end of the ``periods``-th
+   period of the orbit's phase, at least half a period (so that ``psi(T) = 0`` and the
+   periodic Riccati solution ``P(0)`` is the tracker's terminal cost), ``|u| <=`` ``u_max``,
+   the default effort cost;
 2. the tracker, the time-varying LQR of :func:`~pendubot.control.trajopt.tvlqr_table` along it
    with the regulator's weights ``Q, R`` (Tedrake, *Underactuated Robotics*, TVLQR), ``P(T)
    = P(0)`` of the periodic LQR (:attr:`~pendubot.control.exact.ExactRegulator.P0`);
@@ -33,7 +34,7 @@ from ..errors import PendubotError, integer, require_positive
 from ..model import Pendubot
 from .base import ControllerDesign
 from .exact import ExactRegulator, exact_im_law, exact_law
-from .trajopt import (DEFECT_TOL, _solve, effort_cost, hermite_nominal, tvlqr_command,
+from .trajopt import (_UP, DEFECT_TOL, _solve, effort_cost, hermite_nominal, tvlqr_command,
                       tvlqr_table)
 
 __all__ = ["OrbitTransition", "orbit_transition_law", "orbit_transition_im_law",
@@ -41,8 +42,6 @@ __all__ = ["OrbitTransition", "orbit_transition_law", "orbit_transition_im_law",
 
 #: Torque bound of the transition's trajectory [N m] (the robustness rule's bound).
 TRANSITION_U_MAX = 10.0
-
-_REST = np.array([0.5 * math.pi, 0.0, 0.0, 0.0])
 
 
 @kernel
@@ -129,6 +128,8 @@ class OrbitTransition(ControllerDesign):
         u_max = float(require_positive("u_max", u_max))
         o = regulator.orbit
         T = (2.0 * math.pi * periods - o.psi0 % (2.0 * math.pi)) / o.omega  # psi(T) = 0
+        if T < 0.5 * o.period:  # a phase just short of 0 at t = 0: one more period
+            T += o.period
         knots = max(3, int(math.ceil(rate * T)) + 1)
         if table_dt >= T:
             raise PendubotError(f"table_dt ({table_dt:g} s) must be shorter than the "
@@ -140,9 +141,9 @@ class OrbitTransition(ControllerDesign):
         s = tk / T
         r = s * s * (3.0 - 2.0 * s)
         xs, us = regulator.steady_state(tk)
-        X0 = (1.0 - r)[:, None] * _REST + r[:, None] * xs  # rest blended into the orbit
+        X0 = (1.0 - r)[:, None] * _UP + r[:, None] * xs  # rest blended into the orbit
         U0 = np.clip(r * us, -u_max, u_max)
-        X, U, _, defect, res = _solve(plant, effort_cost, u_max, T, knots, X0, U0, _REST, 300,
+        X, U, _, defect, res = _solve(plant, effort_cost, u_max, T, knots, X0, U0, _UP, 300,
                                       x_end=x_end, friction=friction)
         if not defect <= DEFECT_TOL:
             raise PendubotError(f"the transition onto the orbit is not feasible: the largest "
