@@ -495,9 +495,10 @@ def tvlqr_table(plant: Pendubot, nominal: Callable, duration: float, P_end: np.n
     ``[0, duration]`` [s], with viscous joint ``friction`` in the linearisation and the
     state weight ``Q`` a diagonal (4,) or a matrix (4, 4), shape
     (n, 9): rows ``[x_0 (4), u_0, K (4)]`` at ``t = j table_dt``, ``j = 0 .. n-1``, the last
-    at the end.  ``P`` is symmetrised in the right-hand side: the flow of an antisymmetric
-    error is unstable backwards (near a loss of controllability it grew to 1e17 in 110 s of
-    integration; symmetrised, 0.1 s)."""
+    at the end.  ``P`` is symmetrised in the right-hand side, as in
+    :func:`~pendubot.control.periodic_lqr.periodic_lqr`: the flow of an antisymmetric error
+    is unstable backwards, and near a loss of controllability it swamps the sweep
+    (``docs/robustness.md``)."""
     from scipy.integrate import solve_ivp
 
     Qm = np.asarray(Q, dtype=float)
