@@ -136,7 +136,6 @@ class OrbitTransition(ControllerDesign):
                                 f"transition ({T:g} s)")
         plant = Pendubot(regulator.params)
         friction = o.friction
-        x_end = regulator.steady_state(np.array(T))[0]
         tk = np.linspace(0.0, T, knots)
         s = tk / T
         r = s * s * (3.0 - 2.0 * s)
@@ -144,7 +143,7 @@ class OrbitTransition(ControllerDesign):
         X0 = (1.0 - r)[:, None] * _UP + r[:, None] * xs  # rest blended into the orbit
         U0 = np.clip(r * us, -u_max, u_max)
         X, U, _, defect, res = _solve(plant, effort_cost, u_max, T, knots, X0, U0, _UP, 300,
-                                      x_end=x_end, friction=friction)
+                                      x_end=xs[-1], friction=friction)
         if not defect <= DEFECT_TOL:
             raise PendubotError(f"the transition onto the orbit is not feasible: the largest "
                                 f"defect is {defect:.3g} after the solver's end "
