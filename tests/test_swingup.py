@@ -15,8 +15,8 @@ from pendubot.control import CONTROLLERS, make_controller
 from pendubot.control.energy_swingup import energy_swingup_law
 from pendubot.control.exact import exact_law
 from pendubot.control.sliding_mode_regulator import smr_law
-from pendubot.control.supervisor import (ramp, supervisor_exact_law, supervisor_law,
-                                         supervisor_smr_law)
+from pendubot.control.supervisor import (balance_law, ramp, supervisor_exact_law,
+                                         supervisor_law, supervisor_smr_law)
 from pendubot.model.kernels import angle_trig
 
 UP = np.array([math.pi / 2, 0.0, 0.0, 0.0])
@@ -83,6 +83,29 @@ def test_states_on_the_catch_level_balance_under_the_torque_limit(plant, sup):
 
     assert share(sup.rho_in) >= 0.95
     assert share(4.0 * sup.rho_in) < 0.9
+
+
+def test_the_estimate_runs_the_saturated_lqr_the_balance_mode_applies(plant, sup):
+    """The law the attraction estimate simulates (the supervisor held in balance) gives the
+    saturated state feedback's runs bit for bit, from far enough out that the torque limit
+    and the angle wrap act, and never leaves its balance mode."""
+    rng = np.random.default_rng(7)
+    x0 = np.array([_at_level(sup, d, 2.0 * sup.rho_out) for d in rng.standard_normal((16, 4))])
+    x0[0, 0] += 2.0 * math.pi  # a whole turn away: the same run once wrapped
+    runs = [pb.simulate_batch(plant, law, duration=1.0, dt=1e-3, x0=x0, imperfections=LIMIT,
+                              record_every=1)
+            for law in (balance_law(sup.K, sup.P, sup.u_max), pb.StateFeedback(sup.K, tuple(UP)))]
+    held, lqr = (r.trajectories for r in runs)
+    cmd = 5  # the recorded command: saturated in the law, by the actuator for the LQR
+    rest = [c for c in range(held.shape[2]) if c != cmd]
+    assert np.array_equal(held[:, :, rest], lqr[:, :, rest], equal_nan=True)
+    assert np.array_equal(held[:, :, cmd], np.clip(lqr[:, :, cmd], -sup.u_max, sup.u_max),
+                          equal_nan=True)
+    assert np.max(np.abs(lqr[:, :, cmd])) > sup.u_max  # the limit acted
+    z = np.array([1.0, 0.0, 0.0, 0.0])
+    theta = balance_law(sup.K, sup.P, sup.u_max).theta
+    supervisor_law(theta, 0.0, x0[1], angle_trig(*x0[1, :2]), np.zeros(3), z, 0.0)
+    assert z[0] == 1.0  # far beyond rho_out, still balancing
 
 
 def test_ramp_is_a_smooth_step_from_zero_to_one():

@@ -49,7 +49,7 @@ from .sliding_mode_regulator import SlidingModeRegulator, smr_law
 from .ts_fuzzy import TSFuzzyRegulator, ts_law
 
 __all__ = ["SwingUpSupervisor", "supervisor_law", "supervisor_ts_law", "supervisor_smr_law",
-           "supervisor_exact_law", "attraction_level",
+           "supervisor_exact_law", "attraction_level", "balance_law",
            "ramp", "MODES", "DEFAULT_TORQUE_LIMIT", "SWINGUP_GAINS", "BALANCE_Q"]
 
 #: Modes of the supervisor, as kept in ``z[0]`` (and recorded nowhere else).
@@ -246,6 +246,20 @@ def _balance_gain(plant: Pendubot, Q, R: float) -> tuple[np.ndarray, np.ndarray]
     return np.asarray(K, dtype=float).ravel(), np.asarray(P, dtype=float)
 
 
+def balance_law(K, P, u_max: float):
+    """:func:`supervisor_law` held in its balance mode: ``u = sat(-K e, u_max)`` [N m], ``e``
+    the state about the upright (``rho_in = rho_out = inf``: it never leaves; ``P`` only
+    enters the unused cost-to-go), as a :class:`~pendubot.control.user.NumbaLaw`."""
+    from .user import NumbaLaw
+
+    theta = np.zeros(_NTHETA)  # no swing-up, trajectory or tracker
+    theta[_IK:_IK + 4] = np.ravel(K)
+    theta[_IP:_IP + 16] = np.ravel(P)
+    theta[_IRHO_IN] = theta[_IRHO_OUT] = math.inf
+    theta[_IUMAX] = u_max
+    return NumbaLaw(supervisor_law, theta, z0=(_BALANCE, 0.0, 0.0, 0.0), name="balance")
+
+
 def attraction_level(plant: Pendubot, K, P, u_max: float, *, samples: int = 256,
                      horizon: float = 3.0, dt: float = 1e-3, tol: float = 0.05,
                      seed: int = 0) -> float:
@@ -254,7 +268,9 @@ def attraction_level(plant: Pendubot, K, P, u_max: float, *, samples: int = 256,
     Bisection (on a log scale, 12 halvings from ``[1e-4, 1e4]``) for the largest ``c`` such
     that ``samples`` states on the ellipsoid ``e^T P e = c`` (directions drawn from ``seed``)
     all end within ``tol`` [rad, rad/s] of the upright after ``horizon`` [s] under
-    ``u = sat(-K e, u_max)`` (Euler, ``dt``), in one compiled batch per level.
+    ``u = sat(-K e, u_max)`` (Euler, ``dt``), in one compiled batch per level.  The batch
+    runs :func:`supervisor_law` itself, held in its balance mode (:func:`balance_law`):
+    the catch's own command, and no loop compiled for this estimate alone.
 
     An estimate, not a bound: on Table 1 at 5 N m, 99.5 % of 200 other directions at the
     level found balance too (64 samples: a level 1.8 times larger, and 97 %).
@@ -265,12 +281,11 @@ def attraction_level(plant: Pendubot, K, P, u_max: float, *, samples: int = 256,
         The level ``c`` (0 when even ``1e-4`` fails).
     """
     from ..simulation import Imperfections, simulate_batch
-    from .state_feedback import StateFeedback
 
     rng = np.random.default_rng(seed)
     d = rng.standard_normal((samples, 4))
     d /= np.sqrt(np.einsum("ni,ij,nj->n", d, P, d))[:, None]  # e^T P e = 1
-    law = StateFeedback(K, (_HALF_PI, 0.0, 0.0, 0.0))
+    law = balance_law(K, P, u_max)
     imp = Imperfections(torque_limit=u_max)
 
     def holds(c: float) -> bool:
