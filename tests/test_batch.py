@@ -295,17 +295,19 @@ def test_lockstep_is_chosen_only_where_it_applies(plant, ts):
 
 def _imperfect_runs(n):
     """``n`` runs with every imperfection in turn (sensing, the two velocity estimators, a
-    sampled controller at two rates, delays of their own, lag, responsiveness, noise on both
-    streams, friction), each with its own seed: several pack signatures."""
+    sampled controller at two rates, input and measurement delays of their own, lag,
+    responsiveness, noise on both streams, friction), each with its own seed: several pack
+    signatures."""
     kinds = [
         dict(torque_limit=5.0, controller_rate=1000.0, encoder_counts=4096,
              velocity_cutoff=200.0, angle_noise=1e-3, velocity_noise=1e-2, torque_noise=0.05,
              viscous_friction=(0.002, 0.001), coulomb_friction=(0.002, 0.0),
              input_delay=1e-3, actuator_lag=2e-3, torque_responsiveness=0.7),
         dict(controller_rate=1000.0, encoder_counts=4096, velocity_observer="kalman",
-             torque_noise=0.05, input_delay=2e-3),
+             torque_noise=0.05, input_delay=2e-3, measurement_delay=3e-3),
         dict(velocity_noise=0.05, angle_noise=1e-3),
-        dict(controller_rate=500.0, encoder_counts=2048, velocity_cutoff=float("inf")),
+        dict(controller_rate=500.0, encoder_counts=2048, velocity_cutoff=float("inf"),
+             measurement_delay=4e-3),
         dict(input_delay=3e-3, torque_responsiveness=1.5, torque_limit=6.0),
         dict(viscous_friction=(0.0, 0.004)),
     ]
@@ -335,6 +337,7 @@ def test_lockstep_packs_with_every_imperfection_equal_single_runs_bit_for_bit(pl
     dict(input_delay=[1e-3, 2e-3]),                      # a delay line of its own per lane
     dict(actuator_lag=[0.0, 2e-3], torque_noise=[0.05, 0.0]),  # stages on in some lanes
     dict(torque_responsiveness=[1.0, 0.6], input_delay=[5e-4, 5e-4]),
+    dict(measurement_delay=[1e-3, 3e-3], velocity_noise=[0.1, 0.1]),  # a measurement ring each
 ])
 def test_packs_whose_lanes_share_or_mix_actuators_equal_single_runs(plant, ts, mixed):
     # lanes that share the delay and the stages go through the actuator across the lanes,

@@ -64,6 +64,8 @@ def reference_run(plant, design, n, dt, imp: pb.Imperfections, x0=(math.pi / 2, 
     h_law = h if law_period is None else law_period
     nd = int(round(imp.input_delay / dt))
     buf = deque([0.0] * nd)
+    # the sensors' outputs of the last n_m samples, the start state before the first
+    mbuf = deque([np.array(x0, dtype=float)] * int(round(imp.measurement_delay / h)))
     lag_state = 0.0
     noisy = any(v > 0 for v in imp.angle_noise + imp.velocity_noise)
     qprev = None
@@ -105,6 +107,9 @@ def reference_run(plant, design, n, dt, imp: pb.Imperfections, x0=(math.pi / 2, 
                 vm = list(vhat)
             vm = [vm[i] + imp.velocity_noise[i] * noise[2 + i] for i in range(2)]
             xm = np.array(qm + vm)
+            if mbuf:
+                mbuf.append(xm)
+                xm = mbuf.popleft()
             u = design.control(t, xm, w, z, h_law)
             if imp.torque_noise > 0:  # the sample's deviate, held as u is
                 n_tau = gen.normal(1)
@@ -149,6 +154,8 @@ CASES = {
     "lag": dict(actuator_lag=0.01),
     "delay": dict(input_delay=30 * DT),
     "sampled": dict(controller_rate=1000.0),
+    "measurement_delay": dict(controller_rate=1000.0, measurement_delay=3e-3, encoder_counts=4096,
+                              velocity_cutoff=200.0, velocity_noise=0.01, seed=5),
     "encoders": dict(encoder_counts=(2000, 4096)),
     "velocity_estimate": dict(encoder_counts=4096, controller_rate=2000.0, velocity_cutoff=100.0),
     "plain_differencing": dict(controller_rate=1000.0, velocity_cutoff=math.inf),
@@ -157,7 +164,8 @@ CASES = {
     "friction": dict(viscous_friction=(0.01, 0.005), coulomb_friction=(0.02, 0.01),
                      friction_smoothing=0.05),
     "everything": dict(torque_limit=4.0, actuator_lag=0.005, input_delay=20 * DT,
-                       controller_rate=1000.0, encoder_counts=(4096, 4096), velocity_cutoff=150.0,
+                       measurement_delay=2e-3, controller_rate=1000.0,
+                       encoder_counts=(4096, 4096), velocity_cutoff=150.0,
                        angle_noise=1e-3, velocity_noise=0.01, torque_noise=0.02,
                        viscous_friction=0.01, coulomb_friction=0.01, seed=11),
 }
@@ -234,6 +242,31 @@ def test_delay_shifts_the_torque_exactly(plant, ts):
                       imperfections=pb.Imperfections(input_delay=nd * DT))
     assert np.all(res.tau[:nd] == 0.0)
     assert np.array_equal(res.tau[nd:], res.u[:-nd])
+
+
+@pytest.mark.parametrize("rate, delay", [(1000.0, 4e-3), (None, 30 * DT)])
+def test_measurement_delay_of_a_static_law_is_its_input_delay(plant, rate, delay):
+    """Defining property: for a law without time or state, ``u = -K (x - x_eq)``, reading the
+    state ``T`` late gives the torques of applying the command ``T`` late, bit for bit; from
+    rest at its equilibrium (both start at zero torque), kicked by a pulse after the rings
+    have filled.  The delay matters: without it the motion differs."""
+    import control
+
+    x_eq = [math.pi / 2, 0.0, 0.0, 0.0]
+    A, B = plant.linearize(x_eq, 0.0)
+    K, _, _ = control.lqr(A, B, np.diag([10.0, 10.0, 1.0, 1.0]), 1.0)
+    law = pb.StateFeedback(K, x_eq)
+    kw = dict(duration=0.6, dt=DT, x0=x_eq, record_every=1,
+              disturbance=pb.Disturbance(pulses=(pb.TorquePulse(0.1, 0.01, 0.5),)))
+    late_command = pb.simulate(plant, law, imperfections=pb.Imperfections(
+        controller_rate=rate, input_delay=delay), **kw)
+    late_state = pb.simulate(plant, law, imperfections=pb.Imperfections(
+        controller_rate=rate, measurement_delay=delay), **kw)
+    at_once = pb.simulate(plant, law, imperfections=pb.Imperfections(controller_rate=rate),
+                          **kw)
+    np.testing.assert_array_equal(late_state.tau, late_command.tau)
+    np.testing.assert_array_equal(late_state.x, late_command.x)
+    assert np.max(np.abs(late_state.x - at_once.x)) > 1e-3
 
 
 def test_zero_order_hold_between_samples(plant, ts):
@@ -337,6 +370,8 @@ def test_normal_deviates_are_box_muller_of_the_uniforms():
     (dict(torque_limit=0.0), "torque_limit"),
     (dict(actuator_lag=-0.01), "actuator_lag"),
     (dict(input_delay=-1e-3), "input_delay"),
+    (dict(measurement_delay=-1e-3), "measurement_delay"),
+    (dict(measurement_delay=float("inf")), "measurement_delay"),
     (dict(controller_rate=0.0), "controller_rate"),
     (dict(encoder_counts=-5), "encoder counts"),
     (dict(encoder_counts=1.5), "encoder counts"),
@@ -355,6 +390,10 @@ def test_bad_imperfections_are_refused(kwargs, match):
     (dict(controller_rate=5.0), "longer than the run"),  # 0.2 s period, 0.1 s run
     (dict(controller_rate=20000.0), "faster than"),
     (dict(input_delay=0.5 * DT), "not a whole number of steps"),
+    (dict(controller_rate=1000.0, measurement_delay=1.5e-3),
+     "measurement_delay 0.0015 s is not a whole number of controller periods"),
+    (dict(measurement_delay=0.5 * DT), "measurement_delay .* not a whole number"),
+    (dict(measurement_delay=0.2), "measurement_delay 0.2 s is longer than the run"),
 ])
 def test_rates_and_delays_must_fit_the_step(plant, ts, kwargs, match):
     with pytest.raises(pb.PendubotError, match=match):

@@ -51,6 +51,20 @@ def test_a_delay_longer_than_the_run_names_the_delay_not_the_recording(smc, caps
     assert "input_delay" in err and "longer than the run" in err and "record" not in err
 
 
+@pytest.mark.parametrize("flags, match", [
+    (["--controller-rate", "1000", "--measurement-delay", "0.0015"],
+     "not a whole number of controller periods"),
+    (["--measurement-delay", "1e6"], "longer than the run"),
+    (["--measurement-delay", "-0.01"], "measurement_delay"),
+])
+def test_a_bad_measurement_delay_is_one_line_and_exit_2(capsys, tmp_path, flags, match):
+    code, _, err = run_cli(capsys, "simulate", "--controller", "smc", "--duration", "0.01",
+                           "--dt", "1e-4", *flags, "--out", tmp_path / "o")
+    assert code == 2 and err.count("\n") == 1
+    assert "measurement_delay" in err and match in err
+    assert not (tmp_path / "o").exists()
+
+
 def test_a_delay_within_the_run_is_exact(smc):
     plant = pb.Pendubot()
     res = pb.simulate(plant, smc, duration=0.02, dt=1e-3,

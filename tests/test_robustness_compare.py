@@ -193,6 +193,14 @@ def test_realistic_protocol_has_their_levels_plus_friction_at_1_khz():
         assert max(r.level for r in by[cat]) == (0.5 if cat == "velocity_noise" else 1.1)
     assert [r.level for r in by["responsiveness"]] == list(dp.RESPONSIVENESS)
     assert max(r.level for r in by["delay"]) == pytest.approx(0.04)
+    # theirs: a delay of the measurement, here in whole controller periods
+    assert [r.imperfections["measurement_delay"] for r in by["delay"]] == pytest.approx(
+        list(dp.DELAY))
+    assert not any("input_delay" in r.imperfections for r in by["delay"])
+    coarse = realistic_runs(Scenario(imperfections={"controller_rate": 250.0}), nom,
+                            categories=("delay",))
+    periods = [r.imperfections["measurement_delay"] / 4e-3 for r in coarse]
+    assert np.allclose(periods, np.round(periods), atol=1e-9) and max(periods) == 10
     assert len(by["perturbation"]) == dp.PERTURBATION_RUNS
     assert len(by["friction"]) == 4 * len(FRICTION)
     assert all(r.imperfections["controller_rate"] == REALISTIC_RATE for r in runs)

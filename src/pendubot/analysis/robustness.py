@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import PendubotError, choice
 from ..model import Pendubot, PendubotParams
-from ..simulation import Disturbance, TorquePulse
+from ..simulation import Disturbance, Imperfections, TorquePulse
 from .scenario import Scenario, SuccessCriteria
 
 __all__ = ["CATEGORIES", "FRICTION", "PROTOCOLS", "REALISTIC_CATEGORIES", "REALISTIC_RATE",
@@ -182,6 +182,9 @@ def _protocol_runs(protocol: _Protocol, scenario: Scenario, nominal: PendubotPar
             for v in levels:
                 if field_name == "input_delay":
                     v = round(v / scenario.dt) * scenario.dt
+                elif field_name == "measurement_delay":  # whole controller periods
+                    h = _controller_period(base, scenario.dt)
+                    v = round(round(v / h) * h, 12)
                 runs += [RobustnessRun(cat, label, v, nominal, {**base, field_name: v}, dist)
                          for _ in range(repeats)]
         elif cat == "perturbation":
@@ -198,6 +201,12 @@ def _protocol_runs(protocol: _Protocol, scenario: Scenario, nominal: PendubotPar
                         runs.append(RobustnessRun(cat, f"{kind}{joint}", f, nominal,
                                                   {**base, field_name: value}, dist))
     return runs
+
+
+def _controller_period(imperfections: dict, dt: float) -> float:
+    """The controller period [s] of the imperfections ``imperfections`` at step ``dt``."""
+    return Imperfections(controller_rate=imperfections.get("controller_rate")
+                         ).controller_steps(dt) * dt
 
 
 _ADAPTED = _Protocol(CATEGORIES, MODEL_FACTORS,
@@ -217,7 +226,7 @@ def _realistic() -> _Protocol:
                       "torque_noise": ("sigma", "torque_noise", dp.TORQUE_NOISE,
                                        dp.SEEDS_PER_LEVEL),
                       "responsiveness": ("k", "torque_responsiveness", dp.RESPONSIVENESS, 1),
-                      "delay": ("delay", "input_delay", dp.DELAY, 1)},
+                      "delay": ("delay", "measurement_delay", dp.DELAY, 1)},
                      dp.perturbation_pulses, dp.PERTURBATION_RUNS)
 
 
@@ -236,7 +245,8 @@ def realistic_runs(scenario: Scenario, nominal: PendubotParams, seed: int = 0,
     shared README; the constants of :mod:`pendubot.analysis.robustness_swingup`): each model
     parameter scaled by 0.75 .. 1.25 in 21 steps, velocity noise sigma 0 .. 0.5 rad/s and
     torque noise sigma 0 .. 1.1 N m in 21 levels of ``SEEDS_PER_LEVEL`` runs, the torque
-    responsiveness 0.1 .. 2.0 and the delay 0 .. 40 ms in 21 levels, 50 runs of their random
+    responsiveness 0.1 .. 2.0 and the delay of the measurement 0 .. 40 ms in 21 levels
+    (``measurement_delay``, rounded to whole controller periods), 50 runs of their random
     pulses (:func:`~pendubot.analysis.robustness_swingup.perturbation_pulses`), plus
     ``friction`` as in the adapted protocol.  The controller is sampled at the scenario's
     ``controller_rate``, :data:`REALISTIC_RATE` when it sets none.

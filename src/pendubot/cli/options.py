@@ -136,6 +136,10 @@ IMPERFECTION_FLAGS: dict[str, tuple[str, Any, str, str]] = {
                        "first-order actuator lag time constant [s]"),
     "--input-delay": ("input_delay", lambda s: _floats(s, 1, "--input-delay"), "S",
                       "pure input delay [s], a whole number of steps"),
+    "--measurement-delay": ("measurement_delay",
+                            lambda s: _floats(s, 1, "--measurement-delay"), "S",
+                            "pure delay of the measurement [s], a whole number of controller "
+                            "periods"),
     "--controller-rate": ("controller_rate", lambda s: _floats(s, 1, "--controller-rate"), "HZ",
                           "sampled-data controller rate with zero-order hold [Hz]; its period "
                           "must be a whole number of steps"),

@@ -31,7 +31,6 @@ from ..model import Pendubot
 from . import kernel as _k
 from .disturbance import Disturbance
 from .imperfections import Imperfections
-from . import imperfections as _imp
 from .chunks import FIRST_CHUNK, Chunks
 from .loops import loops_for
 from .pack import (LANES, N_ROWS, PackInputs, PackState, finish_pack, init_pack, pack_eligible,
@@ -77,8 +76,9 @@ def _batch_state(setups, first: LawBinding, theta, z0, w0) -> list[np.ndarray]:
     # a writable copy per run, C-ordered as a single run's arrays are (so the batch calls the
     # compiled single-run loop with its own argument types)
     Z = np.broadcast_to(z0, (n, z0.shape[1])).copy()
-    nd = max(int(s.imp[_imp.IMP_DELAY_STEPS]) for s in setups)
-    RING = np.zeros((n, max(nd, 1)))
+    RING = np.empty((n, max(_k.ring_length(s.imp) for s in setups)))
+    for i, s in enumerate(setups):
+        _k.fill_ring(RING[i], s.imp, s.x0)
     RNG = np.stack([s.rng for s in setups])
     return [S, I, _own_lines(X0), _own_lines(W), _own_lines(Z), _own_lines(RING),
             _own_lines(RNG)]
@@ -257,14 +257,14 @@ def _run_in_packs(loops, packs, setups, batch, Acc, Out) -> None:
     for j, runs in enumerate(packs):
         Runs[j] = runs[0]  # lanes beyond the pack's own runs repeat its first run
         Runs[j, : len(runs)] = runs
-    nd = max(int(s.imp[_imp.IMP_DELAY_STEPS]) for s in setups)
+    n_ring = max(_k.ring_length(s.imp) for s in setups)
     RNG0 = np.stack([s.rng for s in setups])
     state = PackState(np.empty((n_packs, N_ROWS * LANES)), np.empty((n_packs, 8, LANES)),
                       np.empty((n_packs, LANES, z0_c.shape[1])), np.empty((n_packs, w0.shape[0])),
                       np.empty((n_packs, 4)), np.empty((n_packs, w0.shape[0])),
                       np.empty((n_packs, LANES, _k.N_C)),
                       np.empty((n_packs, Imp.shape[1], LANES)),
-                      np.empty((n_packs, LANES, max(nd, 1))),
+                      np.empty((n_packs, LANES, n_ring)),
                       np.empty((n_packs, 4, LANES), dtype=np.uint64),
                       np.empty((n_packs, 4, LANES), dtype=np.uint64),
                       np.empty((n_packs, Pulses.shape[1], 3, LANES)))

@@ -78,6 +78,15 @@ of :func:`pendubot.simulation.kernel.loop_body` does:
 
      and the controller gets ``v_f``.  For a white ``dq_m`` the filter divides the noise's
      standard deviation by ``sqrt((1 + a) / (1 - a))``;
+
+   then, with a ``measurement_delay`` ``T_m = n_m h``, the controller receives the output of
+   the sensors (``x_m`` above) of the sample ``j - n_m`` instead of ``j``: a ring of their
+   last ``n_m`` outputs, which holds the start state ``x_0`` (the arm at rest before the run)
+   for the first ``n_m`` samples.  This is the double_pendulum project's "delay of the
+   measurement", which the realistic robustness protocol varies.  The input delay ``T_d``
+   below delays the command instead.  For a law without time or state the two give the same
+   torques when ``T_d = T_m`` (``tests/test_imperfections.py``); a tracking law reads its
+   reference at ``t_j`` against a state of ``t_j - T_m``;
 4. ``u = law(theta, t_k, x_m, w_k, z, h)``, held (zero-order hold) until the next sample.
 
 **Actuator and plant** (every step): the torque applied over ``[t_k, t_{k+1})`` is::
@@ -132,6 +141,7 @@ whenever any measurement noise is on; the torque stream gives one per sample whe
     19     IMP_OBS_SUBSTEPS     1           0      (its Euler sub-steps n_o per sample)
     20-27  IMP_OBS_P            (8,)        0      (its model, PendubotParams.as_array order)
     28-35  IMP_OBS_GAIN         (4, 2)      0      (its gain L, row-major: L[i, j] at 28+2i+j)
+    36     IMP_MDELAY_SAMPLES   samples     0      (T_m / h, a whole number)
 
 (``velocity_observer="differentiator"`` is slot 6 > 0 with slot 18 = 0, as before;
 ``"lowpass"`` slot 6 its cut-off with slot 18 = 2.)
@@ -157,6 +167,7 @@ __all__ = [
     "IMP_TORQUE_LIMIT",
     "IMP_LAG",
     "IMP_DELAY_STEPS",
+    "IMP_MDELAY_SAMPLES",
     "IMP_CTRL_STEPS",
     "IMP_COUNTS1",
     "IMP_COUNTS2",
@@ -212,7 +223,8 @@ IMP_OBSERVER = 18
 IMP_OBS_SUBSTEPS = 19
 IMP_OBS_P = 20  # 8 slots
 IMP_OBS_GAIN = 28  # 8 slots, L (4, 2) row-major
-N_IMP = 36
+IMP_MDELAY_SAMPLES = 36
+N_IMP = 37
 
 #: The velocity observers of ``Imperfections.velocity_observer`` (None: the true velocity).
 OBSERVERS = ("differentiator", "kalman", "lowpass")
@@ -502,6 +514,10 @@ class Imperfections:
         Time constant ``T`` of the first-order actuator lag [s], >= 0; 0 for none.
     input_delay : float
         Pure input delay ``T_d`` [s], >= 0, a whole number of steps ``dt``.
+    measurement_delay : float
+        Pure delay ``T_m`` of the measurement [s], >= 0, a whole number of controller
+        periods (module docstring, after step 3): the law at ``t_j`` reads the sensors' output
+        of ``t_j - T_m`` (the double_pendulum project's delay).
     controller_rate : float or None
         Sampling rate of the digital controller [Hz] (zero-order hold); its period must be a
         whole number of steps ``dt`` and not longer than the run.  None: every step.
@@ -558,6 +574,7 @@ class Imperfections:
     torque_limit: float = math.inf
     actuator_lag: float = 0.0
     input_delay: float = 0.0
+    measurement_delay: float = 0.0
     controller_rate: float | None = None
     encoder_counts: tuple[int, int] = (0, 0)
     velocity_cutoff: float | None = None
@@ -580,6 +597,7 @@ class Imperfections:
                                      positive=True))
         set_("actuator_lag", _number("actuator_lag", self.actuator_lag))
         set_("input_delay", _number("input_delay", self.input_delay))
+        set_("measurement_delay", _number("measurement_delay", self.measurement_delay))
         if self.controller_rate is not None:
             set_("controller_rate", _number("controller_rate", self.controller_rate, positive=True))
         set_("encoder_counts", _counts(self.encoder_counts))
@@ -773,6 +791,18 @@ class Imperfections:
                                 f"{1.0 / self.controller_rate:g} s is longer than the run "
                                 f"({n_steps * dt:g} s)")
         a[IMP_CTRL_STEPS] = m
+        nmd = 0
+        if self.measurement_delay:
+            h = m * dt
+            nmd = int(round(self.measurement_delay / h))
+            if abs(nmd * h - self.measurement_delay) > 1e-9 * max(self.measurement_delay, h):
+                raise PendubotError(f"measurement_delay {self.measurement_delay:g} s is not a "
+                                    f"whole number of controller periods ({h:g} s)")
+        if n_steps is not None and nmd * m > n_steps:
+            raise PendubotError(f"measurement_delay {self.measurement_delay:g} s is longer "
+                                f"than the run ({n_steps * dt:g} s): the controller would "
+                                "measure nothing")
+        a[IMP_MDELAY_SAMPLES] = nmd
         if self.controller_rate is None:
             _check_nyquist(self.velocity_cutoff, 1.0 / dt, f"the controller sampled every "
                            f"step without controller_rate (1 / dt = {1.0 / dt:g} Hz)")

@@ -357,8 +357,8 @@ def _load_step_sums(acc):
 # for the sensing and actuation kernels below (flags are 1.0 or 0.0).
 (C_LIM, C_KRESP, C_RESP_ON, C_LAG_ON, C_ALAG, C_CLAG, C_ND, C_M, C_H, C_DL1, C_DL2, C_VEL,
  C_AV, C_KAL, C_NO, C_HO, C_SQ1, C_SQ2, C_SV1, C_SV2, C_NOISY, C_SENSING, C_STAU, C_FRIC,
- C_ACTUATING) = range(25)
-N_C = 25
+ C_ACTUATING, C_NMD) = range(26)
+N_C = 26
 #: ``C_VEL`` of the differentiator and of the "lowpass" filter (0.0: neither).
 VEL_DIFFERENTIATOR = 1.0
 VEL_LOWPASS = 2.0
@@ -402,7 +402,8 @@ def imperfection_constants(imp, dt):
     k_resp = imp[_imp.IMP_RESPONSIVENESS]
     nd = int(imp[_imp.IMP_DELAY_STEPS])
     stau = imp[_imp.IMP_SIGMA_TAU]
-    sensing = noisy or dl1 > 0.0 or dl2 > 0.0 or vel_est or kal
+    nmd = int(imp[_imp.IMP_MDELAY_SAMPLES])
+    sensing = noisy or dl1 > 0.0 or dl2 > 0.0 or vel_est or kal or nmd > 0
     fric = (imp[_imp.IMP_VISCOUS1] > 0.0 or imp[_imp.IMP_VISCOUS2] > 0.0
             or imp[_imp.IMP_COULOMB1] > 0.0 or imp[_imp.IMP_COULOMB2] > 0.0)
     actuating = nd > 0 or k_resp != 1.0 or lag > 0.0 or stau > 0.0 or kal
@@ -411,14 +412,16 @@ def imperfection_constants(imp, dt):
             (VEL_LOWPASS if lowpass else VEL_DIFFERENTIATOR) if vel_est else 0.0, a_v,
             1.0 if kal else 0.0, float(n_o),
             h / n_o if kal else 0.0, sq1, sq2, sv1, sv2, 1.0 if noisy else 0.0,
-            1.0 if sensing else 0.0, stau, 1.0 if fric else 0.0, 1.0 if actuating else 0.0)
+            1.0 if sensing else 0.0, stau, 1.0 if fric else 0.0, 1.0 if actuating else 0.0,
+            float(nmd))
 
 
 @kernel
 def constants_of_row(r):
     """The tuple of :func:`imperfection_constants` stored in the row ``r`` (N_C,)."""
     return (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12],
-            r[13], r[14], r[15], r[16], r[17], r[18], r[19], r[20], r[21], r[22], r[23], r[24])
+            r[13], r[14], r[15], r[16], r[17], r[18], r[19], r[20], r[21], r[22], r[23], r[24],
+            r[25])
 
 
 @called_kernel
@@ -490,6 +493,37 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, n):
         v1m = vh1
         v2m = vh2
     return (q1m, q2m, v1m, v2m), (qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4), usum
+
+
+@kernel
+def delay_measurement(ring, j, q1, q2, v1, v2):
+    """The measurement delay of :mod:`pendubot.simulation.imperfections` (after step 3): the
+    four values at ``ring[j:j + 4]`` (the sensors' output ``n_m`` samples ago, or the start
+    state), replaced by this sample's output ``(q1, q2, v1, v2)``.  ``j = n_d + 4 (s mod n_m)``
+    at the sample ``s = k // m``: the measurement ring follows the command ring's ``n_d``
+    values."""
+    d0, d1, d2, d3 = ring[j], ring[j + 1], ring[j + 2], ring[j + 3]
+    ring[j] = q1
+    ring[j + 1] = q2
+    ring[j + 2] = v1
+    ring[j + 3] = v2
+    return d0, d1, d2, d3
+
+
+def ring_length(imp: np.ndarray) -> int:
+    """Length of a run's delay ring for its imperfection row ``imp`` (N_IMP,): the command
+    ring's ``n_d`` values, then four per delayed measurement sample (at least 1)."""
+    return max(int(imp[_imp.IMP_DELAY_STEPS]) + 4 * int(imp[_imp.IMP_MDELAY_SAMPLES]), 1)
+
+
+def fill_ring(ring: np.ndarray, imp: np.ndarray, x0: np.ndarray) -> None:
+    """Set a run's delay ring (:func:`ring_length`) to its start: no command yet (zeros), and
+    the start state ``x0`` (4,) in every delayed measurement."""
+    ring[:] = 0.0
+    nd = int(imp[_imp.IMP_DELAY_STEPS])
+    nmd = int(imp[_imp.IMP_MDELAY_SAMPLES])
+    if nmd:
+        ring[nd:nd + 4 * nmd] = np.tile(np.asarray(x0, dtype=float)[:4], nmd)
 
 
 @called_kernel
@@ -634,6 +668,8 @@ def loop_body(law, inputs, state, k_end, final, external):
     sensing = c[C_SENSING] != 0.0
     actuating = c[C_ACTUATING] != 0.0
     fric = c[C_FRIC] != 0.0
+    nd = int(c[C_ND])
+    nmd = int(c[C_NMD])
     do_rec = rec.shape[0] > 0
     # -- the run's state: in scalars (registers) during the loop ---------------------------
     q1 = S[S_Q1]
@@ -685,6 +721,9 @@ def loop_body(law, inputs, state, k_end, final, external):
                                          (qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4), usum,
                                          measurement_deviates(c, rng))
                     q1m, q2m, v1m, v2m = xs
+                    if nmd > 0:  # the output of the sample nmd earlier (delay_measurement)
+                        q1m, q2m, v1m, v2m = delay_measurement(ring, nd + 4 * ((k // m) % nmd),
+                                                               q1m, q2m, v1m, v2m)
                     qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4 = fs
                     xm[0] = q1m
                     xm[1] = q2m

@@ -64,9 +64,10 @@ from ..model.trig import SINCOS_EXACT_BELOW
 from . import imperfections as _imp
 from .imperfections import box_muller, xoshiro_next
 from .kernel import (ACC_STEP_ZERO, C_ACTUATING, C_ALAG, C_CLAG, C_FRIC, C_H, C_KAL, C_KRESP,
-                     C_LAG_ON, C_M, C_ND, C_NOISY, C_RESP_ON, C_SENSING, C_STAU, METHOD_EULER,
-                     N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem, _state_ok, accumulate_state, accumulate_step, actuate, constants_of_row,
-                     euler_step, imperfection_constants, pulse_torque, saturate, sense,
+                     C_LAG_ON, C_M, C_ND, C_NMD, C_NOISY, C_RESP_ON, C_SENSING, C_STAU,
+                     METHOD_EULER, N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
+                     _state_ok, accumulate_state, accumulate_step, actuate, constants_of_row,
+                     delay_measurement, euler_step, imperfection_constants, pulse_torque, saturate, sense,
                      store_accumulators)
 
 __all__ = ["LANES", "N_ROWS", "PackInputs", "PackState", "init_pack", "finish_pack",
@@ -163,8 +164,9 @@ def init_pack(runs, P, Z0, w0, X0, Pulses, Imp, RNG0, dt, W, PT, Z, w, C, IT, ri
         Written: the lanes' imperfection constants (``kernel.imperfection_constants``).
     IT : (N_IMP, LANES) float64
         Written: the imperfection rows, one column per lane.
-    ring : (LANES, nd) float64
-        Written: the lanes' delay lines (zeros).
+    ring : (LANES, n) float64
+        Written: the lanes' delay rings (:func:`pendubot.simulation.kernel.ring_length`):
+        zeros, then ``x0`` in the delayed measurements.
     RM, RT : (4, LANES) uint64
         Written: the lanes' measurement and torque streams, one row per state word.
     PL : (npulse, 3, LANES) float64
@@ -191,6 +193,9 @@ def init_pack(runs, P, Z0, w0, X0, Pulses, Imp, RNG0, dt, W, PT, Z, w, C, IT, ri
         c = imperfection_constants(Imp[i], dt)
         for j in range(N_C):
             C[l, j] = c[j]
+        nd = int(c[C_ND])
+        for j in range(4 * int(c[C_NMD])):  # the delayed measurements start at x0
+            ring[l, nd + j] = X0[i, j % 4]
         for j in range(4):
             RM[j, l] = RNG0[i, _imp.STREAM_MEASUREMENT, j]
             RT[j, l] = RNG0[i, _imp.STREAM_TORQUE, j]
@@ -591,6 +596,11 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
                     W[(_F + 6) * L + l] = f7
                     W[(_F + 7) * L + l] = f8
                     W[_USUM * L + l] = usum
+                    nmd = int(C[l, C_NMD])
+                    if nmd > 0:  # the output of the sample nmd earlier, as the single loop
+                        _put4(W, _M, l, delay_measurement(
+                            ring[l], int(C[l, C_ND]) + 4 * ((k // m) % nmd), W[_M * L + l],
+                            W[(_M + 1) * L + l], W[(_M + 2) * L + l], W[(_M + 3) * L + l]))
                 _measured_trig(W)
             else:  # the law reads the state and its sines and cosines (copied: its rows are
                 # constants, rows _Q1 .. _C2 to _M .. _MT + 3)

@@ -13,8 +13,8 @@ from ..errors import (MAX_STEPS, PendubotError, choice, integer, require_memory,
 from ..model import Pendubot, PendubotParams, as_state
 from . import kernel as _k
 from .disturbance import Disturbance
-from .imperfections import (IMP_CTRL_STEPS, IMP_DELAY_STEPS, IMP_OBS_GAIN, IMP_OBS_SUBSTEPS,
-                            Imperfections)
+from .imperfections import (IMP_CTRL_STEPS, IMP_DELAY_STEPS, IMP_MDELAY_SAMPLES, IMP_OBS_GAIN,
+                            IMP_OBS_SUBSTEPS, Imperfections)
 from .result import Result, metrics_from_accumulators
 
 __all__ = ["simulate", "DEFAULTS", "step_count", "prepare_run", "RunSetup", "result_from_arrays",
@@ -143,6 +143,9 @@ def prepare_run(plant: Pendubot, controller, n_steps: int | None, dt: float, met
     imp = imp_obj.as_array(dt, n_steps, obs_model)
     require_memory(f"the input delay line ({int(imp[IMP_DELAY_STEPS])} steps)",
                    8.0 * imp[IMP_DELAY_STEPS], "shorten input_delay or use a larger dt")
+    require_memory(f"the measurement delay line ({int(imp[IMP_MDELAY_SAMPLES])} samples)",
+                   32.0 * imp[IMP_MDELAY_SAMPLES],
+                   "shorten measurement_delay or use a lower controller_rate")
     ref = binding.reference
     config = {
         "controller": binding.name,
