@@ -51,7 +51,7 @@ def test_run_list_has_the_protocols_levels_and_counts(task, skipped):
     assert np.allclose(ks, np.linspace(0.1, 2.0, 21)) and ks[-1] == 2.0
     assert all(r.imperfections == {"torque_responsiveness": r.level}
                for r in by["responsiveness"])
-    delays = [r.imperfections["input_delay"] for r in by["delay"]]
+    delays = [r.imperfections["measurement_delay"] for r in by["delay"]]  # theirs: of the state
     assert np.allclose(delays, 0.002 * np.arange(21), atol=1e-15)
     for d in delays:  # whole steps of the task's dt
         assert abs(d / t.dt - round(d / t.dt)) < 1e-9

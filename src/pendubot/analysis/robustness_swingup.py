@@ -26,13 +26,11 @@ is realised in this simulator, with what differs from theirs: ``docs/robustness.
   exactly when only ``k`` is changed).  The existing first-order ``actuator_lag`` does not
   map onto it (its torque over a step is the lag's mean over the step, a filter with a zero,
   and it saturates before the lag), and no lag overshoots as ``k > 1`` does;
-* ``delay``: a delay of 0 .. 40 ms (21 levels) as ``input_delay`` (rounded to whole steps:
-  exact on both tasks).  A law ``u_k = f(x_k)`` gives the same closed loop with a delayed
-  input as with a delayed measurement, ``u(t) = f(x(t - T_d))``; so does a law with a state
-  updated from the measurements alone (the supervisor's mode), except over the first
-  ``T_d``, where ours applies no torque and theirs applies the law at the initial state.  A
-  time-indexed law (a trajectory tracker ``u*(t) - K(t) (x - x*(t))``) is not the same: under
-  a measurement delay it compares ``x(t - T_d)`` with ``x*(t)``, here with ``x*(t - T_d)``;
+* ``delay``: their delay of the measurement, 0 .. 40 ms (21 levels), as
+  ``measurement_delay`` (rounded to whole steps, the controller's period on these tasks:
+  exact on both): the law at ``t`` reads the state of ``t - T_d`` (the initial state before
+  ``T_d``, as theirs), so a time-indexed law (a trajectory tracker
+  ``u*(t) - K(t) (x - x*(t))``) compares ``x(t - T_d)`` with ``x*(t)``;
 * ``perturbation``: 50 runs, each with the shoulder pulses of their
   ``get_random_gauss_perturbation_array`` defaults (:func:`perturbation_pulses`).
 
@@ -248,7 +246,8 @@ def swingup_runs(task: SwingUpTask, protocol: SwingUpProtocol | None = None,
         elif cat == "delay":
             for d in protocol.delay:
                 d = round(round(d / task.dt) * task.dt, 12)  # whole steps, no float dust
-                runs.append(RobustnessRun(cat, "delay", d, nominal, {"input_delay": d}, none))
+                runs.append(RobustnessRun(cat, "delay", d, nominal, {"measurement_delay": d},
+                                          none))
         elif cat == "perturbation":
             for j in range(protocol.perturbation_runs):
                 rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1, j)))
