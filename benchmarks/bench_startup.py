@@ -11,7 +11,8 @@ the wall time also counts the time other processes take.
    Euler, dt = 5e-5; drawn parameters, every core) against 400 serial runs of the *minimal
    compiled Euler loop* of the same scenario defined below; target: at most 0.5x.
 3. ``pendubot reproduce`` with an empty numba cache (a temporary ``NUMBA_CACHE_DIR``) against
-   the same command once that cache is filled; target: cold at most 2x warm.  The progress
+   the same command once that cache is filled, in ``--pairs`` pairs (a new empty cache each);
+   target: the median of the pairs' ratios at most 2x.  The progress
    lines of the cold run (``compiled NAME in T s``) say what compiles and how long each takes.
 
 The minimal compiled Euler loop: for each of the 400,000 steps, the sines and cosines of the
@@ -177,26 +178,36 @@ def bench_montecarlo(repeat: int, runs: int) -> None:
 _COMPILED = re.compile(r"^compiled (\S+) in ([0-9.]+) s", re.M)
 
 
-def bench_reproduce(duration: float | None) -> None:
-    cache = tempfile.mkdtemp(prefix="pendubot-cold-cache-")
-    out = tempfile.mkdtemp(prefix="pendubot-reproduce-")
-    env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+def bench_reproduce(duration: float | None, pairs: int) -> None:
+    """``pairs`` cold-then-warm pairs, each on an empty cache of its own; the ratio of each
+    pair (its cold wall time over its warm one, a minute apart, so that a change of the
+    machine's speed hits both alike), their median against the target."""
     cmd = pendubot_command() + ["reproduce", "--out"]
     extra = [] if duration is None else ["--duration", str(duration)]
-    try:
-        cold_w, cold_c, proc = timed(cmd + [os.path.join(out, "cold")] + extra, env)
-        warm_w, warm_c, _ = timed(cmd + [os.path.join(out, "warm"), "--quiet"] + extra, env)
-    finally:
-        shutil.rmtree(cache, ignore_errors=True)
-        shutil.rmtree(out, ignore_errors=True)
+    readings, proc = [], None
+    for _ in range(pairs):
+        cache = tempfile.mkdtemp(prefix="pendubot-cold-cache-")
+        out = tempfile.mkdtemp(prefix="pendubot-reproduce-")
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        try:
+            cold_w, cold_c, proc = timed(cmd + [os.path.join(out, "cold")] + extra, env)
+            warm_w, warm_c, _ = timed(cmd + [os.path.join(out, "warm"), "--quiet"] + extra, env)
+        finally:
+            shutil.rmtree(cache, ignore_errors=True)
+            shutil.rmtree(out, ignore_errors=True)
+        readings.append((cold_w, cold_c, warm_w, warm_c))
+    print("3. pendubot reproduce" + (f" --duration {duration:g}" if duration else "")
+          + f", empty cache then filled, {pairs} pair(s) (target: cold <= 2x warm) [s]")
+    for cold_w, cold_c, warm_w, warm_c in readings:
+        print(f"   cold {cold_w:.1f} wall, {cold_c:.1f} cpu; warm {warm_w:.1f} wall, "
+              f"{warm_c:.1f} cpu; ratio {cold_w / warm_w:.2f} wall, {cold_c / warm_c:.2f} cpu")
+    ratios = [c / w for c, _, w, _ in readings]
+    print(f"   median ratio {statistics.median(ratios):.2f} wall (range {min(ratios):.2f}-"
+          f"{max(ratios):.2f})  {verdict(statistics.median(ratios), 2.0)}; "
+          f"{sum(r <= 2.0 for r in ratios)} of {len(ratios)} pairs within the target")
     compiled = _COMPILED.findall(proc.stderr)
     total = sum(float(t) for _, t in compiled)
-    print("3. pendubot reproduce" + (f" --duration {duration:g}" if duration else "")
-          + ", empty cache then filled (target: cold <= 2x warm) [s]")
-    print(f"   cold {cold_w:.1f} wall, {cold_c:.1f} cpu; warm {warm_w:.1f} wall, {warm_c:.1f} cpu; "
-          f"ratio {cold_w / warm_w:.2f} wall, {cold_c / warm_c:.2f} cpu  "
-          f"{verdict(cold_w / warm_w, 2.0)} (wall)")
-    print(f"   compiled in the cold run ({len(compiled)} functions, {total:.1f} s):")
+    print(f"   compiled in the last cold run ({len(compiled)} functions, {total:.1f} s):")
     for name, t in compiled:
         print(f"     {float(t):6.1f}  {name}")
 
@@ -209,6 +220,8 @@ def main() -> None:
                     help="comma-separated parts to skip: startup, montecarlo, reproduce")
     ap.add_argument("--reproduce-duration", type=float, default=None, metavar="S",
                     help="--duration of the reproduce runs (default: the paper's 20 s)")
+    ap.add_argument("--pairs", type=int, default=3,
+                    help="cold-then-warm reproduce pairs, each on an empty cache (default 3)")
     opts = ap.parse_args()
     skip = {s.strip() for s in opts.skip.split(",") if s.strip()}
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} cpus, load average "
@@ -218,7 +231,7 @@ def main() -> None:
     if "montecarlo" not in skip:
         bench_montecarlo(max(1, min(opts.repeat, 3)), opts.runs)
     if "reproduce" not in skip:
-        bench_reproduce(opts.reproduce_duration)
+        bench_reproduce(opts.reproduce_duration, max(1, opts.pairs))
 
 
 if __name__ == "__main__":

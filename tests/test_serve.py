@@ -362,6 +362,13 @@ def test_a_diverged_run_stops_where_simulate_says_and_a_bad_change_changes_nothi
     with pytest.raises(PendubotError, match="whole number of steps"):
         s.update({"controller_rate": 333.0})
     assert s.settings.controller_rate is None and s.state()["segments"] == 1
+    with pytest.raises(PendubotError, match="whole number of controller periods"):
+        s.update({"controller_rate": 1000.0, "measurement_delay": 0.0015})
+    assert s.settings.measurement_delay == 0.0 and s.settings.controller_rate is None
+    s.update({"controller_rate": 1000.0, "measurement_delay": 0.002})
+    assert s.settings.imperfections() == {"controller_rate": 1000.0,
+                                          "measurement_delay": 0.002}
+    s.update({"controller_rate": None, "measurement_delay": 0.0})
     s.update({"controller": "smc"})  # the paper's sliding mode: q1 runs away (README)
     while s.status == "ok" and s.t < 20:
         s.advance(2000)

@@ -83,7 +83,7 @@ def _choice(options: Callable[[], Any]) -> Callable[[str, Any], str]:
 
 #: Settings a page may change: name -> checker(name, value) -> clean value.  Units: amplitude
 #: [rad], period [s], torque_limit [N m] (None: none), torque_noise [N m], angle_noise [rad],
-#: input_delay [s], controller_rate [Hz] (None: every step), friction [N m s/rad] and [N m],
+#: input_delay and measurement_delay [s], controller_rate [Hz] (None: every step), friction [N m s/rad] and [N m],
 #: mismatch_percent [%] applied to the plant parameter mismatch_param (the design keeps
 #: Table 1).
 SETTINGS_SCHEMA: Mapping[str, Callable[[str, Any], Any]] = {
@@ -96,6 +96,7 @@ SETTINGS_SCHEMA: Mapping[str, Callable[[str, Any], Any]] = {
     "torque_noise": _num(0.0, 10.0),
     "angle_noise": _num(0.0, 0.5),
     "input_delay": _num(0.0, 0.5),
+    "measurement_delay": _num(0.0, 0.5),
     "controller_rate": _num(1.0, 20000.0, allow_none=True),
     "viscous_friction": _pair(0.0, 10.0),
     "coulomb_friction": _pair(0.0, 10.0),

@@ -63,6 +63,7 @@ class Settings:
     torque_noise: float = 0.0
     angle_noise: float = 0.0
     input_delay: float = 0.0
+    measurement_delay: float = 0.0
     controller_rate: float | None = None
     viscous_friction: tuple[float, float] = (0.0, 0.0)
     coulomb_friction: tuple[float, float] = (0.0, 0.0)
@@ -103,6 +104,8 @@ class Settings:
             kw["angle_noise"] = (self.angle_noise, self.angle_noise)
         if self.input_delay:
             kw["input_delay"] = self.input_delay
+        if self.measurement_delay:
+            kw["measurement_delay"] = self.measurement_delay
         if self.controller_rate is not None:
             kw["controller_rate"] = self.controller_rate
         if any(self.viscous_friction):
