@@ -25,7 +25,7 @@ EVERY = pb.Imperfections(torque_limit=5.0, controller_rate=1000.0, encoder_count
                          velocity_cutoff=200.0, angle_noise=1e-3, velocity_noise=0.02,
                          torque_noise=0.05, viscous_friction=(0.01, 0.002),
                          coulomb_friction=(0.01, 0.0), input_delay=1e-3, actuator_lag=2e-3,
-                         seed=7)
+                         measurement_delay=2e-3, seed=7)
 
 
 class TSInPython(pb.Controller):
