@@ -135,8 +135,8 @@ def test_simulate_refuses_bad_arguments(kw, match):
 
 @settings(max_examples=25, deadline=None)
 @given(st.dictionaries(st.sampled_from(["torque_limit", "actuator_lag", "input_delay",
-                                        "measurement_delay", "controller_rate", "encoder_counts", "angle_noise",
-                                        "seed", "zz"]),
+                                        "measurement_delay", "controller_rate",
+                                        "encoder_counts", "angle_noise", "seed", "zz"]),
                        st.one_of(st.text(max_size=3), st.booleans(),
                                  st.dictionaries(st.text(max_size=2), st.integers(), max_size=1),
                                  st.lists(st.text(max_size=2), min_size=1, max_size=2)),

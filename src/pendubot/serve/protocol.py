@@ -83,9 +83,9 @@ def _choice(options: Callable[[], Any]) -> Callable[[str, Any], str]:
 
 #: Settings a page may change: name -> checker(name, value) -> clean value.  Units: amplitude
 #: [rad], period [s], torque_limit [N m] (None: none), torque_noise [N m], angle_noise [rad],
-#: input_delay and measurement_delay [s], controller_rate [Hz] (None: every step), friction [N m s/rad] and [N m],
-#: mismatch_percent [%] applied to the plant parameter mismatch_param (the design keeps
-#: Table 1).
+#: input_delay and measurement_delay [s], controller_rate [Hz] (None: every step), friction
+#: [N m s/rad] and [N m], mismatch_percent [%] applied to the plant parameter mismatch_param
+#: (the design keeps Table 1).
 SETTINGS_SCHEMA: Mapping[str, Callable[[str, Any], Any]] = {
     "controller": _choice(lambda: CONTROLLERS),
     "amplitude": _num(0.0, 2.0),

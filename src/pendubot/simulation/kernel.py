@@ -516,14 +516,21 @@ def ring_length(imp: np.ndarray) -> int:
     return max(int(imp[_imp.IMP_DELAY_STEPS]) + 4 * int(imp[_imp.IMP_MDELAY_SAMPLES]), 1)
 
 
-def fill_ring(ring: np.ndarray, imp: np.ndarray, x0: np.ndarray) -> None:
-    """Set a run's delay ring (:func:`ring_length`) to its start: no command yet (zeros), and
-    the start state ``x0`` (4,) in every delayed measurement."""
+@kernel
+def start_ring(ring, nd, nmd, x0):
+    """Set a run's delay ring (:func:`ring_length`) to its start: no command yet in the first
+    ``nd`` values (zeros), the start state ``x0`` (4,) in each of the ``nmd`` delayed
+    measurements after them; zeros beyond."""
     ring[:] = 0.0
-    nd = int(imp[_imp.IMP_DELAY_STEPS])
-    nmd = int(imp[_imp.IMP_MDELAY_SAMPLES])
-    if nmd:
-        ring[nd:nd + 4 * nmd] = np.tile(np.asarray(x0, dtype=float)[:4], nmd)
+    for j in range(4 * nmd):
+        ring[nd + j] = x0[j % 4]
+
+
+def fill_ring(ring: np.ndarray, imp: np.ndarray, x0: np.ndarray) -> None:
+    """:func:`start_ring` from Python (its Python function: nothing to compile) for the
+    imperfection row ``imp`` (N_IMP,)."""
+    start_ring.py_func(ring, int(imp[_imp.IMP_DELAY_STEPS]), int(imp[_imp.IMP_MDELAY_SAMPLES]),
+                       np.asarray(x0, dtype=float))
 
 
 @called_kernel

@@ -67,8 +67,8 @@ from .kernel import (ACC_STEP_ZERO, C_ACTUATING, C_ALAG, C_CLAG, C_FRIC, C_H, C_
                      C_LAG_ON, C_M, C_ND, C_NMD, C_NOISY, C_RESP_ON, C_SENSING, C_STAU,
                      METHOD_EULER, N_C, STATUS_DIVERGED, STATUS_OK, _advance_exosystem,
                      _state_ok, accumulate_state, accumulate_step, actuate, constants_of_row,
-                     delay_measurement, euler_step, imperfection_constants, pulse_torque, saturate, sense,
-                     store_accumulators)
+                     delay_measurement, euler_step, imperfection_constants, pulse_torque,
+                     saturate, sense, start_ring, store_accumulators)
 
 __all__ = ["LANES", "N_ROWS", "PackInputs", "PackState", "init_pack", "finish_pack",
            "pack_loop_body", "pack_eligible", "pack_signature", "no_lane_law"]
@@ -175,7 +175,6 @@ def init_pack(runs, P, Z0, w0, X0, Pulses, Imp, RNG0, dt, W, PT, Z, w, C, IT, ri
     shared_z = Z0.shape[0] == 1
     W[:] = 0.0
     w[:] = w0
-    ring[:] = 0.0
     for l in range(LANES):
         i = runs[l]
         Z[l] = Z0[0] if shared_z else Z0[i]
@@ -193,9 +192,7 @@ def init_pack(runs, P, Z0, w0, X0, Pulses, Imp, RNG0, dt, W, PT, Z, w, C, IT, ri
         c = imperfection_constants(Imp[i], dt)
         for j in range(N_C):
             C[l, j] = c[j]
-        nd = int(c[C_ND])
-        for j in range(4 * int(c[C_NMD])):  # the delayed measurements start at x0
-            ring[l, nd + j] = X0[i, j % 4]
+        start_ring(ring[l], int(c[C_ND]), int(c[C_NMD]), X0[i])
         for j in range(4):
             RM[j, l] = RNG0[i, _imp.STREAM_MEASUREMENT, j]
             RT[j, l] = RNG0[i, _imp.STREAM_TORQUE, j]
