@@ -119,7 +119,7 @@ from .base import ControllerDesign
 from .fourier import fourier_rows4, psi_derivatives, rows_layout
 from .orbit import (ZeroDynamicsOrbit, find_periodic_orbit, inverse_amplitude,
                     oscillator_modes, output_derivatives, phase_sincos)
-from .sliding_mode import SUPER_TWISTING, SWITCHING, ST_RISE_TIME, super_twisting, \
+from .sliding_mode import SUPER_TWISTING, SWITCHING, ST_RISE_TIME, sign_or_sat, super_twisting, \
     super_twisting_gains, switching_function
 from .fuzzy import (fall_rule, interval, normalised_from, normalised_memberships,
                     normalised_pair, normalised_weights, rise_rule, slopes, triangle,
@@ -440,7 +440,7 @@ def smr_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
                                        mu_r, dmu_f, dmu_r, ss, W[q1r + l], W[q2r + l],
                                        W[v1r + l], W[v2r + l], W[s1r + l], W[c1r + l],
                                        W[s2r + l], W[c2r + l])
-            W[o_u * L + l] = -F - kappa * s - eta * switching_function(kind, s, phi)
+            W[o_u * L + l] = -F - kappa * s - eta * sign_or_sat(kind, s, phi)
     else:
         for l in range(L):
             q1 = W[q1r + l]
@@ -454,7 +454,7 @@ def smr_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
             s, F = surface_terms(theta, bf, br, mu_f, mu_r, dmu_f, dmu_r, ss, q1, W[q2r + l],
                                  W[v1r + l], W[v2r + l], W[s1r + l], W[c1r + l], W[s2r + l],
                                  W[c2r + l])
-            W[o_u * L + l] = -F - kappa * s - eta * switching_function(kind, s, phi)
+            W[o_u * L + l] = -F - kappa * s - eta * sign_or_sat(kind, s, phi)
 
 
 def sliding_surface_vector(A, B, poles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
