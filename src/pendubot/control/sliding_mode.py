@@ -88,7 +88,7 @@ def switching_function(kind, s, phi):
 def sign_or_sat(kind, s, phi):
     """:func:`switching_function` for ``kind`` 0 (``sign(s)``) or 1 (``sat(s / phi)``) alone:
     without the branch to the C library's ``tanh``, a loop over the lanes of a pack that
-    calls it is vectorized (measured: ``make bench``'s smr packs 1.5 times faster)."""
+    calls it is vectorized (what it saves: ``benchmarks/bench_batch.py --controller smr``)."""
     if kind == 0:
         return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
     r = s / phi
