@@ -496,12 +496,14 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, n):
 
 
 @kernel
-def delay_measurement(ring, j, q1, q2, v1, v2):
-    """The measurement delay of :mod:`pendubot.simulation.imperfections` (after step 3): the
-    four values at ``ring[j:j + 4]`` (the sensors' output ``n_m`` samples ago, or the start
-    state), replaced by this sample's output ``(q1, q2, v1, v2)``.  ``j = n_d + 4 (s mod n_m)``
-    at the sample ``s = k // m``: the measurement ring follows the command ring's ``n_d``
-    values."""
+def delay_measurement(ring, nd, nmd, k, m, q1, q2, v1, v2):
+    """The measurement delay of :mod:`pendubot.simulation.imperfections` (after step 3) at
+    the controller sample of step ``k`` (``m`` steps per sample, ``nmd`` samples of delay):
+    the four values at ``ring[j:j + 4]`` (the sensors' output ``nmd`` samples ago, or the
+    start state), replaced by this sample's output ``(q1, q2, v1, v2)``;
+    ``j = nd + 4 (s mod nmd)`` at the sample ``s = k // m``: the measurement ring follows the
+    command ring's ``nd`` values."""
+    j = nd + 4 * ((k // m) % nmd)
     d0, d1, d2, d3 = ring[j], ring[j + 1], ring[j + 2], ring[j + 3]
     ring[j] = q1
     ring[j + 1] = q2
@@ -729,8 +731,8 @@ def loop_body(law, inputs, state, k_end, final, external):
                                          measurement_deviates(c, rng))
                     q1m, q2m, v1m, v2m = xs
                     if nmd > 0:  # the output of the sample nmd earlier (delay_measurement)
-                        q1m, q2m, v1m, v2m = delay_measurement(ring, nd + 4 * ((k // m) % nmd),
-                                                               q1m, q2m, v1m, v2m)
+                        q1m, q2m, v1m, v2m = delay_measurement(ring, nd, nmd, k, m, q1m, q2m,
+                                                               v1m, v2m)
                     qp1, qp2, vh1, vh2, xh1, xh2, xh3, xh4 = fs
                     xm[0] = q1m
                     xm[1] = q2m

@@ -596,7 +596,7 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
                     nmd = int(C[l, C_NMD])
                     if nmd > 0:  # the output of the sample nmd earlier, as the single loop
                         _put4(W, _M, l, delay_measurement(
-                            ring[l], int(C[l, C_ND]) + 4 * ((k // m) % nmd), W[_M * L + l],
+                            ring[l], int(C[l, C_ND]), nmd, k, m, W[_M * L + l],
                             W[(_M + 1) * L + l], W[(_M + 2) * L + l], W[(_M + 3) * L + l]))
                 _measured_trig(W)
             else:  # the law reads the state and its sines and cosines (copied: its rows are
