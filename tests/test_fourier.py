@@ -91,13 +91,17 @@ def test_psi_derivatives_are_the_series_derivatives():
 
 
 def test_rows_layout_pads_to_whole_blocks_and_fills_with_zeros():
-    c = np.arange(1.0, 12.0)  # 5 harmonics
+    c = np.arange(1.0, 12.0)  # c0 = 1, a_1..a_5 = 2..6, b_1..b_5 = 7..11: 5 harmonics
     rows, n = rows_layout([c], 4)
     assert n == 2 * BLOCK and rows.shape == ((2 * n + 1) * 4,)
-    R = rows.reshape(2 * n + 1, 4)
-    assert R[0, 0] == 1.0 and np.array_equal(R[1:11:2, 0], c[1:6])
-    assert np.array_equal(R[2:12:2, 0], c[6:])
-    assert not R[11:, 0].any() and not R[:, 1:].any()
+    assert np.array_equal(rows[:4], [1.0, 0.0, 0.0, 0.0])
+    # per block: series 0..3's four cosine coefficients, then their four sine coefficients
+    blocks = rows[4:].reshape(2, 2, 4, BLOCK)  # (block, cos or sin, series, place)
+    assert np.array_equal(blocks[0, 0, 0], [2.0, 3.0, 4.0, 5.0])
+    assert np.array_equal(blocks[0, 1, 0], [7.0, 8.0, 9.0, 10.0])
+    assert np.array_equal(blocks[1, 0, 0], [6.0, 0.0, 0.0, 0.0])
+    assert np.array_equal(blocks[1, 1, 0], [11.0, 0.0, 0.0, 0.0])
+    assert not blocks[:, :, 1:].any()
     assert rows_layout([], 8)[1] == 0
 
 

@@ -3,10 +3,11 @@ r"""Several Fourier series in one phase, evaluated side by side in SIMD register
 The orbit-based laws (:mod:`pendubot.control.exact`,
 :mod:`pendubot.control.sliding_mode_regulator`) evaluate ``m`` series
 ``f_j(psi) = c0_j + sum_{k=1..n} (A_kj cos k psi + B_kj sin k psi)`` at every controller
-sample.  Stored row by row (:func:`rows_layout`), each row of ``m``
-coefficients is one vector: :func:`fourier_rows4` and :func:`fourier_rows8` (LLVM-IR
-intrinsics; why: ``docs/design/control.md``, "Law without t") do the operations of
-:func:`fourier_rows_numpy` in its order, so its bits (``tests/test_fourier.py``).
+sample.  Stored in blocks of four harmonics (:func:`rows_layout`), each series' four
+coefficients of a block are one vector, multiplied by the block's four harmonics:
+:func:`fourier_rows4` and :func:`fourier_rows8` (LLVM-IR intrinsics; why:
+``docs/design/control.md``, "Law without t") do the operations of :func:`fourier_rows_numpy`
+in its order, so its bits (``tests/test_fourier.py``).
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ def psi_derivatives(coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rows_layout(series: Sequence[np.ndarray], width: int) -> tuple[np.ndarray, int]:
-    """The row layout of :func:`fourier_rows4` / :func:`fourier_rows8` for up to ``width``
+    """The block layout of :func:`fourier_rows4` / :func:`fourier_rows8` for up to ``width``
     series.
 
     Parameters
@@ -70,7 +71,10 @@ def rows_layout(series: Sequence[np.ndarray], width: int) -> tuple[np.ndarray, i
     Returns
     -------
     rows : ndarray, shape ((2 n + 1) width,)
-        ``[c0 (width), A_1 (width), B_1 (width), .., A_n, B_n]``.
+        ``[c0 (width), block 0, .., block n/4 - 1]``; block ``b`` (``8 width`` values) holds
+        the cosine coefficients ``A_{4b+1..4b+4}`` of series 0, then of series 1, .., then
+        the sine coefficients ``B`` in the same order: four contiguous values per series, the
+        vector that multiplies the block's ``(cos k psi)`` (or ``sin``).
     n : int
         The harmonics, the largest ``m`` rounded up to a multiple of :data:`BLOCK`.
     """
@@ -79,13 +83,16 @@ def rows_layout(series: Sequence[np.ndarray], width: int) -> tuple[np.ndarray, i
                             "(4 or 8 series at most)")
     cs = [np.asarray(c, dtype=float) for c in series]
     n = whole_blocks(max([(c.size - 1) // 2 for c in cs] + [0]))
-    out = np.zeros((2 * n + 1, width))
+    c0 = np.zeros(width)
+    ab = np.zeros((2, n, width))  # [A, B][k - 1, series]
     for j, c in enumerate(cs):
         m = (c.size - 1) // 2
-        out[0, j] = c[0]
-        out[1:2 * m + 1:2, j] = c[1:m + 1]
-        out[2:2 * m + 2:2, j] = c[m + 1:]
-    return out.ravel(), n
+        c0[j] = c[0]
+        ab[0, :m, j] = c[1:m + 1]
+        ab[1, :m, j] = c[m + 1:]
+    # (A or B, block, place in the block, series) -> (block, A or B, series, place)
+    blocks = ab.reshape(2, n // BLOCK, BLOCK, width).transpose(1, 0, 3, 2)
+    return np.concatenate([c0, blocks.ravel()]), n
 
 
 def fourier_rows_numpy(rows: np.ndarray, base: int, n: int, s1: float, c1: float,
@@ -110,13 +117,15 @@ def fourier_rows_numpy(rows: np.ndarray, base: int, n: int, s1: float, c1: float
     s1, c1 : float
         ``sin psi``, ``cos psi``.
     width : int
-        The series per row.
+        The series.
 
     Returns
     -------
     ndarray, shape (width,)
     """
-    R = np.asarray(rows, dtype=float)[base:base + (2 * n + 1) * width].reshape(2 * n + 1, width)
+    R = np.asarray(rows, dtype=float)[base:base + (2 * n + 1) * width]
+    c0 = R[:width]
+    blocks = R[width:].reshape(n // BLOCK, 2, width, BLOCK)  # (block, A or B, series, place)
     c2 = 2.0 * c1 * c1 - 1.0
     s2 = 2.0 * c1 * s1
     c3 = 2.0 * c1 * c2 - c1
@@ -126,19 +135,19 @@ def fourier_rows_numpy(rows: np.ndarray, base: int, n: int, s1: float, c1: float
     c, s = np.array([c1, c2, c3, c4]), np.array([s1, s2, s3, s4])
     cp, sp = np.array([c3, c2, c1, 1.0]), np.array([-s3, -s2, -s1, 0.0])
     t4 = 2.0 * c4
-    p = np.zeros((4, width))
-    for b in range(n // 4):
-        for r in range(4):
-            k = 4 * b + r
-            p[r] = p[r] + (R[1 + 2 * k] * c[r] + R[2 + 2 * k] * s[r])
+    p = np.zeros((width, BLOCK))  # p[j, r]: series j's partial sum at place r
+    for b in range(n // BLOCK):
+        p = p + (blocks[b, 0] * c + blocks[b, 1] * s)
         c, cp = t4 * c - cp, c
         s, sp = t4 * s - sp, s
-    return R[0] + ((p[0] + p[1]) + (p[2] + p[3]))
+    return c0 + ((p[:, 0] + p[:, 1]) + (p[:, 2] + p[:, 3]))
 
 
 def _rows_intrinsic(width: int):
     """The intrinsic ``fourier_rows<width>(rows, base, n, s1, c1) -> (width,) tuple``: the
-    loop of :func:`fourier_rows_numpy` in LLVM IR, each row one ``<width x double>``."""
+    loop of :func:`fourier_rows_numpy` in LLVM IR, each series' partial sums one
+    ``<4 x double>`` (the block's four places), so that a block's coefficients multiply its
+    harmonics as they are stored, with no broadcast of a harmonic across the series."""
 
     @intrinsic
     def fourier_rows(typingctx, rows, base, n, s1, c1):
@@ -153,7 +162,7 @@ def _rows_intrinsic(width: int):
 
         def codegen(context, builder, signature, args):
             i64, dbl = ir.IntType(64), ir.DoubleType()
-            vw, v4 = ir.VectorType(dbl, width), ir.VectorType(dbl, 4)
+            vw, v4 = ir.VectorType(dbl, width), ir.VectorType(dbl, BLOCK)
             data = context.make_array(signature.args[0])(context, builder, value=args[0]).data
             at, nn, sn, cn = (context.cast(builder, v, t, u) for v, t, u in zip(
                 args[1:], signature.args[1:],
@@ -162,8 +171,8 @@ def _rows_intrinsic(width: int):
             def const(x):
                 return ir.Constant(i64, x)
 
-            def row(off):  # rows[off : off + width] as one vector
-                ptr = builder.bitcast(builder.gep(data, [off]), vw.as_pointer())
+            def load(off, vt):  # rows[off : off + len(vt)] as one vector
+                ptr = builder.bitcast(builder.gep(data, [off]), vt.as_pointer())
                 return builder.load(ptr, align=8)
 
             def vec4(values):
@@ -171,10 +180,6 @@ def _rows_intrinsic(width: int):
                 for r, x in enumerate(values):
                     v = builder.insert_element(v, x, const(r))
                 return v
-
-            def splat(v, r):  # element r of a 4-vector in every lane of a width-vector
-                mask = ir.Constant(ir.VectorType(ir.IntType(32), width), [r] * width)
-                return builder.shuffle_vector(v, ir.Constant(v4, ir.Undefined), mask)
 
             mul, sub, add = builder.fmul, builder.fsub, builder.fadd
             one, two = ir.Constant(dbl, 1.0), ir.Constant(dbl, 2.0)
@@ -190,27 +195,30 @@ def _rows_intrinsic(width: int):
             cpv = cgutils.alloca_once_value(builder, vec4([c3, c2, cn, one]))
             spv = cgutils.alloca_once_value(builder, vec4([neg(s3), neg(s2), neg(sn),
                                                            ir.Constant(dbl, 0.0)]))
-            t4 = vec4([mul(two, c4)] * 4)
-            parts = [cgutils.alloca_once_value(builder, ir.Constant(vw, [0.0] * width))
-                     for _ in range(4)]
-            with cgutils.for_range(builder, builder.sdiv(nn, const(4))) as loop:
+            t4 = vec4([mul(two, c4)] * BLOCK)
+            parts = [cgutils.alloca_once_value(builder, ir.Constant(v4, [0.0] * BLOCK))
+                     for _ in range(width)]
+            with cgutils.for_range(builder, builder.sdiv(nn, const(BLOCK))) as loop:
                 off = builder.add(builder.add(at, const(width)),
-                                  builder.mul(loop.index, const(8 * width)))
+                                  builder.mul(loop.index, const(2 * BLOCK * width)))
                 c, s = builder.load(cv), builder.load(sv)
-                for r in range(4):
-                    a_k = row(builder.add(off, const(2 * r * width)))
-                    b_k = row(builder.add(off, const((2 * r + 1) * width)))
-                    term = add(mul(a_k, splat(c, r)), mul(b_k, splat(s, r)))
-                    builder.store(add(builder.load(parts[r]), term), parts[r])
+                for j in range(width):
+                    a_j = load(builder.add(off, const(BLOCK * j)), v4)
+                    b_j = load(builder.add(off, const(BLOCK * (width + j))), v4)
+                    term = add(mul(a_j, c), mul(b_j, s))
+                    builder.store(add(builder.load(parts[j]), term), parts[j])
                 builder.store(sub(mul(t4, c), builder.load(cpv)), cv)
                 builder.store(c, cpv)
                 builder.store(sub(mul(t4, s), builder.load(spv)), sv)
                 builder.store(s, spv)
-            p = [builder.load(x) for x in parts]
-            total = add(row(at), add(add(p[0], p[1]), add(p[2], p[3])))
-            return context.make_tuple(builder, signature.return_type,
-                                      [builder.extract_element(total, const(j))
-                                       for j in range(width)])
+            c0 = load(at, vw)
+            out = []
+            for j in range(width):
+                p = builder.load(parts[j])
+                e = [builder.extract_element(p, const(r)) for r in range(BLOCK)]
+                out.append(add(builder.extract_element(c0, const(j)),
+                               add(add(e[0], e[1]), add(e[2], e[3]))))
+            return context.make_tuple(builder, signature.return_type, out)
 
         return sig, codegen
 
