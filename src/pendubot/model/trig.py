@@ -78,9 +78,9 @@ def sincos(x):
     """``(sin x, cos x)`` [x in rad]: :func:`sincos_reduced`, or the C library's functions for
     ``|x| > SINCOS_EXACT_BELOW``.
 
-    A call, compiled once (:data:`pendubot._jit.called_kernel`; LLVM inlines it where that
-    pays): its two levels copied into each of its callers in numba's IR were a quarter of a
-    cold ``pendubot reproduce``'s compile.  The lanes of a pack use :func:`sincos_reduced`,
+    A call, compiled once (:data:`pendubot._jit.called_kernel`; its callers call its
+    separately compiled code): its two levels copied into each of its callers in numba's IR
+    were a quarter of a cold ``pendubot reproduce``'s compile.  The lanes of a pack use :func:`sincos_reduced`,
     which is inlined, so that their loops vectorize."""
     if abs(x) <= SINCOS_EXACT_BELOW:
         return sincos_reduced(x)

@@ -588,8 +588,9 @@ def _normal(rng, stream):
 @called_kernel
 def _trig_bounded(q1, q2):
     """:func:`~pendubot.model.kernels.angle_trig_bounded` as a call: numba compiles it once
-    and LLVM inlines it into the loops (inlined in numba's IR, its copies were a fifth of each
-    law's loop to type, with the same machine code)."""
+    (inlined in numba's IR, its copies were a fifth of each law's loop to type).  The loops'
+    machine code calls it at each step (numba links its separately compiled code, which LLVM
+    does not inline: ``benchmarks/profile_loop.py`` shows the call)."""
     return angle_trig_bounded(q1, q2)
 
 
