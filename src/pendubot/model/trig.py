@@ -80,8 +80,8 @@ def sincos(x):
 
     A call, compiled once (:data:`pendubot._jit.called_kernel`; its callers call its
     separately compiled code): its two levels copied into each of its callers in numba's IR
-    were a quarter of a cold ``pendubot reproduce``'s compile.  The lanes of a pack use :func:`sincos_reduced`,
-    which is inlined, so that their loops vectorize."""
+    were a quarter of a cold ``pendubot reproduce``'s compile.  The lanes of a pack use
+    :func:`sincos_reduced`, which is inlined, so that their loops vectorize."""
     if abs(x) <= SINCOS_EXACT_BELOW:
         return sincos_reduced(x)
     return math.sin(x), math.cos(x)
