@@ -43,7 +43,8 @@ _TOINT = 6755399441055744.0  # 1.5 * 2^52: (x + TOINT) - TOINT rounds x to an in
 
 @kernel
 def sincos_reduced(x):
-    """``(sin x, cos x)`` for ``|x| <= SINCOS_EXACT_BELOW``, branch-free (fdlibm's reduction and polynomials).
+    """``(sin x, cos x)`` for ``|x| <= SINCOS_EXACT_BELOW``, branch-free (fdlibm's reduction
+    and polynomials).
 
     Non-finite ``x`` gives ``(nan, nan)``.
     """
