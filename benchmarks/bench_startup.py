@@ -11,9 +11,13 @@ the wall time also counts the time other processes take.
    Euler, dt = 5e-5; drawn parameters, every core) against 400 serial runs of the *minimal
    compiled Euler loop* of the same scenario defined below; target: at most 0.5x.
 3. ``pendubot reproduce`` with an empty numba cache (a temporary ``NUMBA_CACHE_DIR``) against
-   the same command once that cache is filled, in ``--pairs`` pairs (a new empty cache each);
-   target: the median of the pairs' ratios at most 2x.  The progress
-   lines of the cold run (``compiled NAME in T s``) say what compiles and how long each takes.
+   the same command with a filled one, in ``--pairs`` rounds: a warm run, a cold run on a new
+   empty cache, a warm run on that cache; each cold run is divided by the mean of the warm
+   runs just before and after it (a change of the machine's speed during a round then hits
+   the cold run and its reference alike; the ratio to the warm run after it alone, as
+   earlier versions of this benchmark took it, is printed too).  Target: the median of the
+   rounds' ratios at most 2x.  The progress lines of the cold run (``compiled NAME in T s``)
+   say what compiles and how long each takes.
 
 The minimal compiled Euler loop: for each of the 400,000 steps, the sines and cosines of the
 angles, the TS law of eqs. (3)-(5) (:func:`pendubot.control.ts_fuzzy.ts_law`), eq. (2)
@@ -179,32 +183,38 @@ _COMPILED = re.compile(r"^compiled (\S+) in ([0-9.]+) s", re.M)
 
 
 def bench_reproduce(duration: float | None, pairs: int) -> None:
-    """``pairs`` cold-then-warm pairs, each on an empty cache of its own; the ratio of each
-    pair (its cold wall time over its warm one, a minute apart, so that a change of the
-    machine's speed hits both alike), their median against the target."""
+    """``pairs`` rounds of warm, cold (on an empty cache of its own) and warm runs; each cold
+    wall time over the mean of the warm runs around it, their median against the target (the
+    module docstring).  A first cold run, not counted, fills the cache of the first warm runs."""
     cmd = pendubot_command() + ["reproduce", "--out"]
     extra = [] if duration is None else ["--duration", str(duration)]
     readings, proc = [], None
-    for _ in range(pairs):
-        cache = tempfile.mkdtemp(prefix="pendubot-cold-cache-")
-        out = tempfile.mkdtemp(prefix="pendubot-reproduce-")
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
-        try:
-            cold_w, cold_c, proc = timed(cmd + [os.path.join(out, "cold")] + extra, env)
-            warm_w, warm_c, _ = timed(cmd + [os.path.join(out, "warm"), "--quiet"] + extra, env)
-        finally:
-            shutil.rmtree(cache, ignore_errors=True)
-            shutil.rmtree(out, ignore_errors=True)
-        readings.append((cold_w, cold_c, warm_w, warm_c))
+    with tempfile.TemporaryDirectory(prefix="pendubot-caches-") as root:
+        def run(cache: str, quiet: bool):
+            env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(root, cache)}
+            with tempfile.TemporaryDirectory(dir=root) as out:
+                return timed(cmd + [os.path.join(out, "r")] + (["--quiet"] if quiet else [])
+                             + extra, env)
+        fill_w, _, _ = run("filled", True)
+        for i in range(pairs):
+            before_w, _, _ = run("filled", True)
+            cold_w, cold_c, proc = run(f"cold{i}", False)
+            after_w, after_c, _ = run(f"cold{i}", True)
+            shutil.rmtree(os.path.join(root, f"cold{i}"), ignore_errors=True)
+            readings.append((cold_w, cold_c, before_w, after_w, after_c))
     print("3. pendubot reproduce" + (f" --duration {duration:g}" if duration else "")
-          + f", empty cache then filled, {pairs} pair(s) (target: cold <= 2x warm) [s]")
-    for cold_w, cold_c, warm_w, warm_c in readings:
-        print(f"   cold {cold_w:.1f} wall, {cold_c:.1f} cpu; warm {warm_w:.1f} wall, "
-              f"{warm_c:.1f} cpu; ratio {cold_w / warm_w:.2f} wall, {cold_c / warm_c:.2f} cpu")
-    ratios = [c / w for c, _, w, _ in readings]
+          + f", empty cache against filled, {pairs} round(s) of warm, cold, warm (target: cold "
+          f"<= 2x warm) [s]; the cache filled first in {fill_w:.1f} s")
+    ratios = []
+    for cold_w, cold_c, before_w, after_w, after_c in readings:
+        ratio = cold_w / (0.5 * (before_w + after_w))
+        ratios.append(ratio)
+        print(f"   warm {before_w:.1f}, cold {cold_w:.1f} ({cold_c:.1f} cpu), warm {after_w:.1f} "
+              f"({after_c:.1f} cpu) wall; ratio {ratio:.2f} (to the warm run after it alone "
+              f"{cold_w / after_w:.2f}; cpu {cold_c / after_c:.2f})")
     print(f"   median ratio {statistics.median(ratios):.2f} wall (range {min(ratios):.2f}-"
           f"{max(ratios):.2f})  {verdict(statistics.median(ratios), 2.0)}; "
-          f"{sum(r <= 2.0 for r in ratios)} of {len(ratios)} pairs within the target")
+          f"{sum(r <= 2.0 for r in ratios)} of {len(ratios)} rounds within the target")
     compiled = _COMPILED.findall(proc.stderr)
     total = sum(float(t) for _, t in compiled)
     print(f"   compiled in the last cold run ({len(compiled)} functions, {total:.1f} s):")
@@ -221,7 +231,8 @@ def main() -> None:
     ap.add_argument("--reproduce-duration", type=float, default=None, metavar="S",
                     help="--duration of the reproduce runs (default: the paper's 20 s)")
     ap.add_argument("--pairs", type=int, default=3,
-                    help="cold-then-warm reproduce pairs, each on an empty cache (default 3)")
+                    help="rounds of warm, cold (each on an empty cache) and warm reproduce runs "
+                         "(default 3)")
     opts = ap.parse_args()
     skip = {s.strip() for s in opts.skip.split(",") if s.strip()}
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} cpus, load average "
