@@ -182,9 +182,8 @@ def _protocol_runs(protocol: _Protocol, scenario: Scenario, nominal: PendubotPar
             for v in levels:
                 if field_name == "input_delay":
                     v = round(v / scenario.dt) * scenario.dt
-                elif field_name == "measurement_delay":  # whole controller periods
-                    h = _controller_period(base, scenario.dt)
-                    v = round(round(v / h) * h, 12)
+                elif field_name == "measurement_delay":
+                    v = whole_periods(v, _controller_period(base, scenario.dt))
                 runs += [RobustnessRun(cat, label, v, nominal, {**base, field_name: v}, dist)
                          for _ in range(repeats)]
         elif cat == "perturbation":
@@ -201,6 +200,12 @@ def _protocol_runs(protocol: _Protocol, scenario: Scenario, nominal: PendubotPar
                         runs.append(RobustnessRun(cat, f"{kind}{joint}", f, nominal,
                                                   {**base, field_name: value}, dist))
     return runs
+
+
+def whole_periods(delay: float, period: float) -> float:
+    """``delay`` [s] rounded to a whole number of ``period`` [s], without float dust (to 12
+    decimals), as a measurement delay must be (:class:`~pendubot.simulation.Imperfections`)."""
+    return round(round(delay / period) * period, 12)
 
 
 def _controller_period(imperfections: dict, dt: float) -> float:

@@ -49,7 +49,7 @@ import numpy as np
 from ..errors import PendubotError, choice, integer, show
 from ..model import Pendubot, PendubotParams, upright_angle_errors
 from ..simulation import Disturbance, TorquePulse
-from .robustness import MODEL_PARAMETERS, RobustnessRun, model_variants
+from .robustness import MODEL_PARAMETERS, RobustnessRun, model_variants, whole_periods
 from .scenario import Scenario
 
 __all__ = ["CATEGORIES", "TASKS", "SUCCESS_TOLERANCE", "SwingUpTask", "SwingUpProtocol",
@@ -245,7 +245,7 @@ def swingup_runs(task: SwingUpTask, protocol: SwingUpProtocol | None = None,
                      for k in protocol.responsiveness]
         elif cat == "delay":
             for d in protocol.delay:
-                d = round(round(d / task.dt) * task.dt, 12)  # whole steps, no float dust
+                d = whole_periods(d, task.dt)  # whole steps, the controller's period here
                 runs.append(RobustnessRun(cat, "delay", d, nominal, {"measurement_delay": d},
                                           none))
         elif cat == "perturbation":
