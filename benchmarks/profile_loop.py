@@ -7,8 +7,9 @@ in a VM without hardware counters) and ``objdump`` (binutils).
 The loop of one law (:func:`pendubot.simulation.loops.loops_for`) is compiled (or loaded from
 the cache), its machine code copied out of this process's memory and disassembled, and the
 paper's 20 s run repeated while ``perf record -e cpu-clock`` samples this process.  Printed:
-the share of the samples inside the loop, the share of each 256-byte stretch of its code (the
-stretches hold the law's series, the plant's sines and cosines, its division, ...), and the
+the share of the samples in the 256 KiB of code from the loop's start (the loop and what is
+linked after it, such as the sines and cosines it calls), the share of each 256-byte stretch
+of that code (the law's series, the sines and cosines, eq. (2)'s division, ...), and the
 instructions with the most samples, each with the one before it (a sample usually lands on
 the instruction after the one that waited).  Numba's JIT code has no symbols, so the
 stretches are named by reading the instructions (``--dump`` writes the whole listing).
@@ -103,7 +104,7 @@ def main() -> None:
     inside = {ip: c for ip, c in hits.items() if addr <= ip < addr + len(code)}
     n_in = sum(inside.values())
     print(f"{opts.controller}: {runs} runs of 20 s, {wall / (runs * n) * 1e9:.1f} ns per step "
-          f"while sampled; {total} samples, {n_in / max(total, 1):.1%} inside the loop "
+          f"while sampled; {total} samples, {n_in / max(total, 1):.1%} in the loop's code "
           f"({len(code)} code bytes from {addr:#x})")
     if not n_in:
         return
