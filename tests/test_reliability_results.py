@@ -100,6 +100,19 @@ def test_another_commands_results_are_refused_unless_forced_then_replaced_whole(
     assert sorted(p.name for p in out.iterdir()) == ["compare.json"]
 
 
+def test_a_result_set_with_its_animations_can_be_written_again(tmp_path):
+    # reproduce writes anim_<name>.gif, compare --animate NAME.gif or .mp4: running the same
+    # command into the same folder again (make demo twice) replaces them
+    for kind, files in (("reproduce", ["report.md", "anim_ts.gif"]),
+                        ("compare", ["compare.json", "compare.mp4"])):
+        out = tmp_path / kind
+        for _ in range(2):
+            with result_dir(out, kind) as stage:
+                for name in files:
+                    (stage / name).write_text(kind)
+        assert sorted(p.name for p in out.iterdir()) == sorted(files)
+
+
 def test_a_folder_with_foreign_files_is_never_replaced(tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
     for force in (False, True):

@@ -49,8 +49,9 @@ RESULT_KINDS: dict[str, str] = {
     "simulate": "trajectory.csv",
     "leaderboard": "score.json",
 }
-#: What pendubot writes into a result set: files with these suffixes, these sub-folders.
-_RESULT_SUFFIXES = (".csv", ".json", ".md", ".png")
+#: What pendubot writes into a result set: files with these suffixes (the animations of
+#: ``reproduce`` and ``compare --animate`` among them), these sub-folders.
+_RESULT_SUFFIXES = (".csv", ".json", ".md", ".png", ".gif", ".mp4")
 _RESULT_FOLDERS = ("chunks",)
 _NAME_MAX = 255
 
