@@ -108,27 +108,51 @@ _LAW = textwrap.dedent('''
 ''')
 
 
-def test_in_cache_is_false_before_a_laws_first_compile_and_true_in_a_later_process(tmp_path):
-    (tmp_path / "mylaw_ahead.py").write_text(_LAW)
-    script = textwrap.dedent('''
-        import sys
-        sys.path.insert(0, sys.argv[1])
-        import pendubot as pb
-        from pendubot.simulation.loops import in_cache
-        from mylaw_ahead import law
-        before = in_cache(law)
-        pb.simulate(pb.Pendubot(), law, duration=0.001)
-        print(before, in_cache(law))
-    ''')
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+_COLD_SCRIPT = textwrap.dedent('''
+    import sys
+    sys.path.insert(0, sys.argv[1])
+    import pendubot as pb
+    from pendubot.simulation.kernel import shared_kernels
+    from pendubot.simulation.loops import in_cache
+    from mylaw_ahead import law
+    before = in_cache(law)
+    pb.simulate(pb.Pendubot(), law, duration=0.001)
+    print(before, in_cache(law))
+    for fn, sig in shared_kernels():
+        print(fn.py_func.__name__, fn.signatures == [sig])
+''')
+
+
+@pytest.fixture(scope="module")
+def cold_then_warm(tmp_path_factory):
+    """A user law's first run in a process with an empty cache, then in a second process on
+    that cache: each one's output of ``_COLD_SCRIPT`` (one compile serves the tests below)."""
+    tmp = tmp_path_factory.mktemp("cold")
+    (tmp / "mylaw_ahead.py").write_text(_LAW)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp / "cache"))
     env.pop("XDG_CACHE_HOME", None)
-    first = subprocess.run([sys.executable, "-c", script, str(tmp_path)], env=env,
-                           capture_output=True, text=True, timeout=600)
-    assert first.returncode == 0, first.stderr
-    assert first.stdout.split() == ["False", "True"]
-    second = subprocess.run([sys.executable, "-c", script, str(tmp_path)], env=env,
-                            capture_output=True, text=True, timeout=600)
-    assert second.stdout.split() == ["True", "True"]
+    runs = [subprocess.run([sys.executable, "-c", _COLD_SCRIPT, str(tmp)], env=env,
+                           capture_output=True, text=True, timeout=600) for _ in range(2)]
+    for run in runs:
+        assert run.returncode == 0, run.stderr
+    return [run.stdout.splitlines() for run in runs]
+
+
+def test_in_cache_is_false_before_a_laws_first_compile_and_true_in_a_later_process(
+        cold_then_warm):
+    first, second = cold_then_warm
+    assert first[0].split() == ["False", "True"]
+    assert second[0].split() == ["True", "True"]
+
+
+def test_the_shared_kernels_are_listed_with_the_signatures_a_loop_compiles_them_with(
+        cold_then_warm):
+    # in the empty cache, the user law's loop compiled every shared kernel (a loop reaches
+    # them whatever its law), each with exactly the signature of shared_kernels(): what
+    # compile_shared_kernels() compiles in the second process is what the command's loop loads
+    rows = [line.split() for line in cold_then_warm[0][1:]]
+    assert len(rows) == 11
+    assert [name for name, ok in rows if ok != "True"] == []
 
 
 def test_reproduce_compiles_ahead_only_with_a_cold_cache(monkeypatch):
@@ -141,7 +165,7 @@ def test_reproduce_compiles_ahead_only_with_a_cold_cache(monkeypatch):
     assert beyond.compile_ahead() is None
     monkeypatch.setattr("pendubot.simulation.loops.in_cache", lambda law, *a: False)
     assert beyond.compile_ahead() == "ahead"
-    assert started == [["smr", "hanging"]]
+    assert started == [["shared", "smr", "hanging"]]
 
 
 def test_the_tasks_of_reproduce_name_functions_the_second_process_can_import(monkeypatch):
@@ -157,3 +181,4 @@ def test_the_tasks_of_reproduce_name_functions_the_second_process_can_import(mon
     for _, target, args in seen:
         module, name = target.split(":")
         assert callable(getattr(importlib.import_module(module), name))
+

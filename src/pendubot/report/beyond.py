@@ -84,13 +84,18 @@ def compile_ahead(dt: float = 5e-5) -> CompileAhead | None:
     """With a cold compile cache, a :class:`~pendubot.simulation.ahead.CompileAhead` of what
     these sections run that section IV does not: the sliding-mode regulator (label
     ``"smr"``, which the comparison runs first) and the experiment from hanging
-    (``"hanging"``, run last); None if the cache holds the supervisor's loop already."""
+    (``"hanging"``, run last), after the kernels every loop calls (``"shared"``,
+    :func:`~pendubot.simulation.kernel.compile_shared_kernels`: in the reverse of the order
+    in which the command's first loop compiles them, so that the two processes share that
+    work); None if the cache holds the supervisor's loop already."""
     from ..control.supervisor import supervisor_law
+    from ..simulation import kernel
     from ..simulation.loops import in_cache
 
     if in_cache(supervisor_law):
         return None
-    return CompileAhead([("smr", f"{__name__}:compile_controller", ("smr", dt)),
+    return CompileAhead([("shared", f"{kernel.__name__}:compile_shared_kernels", ()),
+                         ("smr", f"{__name__}:compile_controller", ("smr", dt)),
                          ("hanging", f"{compile_loops.__module__}:compile_loops", ())])
 
 

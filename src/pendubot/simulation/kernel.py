@@ -32,13 +32,13 @@ the controller last used, ``q1_m, q2_m, dq1_m, dq2_m`` (``REC_COLUMNS``).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from .._jit import body_kernel, borrowed, called_kernel, kernel
 
 from ..model.kernels import (accelerations, accelerations_trig, angle_trig, angle_trig_bounded,
-                             friction_torques)
+                             friction_torques, smooth_sign)
 from ..model.trig import SINCOS_EXACT_BELOW
 from . import imperfections as _imp
 from .imperfections import standard_normal
@@ -56,6 +56,8 @@ __all__ = [
     "STATUS_OK",
     "STATUS_DIVERGED",
     "MAX_ANGLE",
+    "shared_kernels",
+    "compile_shared_kernels",
 ]
 
 REC_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "u", "tau", "y_ref", "q1_m", "q2_m", "dq1_m",
@@ -617,6 +619,41 @@ def torque_deviate(c, rng):
     if c[C_STAU] > 0.0:
         return _normal(rng, _imp.STREAM_TORQUE)
     return 0.0
+
+
+def shared_kernels() -> list[tuple[Any, tuple]]:
+    """The called kernels (:data:`pendubot._jit.called_kernel`) that every law's loop calls,
+    each with the argument types the loop calls it with, in the order the loop's typing
+    reaches them (:func:`loop_body`).  They are compiled once per process and cached, each
+    shared by every law (``tests/test_ahead.py`` checks that a loop compiled after
+    :func:`compile_shared_kernels` adds no other signature)."""
+    from numba import types as nt
+
+    f8, i8, a, rng = nt.float64, nt.int64, nt.float64[::1], nt.uint64[:, ::1]
+    c = nt.UniTuple(f8, N_C)
+    return [
+        (imperfection_constants, (a, f8)),
+        (_trig_bounded, (f8, f8)),
+        (_normal, (rng, i8)),
+        (torque_deviate, (c, rng)),
+        (measurement_deviates, (c, rng)),
+        (_eq2, (a, f8, f8, f8, f8, f8, f8)),
+        (_observe, (a, i8, f8, a, f8, f8, f8, f8, f8, f8, f8)),
+        (sense, (c, a, a, i8, f8, f8, f8, f8, nt.UniTuple(f8, 8), f8, nt.UniTuple(f8, 4))),
+        (actuate, (c, f8, a, i8, f8, f8, f8, f8)),
+        (smooth_sign, (f8,)),
+        (_rk4_step, (a, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, a, nt.boolean)),
+    ]
+
+
+def compile_shared_kernels() -> None:
+    """Compile (or load from the cache) :func:`shared_kernels`, last first: a task of
+    :class:`~pendubot.simulation.ahead.CompileAhead`.  The command's own first loop meanwhile
+    compiles them first to last, so each process finds about half of them in the cache,
+    written by the other, instead of both compiling all of them
+    (``docs/design/infrastructure.md``)."""
+    for fn, sig in reversed(shared_kernels()):
+        fn.compile(sig)
 
 
 @body_kernel
