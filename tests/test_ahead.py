@@ -150,8 +150,10 @@ def test_the_shared_kernels_are_listed_with_the_signatures_a_loop_compiles_them_
     # in the empty cache, the user law's loop compiled every shared kernel (a loop reaches
     # them whatever its law), each with exactly the signature of shared_kernels(): what
     # compile_shared_kernels() compiles in the second process is what the command's loop loads
+    from pendubot.simulation.kernel import shared_kernels
+
     rows = [line.split() for line in cold_then_warm[0][1:]]
-    assert len(rows) == 11
+    assert len(rows) == len(shared_kernels()) > 0
     assert [name for name, ok in rows if ok != "True"] == []
 
 
@@ -181,4 +183,3 @@ def test_the_tasks_of_reproduce_name_functions_the_second_process_can_import(mon
     for _, target, args in seen:
         module, name = target.split(":")
         assert callable(getattr(importlib.import_module(module), name))
-

@@ -625,8 +625,8 @@ def shared_kernels() -> list[tuple[Any, tuple]]:
     """The called kernels (:data:`pendubot._jit.called_kernel`) that every law's loop calls,
     each with the argument types the loop calls it with, in the order the loop's typing
     reaches them (:func:`loop_body`).  They are compiled once per process and cached, each
-    shared by every law (``tests/test_ahead.py`` checks that a loop compiled after
-    :func:`compile_shared_kernels` adds no other signature)."""
+    shared by every law (``tests/test_ahead.py`` checks that a loop compiled from an empty
+    cache gives each of them exactly the signature listed here)."""
     from numba import types as nt
 
     f8, i8, a, rng = nt.float64, nt.int64, nt.float64[::1], nt.uint64[:, ::1]
