@@ -117,6 +117,9 @@ def beyond_sections(*, duration: float = 20.0, dt: float = 5e-5, seed: int = 0,
     scenario = Scenario(duration=duration, dt=dt)
     criteria = SuccessCriteria()
     if ahead is not None:
+        # a cold cache: compile exact's loop, which the comparison compiles next anyway,
+        # while the second process may still be on smr's, instead of waiting idle for it
+        compile_controller("exact", dt)
         ahead.wait("smr")
     cmp = compare_controllers(base=scenario, progress=progress)
     results = run_robustness_all(cmp.controllers, scenario, criteria, seed, progress,
