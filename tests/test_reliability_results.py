@@ -175,6 +175,21 @@ def test_cli_refuses_an_empty_out_and_another_commands_folder(tmp_path, capsys, 
                                                                   "trajectory.csv"]
 
 
+def test_simulate_refuses_a_bad_out_before_it_designs(tmp_path, capsys, monkeypatch):
+    # the design may compile and say so on stderr (a cold cache): a refused --out must come
+    # first, so that its one line is all the user sees
+    import pendubot.cli.main as cli
+
+    def no_design(*args, **kwargs):
+        raise AssertionError("designed before checking --out")
+
+    monkeypatch.setattr(cli, "_design", no_design)
+    (tmp_path / "cmp").mkdir()
+    (tmp_path / "cmp" / "compare.json").write_text("{}")
+    code, _, err = run_cli(capsys, *SIM, "--out", tmp_path / "cmp")
+    assert code == 2 and err.count("\n") == 1 and "--force" in err
+
+
 def test_cli_a_bad_input_leaves_no_folder(tmp_path, capsys):
     out = tmp_path / "deep" / "run"
     code, _, err = run_cli(capsys, *SIM, "--x0", "0,0,5000,0", "--out", out)

@@ -406,14 +406,15 @@ def _cmd_simulate(args: argparse.Namespace, argv: Sequence[str], progress: Progr
     from ..runfiles import design_settings, metrics_json, run_record, trajectory_csv
     from .options import params_from_file, scenario_from_args
 
-    # Validate everything before running and before touching the output directory.
+    # Validate everything before running and before touching the output directory; the
+    # output directory before the design, which may compile (and report it) on a cold cache.
     design_plant = _plant(args)
     plant = design_plant if args.plant_params is None else Pendubot(
         params_from_file(args.plant_params))
     scenario = scenario_from_args(args)
     reference, ref_settings = _reference(args)
-    design = _design(args, design_plant, reference)
     check_out_dir(args.out, "simulate", force=args.force)
+    design = _design(args, design_plant, reference)
     _check_output_size(args, scenario)
 
     res = _lazy("simulate")(plant, design, record_every=args.record_every,
