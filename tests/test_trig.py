@@ -10,7 +10,8 @@ import pytest
 from numba import njit
 
 import pendubot as pb
-from pendubot.model.trig import SINCOS_EXACT_BELOW, sincos, sincos_reduced
+from pendubot._jit import float_bits
+from pendubot.model.trig import SINCOS_EXACT_BELOW, sincos, sincos_pair, sincos_reduced
 from pendubot.simulation.kernel import MAX_ANGLE
 
 
@@ -26,6 +27,25 @@ def _max_ulp_errors(xs, reduced):
         es = max(es, abs(s - s0) / np.spacing(max(abs(s0), 1e-300)))
         ec = max(ec, abs(c - c0) / np.spacing(max(abs(c0), 1e-300)))
     return es, ec
+
+
+@njit(cache=False)
+def _reduced(x):
+    return sincos_reduced(x)
+
+
+@njit(cache=False)
+def _pair_mismatches(x1, x2):
+    """Entries of ``sincos_pair`` that differ in their bits from two ``sincos_reduced``."""
+    bad = 0
+    for i in range(x1.size):
+        s1, c1 = sincos_reduced(x1[i])
+        s2, c2 = sincos_reduced(x2[i])
+        p = sincos_pair(x1[i], x2[i])
+        for a, b in ((p[0], s1), (p[1], c1), (p[2], s2), (p[3], c2)):
+            if float_bits(a) != float_bits(b):
+                bad += 1
+    return bad
 
 
 @pytest.mark.parametrize("scale", [1e-8, 1.0, 10.0, 1e3, SINCOS_EXACT_BELOW])
@@ -49,8 +69,17 @@ def test_sincos_special_values():
     s, c = sincos(-0.0)
     assert s == 0.0 and c == 1.0
     for bad in (math.inf, -math.inf, math.nan):
-        assert all(math.isnan(v) for v in sincos_reduced(bad))
+        assert all(math.isnan(v) for v in _reduced(bad))
         assert all(math.isnan(v) for v in sincos(bad))
+
+
+def test_sincos_pair_has_the_bits_of_two_scalar_calls():
+    rng = np.random.default_rng(5)
+    k = np.arange(-2000, 2001) * (math.pi / 2)
+    x1 = np.concatenate([rng.uniform(-s, s, 100_000) for s in (1e-8, 1.0, 1e3, SINCOS_EXACT_BELOW)]
+                        + [k - 1e-15, k, k + 1e-9, [0.0, -0.0, math.inf, -math.inf, math.nan]])
+    x2 = np.concatenate([rng.permutation(x1[:-5]), [-0.0, math.nan, 0.0, 1.0, -math.inf]])
+    assert _pair_mismatches(x1, x2) == 0
 
 
 def test_sincos_falls_back_to_libm_beyond_the_bound():

@@ -14,7 +14,7 @@ import math
 
 from .._jit import called_kernel, kernel
 from .hyperbolic import TANH_ONE_FROM, tanh
-from .trig import SINCOS_EXACT_BELOW, sincos, sincos_reduced
+from .trig import SINCOS_EXACT_BELOW, sincos, sincos_pair, sincos_reduced
 
 __all__ = [
     "angle_trig",
@@ -44,8 +44,11 @@ __all__ = [
 @called_kernel
 def angle_trig(q1, q2):
     """``(sin q1, cos q1, sin q2, cos q2)``: the trigonometric values every ``*_trig`` kernel
-    takes, computed in this one place (:func:`pendubot.model.trig.sincos`).  A call, as
+    takes, computed in this one place (:func:`pendubot.model.trig.sincos`; both angles at
+    once, :func:`~pendubot.model.trig.sincos_pair`, within its bound).  A call, as
     ``sincos`` is; :func:`angle_trig_bounded` is inlined, for the lanes of a pack."""
+    if abs(q1) <= SINCOS_EXACT_BELOW and abs(q2) <= SINCOS_EXACT_BELOW:
+        return sincos_pair(q1, q2)
     s1, c1 = sincos(q1)
     s2, c2 = sincos(q2)
     return s1, c1, s2, c2
@@ -54,7 +57,9 @@ def angle_trig(q1, q2):
 @kernel
 def angle_trig_bounded(q1, q2):
     """:func:`angle_trig` for ``|q1|, |q2| <= SINCOS_EXACT_BELOW`` (the same values, without
-    the branch to the C library: :func:`pendubot.model.trig.sincos_reduced`)."""
+    the branch to the C library), for a loop over the lanes of a pack: two scalar
+    :func:`pendubot.model.trig.sincos_reduced`, which LLVM vectorizes across the lanes (the
+    two-lane :func:`~pendubot.model.trig.sincos_pair` would keep it from doing so)."""
     s1, c1 = sincos_reduced(q1)
     s2, c2 = sincos_reduced(q2)
     return s1, c1, s2, c2
@@ -63,10 +68,10 @@ def angle_trig_bounded(q1, q2):
 @kernel
 def angle_trig_inlined(q1, q2):
     """:func:`angle_trig` (the same values) inlined for the loops that need it in their own
-    code, as the vector environments' loop over its environments does: the branch-free
-    :func:`angle_trig_bounded` within the bound, else the call."""
+    code, as the vector environments' loop over its environments does: both angles at once
+    within the bound (:func:`~pendubot.model.trig.sincos_pair`), else the call."""
     if abs(q1) <= SINCOS_EXACT_BELOW and abs(q2) <= SINCOS_EXACT_BELOW:
-        return angle_trig_bounded(q1, q2)
+        return sincos_pair(q1, q2)
     return angle_trig(q1, q2)
 
 

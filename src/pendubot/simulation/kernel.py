@@ -37,9 +37,9 @@ from typing import Any, NamedTuple
 import numpy as np
 from .._jit import body_kernel, borrowed, called_kernel, kernel
 
-from ..model.kernels import (accelerations, accelerations_trig, angle_trig, angle_trig_bounded,
+from ..model.kernels import (accelerations, accelerations_trig, angle_trig,
                              friction_torques, smooth_sign)
-from ..model.trig import SINCOS_EXACT_BELOW
+from ..model.trig import SINCOS_EXACT_BELOW, sincos_pair
 from . import imperfections as _imp
 from .imperfections import standard_normal
 
@@ -589,11 +589,13 @@ def _normal(rng, stream):
 
 @called_kernel
 def _trig_bounded(q1, q2):
-    """:func:`~pendubot.model.kernels.angle_trig_bounded` as a call: numba compiles it once
-    (inlined in numba's IR, its copies were a fifth of each law's loop to type).  The loops'
-    machine code calls it at each step (numba links its separately compiled code, which LLVM
-    does not inline: ``benchmarks/profile_loop.py`` shows the call)."""
-    return angle_trig_bounded(q1, q2)
+    """:func:`~pendubot.model.kernels.angle_trig_bounded`'s values as a call: numba compiles
+    it once (inlined in numba's IR, its copies were a fifth of each law's loop to type).  Both
+    angles at once (:func:`~pendubot.model.trig.sincos_pair`): the single loop has one run,
+    no lanes to vectorize across.  The loops' machine code calls it at each step (numba links
+    its separately compiled code, which LLVM does not inline: ``benchmarks/profile_loop.py``
+    shows the call)."""
+    return sincos_pair(q1, q2)
 
 
 @called_kernel
