@@ -1,10 +1,9 @@
-r"""Sine and cosine of one angle together, in plain arithmetic the compiler can inline and
-vectorize.
+r"""Sine and cosine of one angle together, as LLVM IR the compiler can inline and vectorize.
 
 :func:`sincos` is fdlibm's algorithm (Sun Microsystems, 1993: Cody-Waite reduction and the
 minimax polynomials of ``k_sin.c`` and ``k_cos.c``) without branches, within 1 ulp of the C
-library's (``tests/test_trig.py``) for ``|x| <= SINCOS_EXACT_BELOW``.  Why and how:
-``docs/design/model.md``.
+library's (``tests/test_trig.py``) for ``|x| <= SINCOS_EXACT_BELOW``; :func:`sincos_pair` does
+it for two angles at once, with the same bits.  Why and how: ``docs/design/model.md``.
 """
 
 from __future__ import annotations
