@@ -72,3 +72,23 @@ def test_an_unwritable_cache_still_designs(tmp_path, monkeypatch):
     blocked.write_text("")
     monkeypatch.setattr(_memo, "design_dir", lambda: blocked / "designs")
     assert TSFuzzyRegulator.paper().law_params().size
+
+
+def test_the_exact_regulators_solve_is_cached_bit_for_bit(design_dir, monkeypatch):
+    from pendubot.control import exact
+
+    first = pb.ExactRegulator.paper()
+    assert len(list(design_dir.glob("*.pkl"))) == 1
+    searched = []
+    monkeypatch.setattr(exact, "find_periodic_orbit", lambda *a, **k: searched.append(1))
+    second = pb.ExactRegulator.paper()  # loaded: no orbit is searched for
+    assert searched == []
+    for a, b in ((first.law_params(), second.law_params()), (first.floquet, second.floquet),
+                 (first.K_coeffs, second.K_coeffs), (first.P0, second.P0)):
+        assert a.tobytes() == b.tobytes()
+    assert not second.law_params().flags.writeable  # the compiled loops' signature
+    monkeypatch.undo()
+    monkeypatch.setattr(_memo, "design_dir", lambda: design_dir)
+    softer = pb.ExactRegulator.paper(R=2.0 * exact.DEFAULT_LQR_R)
+    assert len(list(design_dir.glob("*.pkl"))) == 2
+    assert not np.array_equal(softer.K_coeffs, first.K_coeffs)

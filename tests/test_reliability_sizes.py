@@ -139,9 +139,11 @@ def test_an_ill_conditioned_exact_design_gives_up_quickly_saying_why():
     assert time.monotonic() - t0 < 30
 
 
-def test_the_design_time_bound_is_reported(monkeypatch):
+def test_the_design_time_bound_is_reported(monkeypatch, tmp_path):
+    from pendubot import _memo
     from pendubot.control import periodic_lqr
 
+    monkeypatch.setattr(_memo, "design_dir", lambda: tmp_path)  # solved, not loaded
     monkeypatch.setattr(periodic_lqr, "MAX_RHS_EVALS", 10)
     with pytest.raises(PendubotError, match=r"gave up after .* 10 evaluations"):
         pb.ExactRegulator.paper()

@@ -34,6 +34,7 @@ import numpy as np
 import scipy.linalg
 
 from .._jit import kernel
+from .._memo import memoized
 from ..errors import PendubotError, array, require_positive
 from ..model import Pendubot, PendubotParams
 from ..reference import Exosystem
@@ -342,24 +343,50 @@ class ExactRegulator(ControllerDesign):
         weight = float(require_positive("internal_model", internal_model)
                        if internal_model != 0 else 0.0)
         lin_friction = None if gain_friction is None else viscous_friction(gain_friction)
-        orbit = find_periodic_orbit(plant, reference, tol=tol, friction=friction)
-        im = InternalModel(orbit.omega) if weight > 0.0 else None
-        Qa = Qw if im is None else scipy.linalg.block_diag(Qw, weight * np.eye(im.NZ))
-        K_all, P0 = periodic_lqr(plant, orbit, Qa, R, im, lin_friction)
-        mult = floquet_multipliers(plant, orbit, K_all, im)
+        orbit, K_all, P0, mult = cls._solve(plant, reference, tol, friction, Qw, R, weight,
+                                            lin_friction)
         if not np.all(np.abs(mult) < 1.0):
             raise PendubotError(
                 f"periodic LQR does not stabilise the orbit: a closed-loop Floquet multiplier "
                 f"has modulus {np.max(np.abs(mult)):.3g} >= 1; try other weights Q, R"
-                + ("" if im is None else ", internal_model"))
+                + ("" if weight == 0.0 else ", internal_model"))
         K_coeffs = np.ascontiguousarray(K_all[:4])
-        Kz = None if im is None else np.ascontiguousarray(K_all[4:])
+        Kz = None if weight == 0.0 else np.ascontiguousarray(K_all[4:])
         P0 = np.ascontiguousarray(0.5 * (P0 + P0.T))
         for a_ in (K_coeffs, Qw, P0) + (() if Kz is None else (Kz,)):
             a_.setflags(write=False)
         return cls(params=plant.params, reference=reference, orbit=orbit, K_coeffs=K_coeffs,
                    lqr_Q=Qw, lqr_R=R, floquet=mult, Kz_coeffs=Kz, internal_model=weight,
                    gain_friction=lin_friction, P0=P0)
+
+    @staticmethod
+    @memoized(lambda plant, reference, tol, friction, Qw, R, weight, lin_friction: (
+        plant.params.as_array(), reference.S, reference.Q, reference.w0, float(tol),
+        np.asarray(friction, dtype=float), Qw, float(R), float(weight), lin_friction))
+    def _solve(plant: Pendubot, reference: Exosystem, tol: float, friction, Qw: np.ndarray,
+               R: float, weight: float, lin_friction) -> tuple[ZeroDynamicsOrbit, np.ndarray,
+                                                               np.ndarray, np.ndarray]:
+        """The numerical work of :meth:`paper` on its checked inputs: the orbit
+        (:func:`~pendubot.control.orbit.find_periodic_orbit`), the periodic LQR on it (with an
+        internal model of weight ``weight`` > 0) and the closed loop's Floquet multipliers.
+        Cached on disk (:func:`pendubot._memo.memoized`), as it depends on nothing else: a
+        process that designs the same regulator again loads it instead of solving again.
+
+        Returns
+        -------
+        orbit : ZeroDynamicsOrbit
+        K_all : ndarray, shape (4 + NZ, 2 NK + 1)
+            The gains' series, ``K`` then the internal model's ``K_z``.
+        P0 : ndarray
+            The Riccati solution at ``psi = 0``.
+        mult : ndarray
+            The Floquet multipliers.
+        """
+        orbit = find_periodic_orbit(plant, reference, tol=tol, friction=friction)
+        im = InternalModel(orbit.omega) if weight > 0.0 else None
+        Qa = Qw if im is None else scipy.linalg.block_diag(Qw, weight * np.eye(im.NZ))
+        K_all, P0 = periodic_lqr(plant, orbit, Qa, R, im, lin_friction)
+        return orbit, K_all, P0, floquet_multipliers(plant, orbit, K_all, im)
 
     def __post_init__(self) -> None:
         i_s, i_c, a = oscillator_modes(self.reference)
