@@ -1,4 +1,4 @@
-"""Rendering time and file sizes of the animations (issue 11, part 1).
+"""Rendering time and file sizes of the animations.
 
 Run with ``.venv/bin/python benchmarks/bench_animation.py`` (``--quick``: 5 s instead of 20).
 Target: 20 s of the TS closed loop at 30 fps (600 frames) well under a minute. Prints one

@@ -1,4 +1,4 @@
-"""Single-run and batch throughput of the compiled closed loop (issue 3's targets).
+"""Single-run and batch throughput of the compiled closed loop (against its targets).
 
 Run with ``.venv/bin/python benchmarks/bench_batch.py`` (``--quick`` for a short check,
 ``--runs N``, ``--duration S`` to choose the batch, ``--controller NAME`` for another design
@@ -13,12 +13,12 @@ than TS).  Prints one table:
   (:mod:`pendubot.simulation.pack`, the default for such a batch), and once run by run:
   wall time, steps per second in total, ns per step per thread, and the speed-up;
 - the same batch with every imperfection on (the ``real`` imperfections of the single run,
-  a seed per run), in lockstep packs and run by run, against the batch without (target of
-  issue 10: at most 1.5x);
+  a seed per run), in lockstep packs and run by run, against the batch without (target:
+  at most 1.5x);
 - memory of a batch per run, without trajectories and with ``record_every`` = 1, 100.
 
-Targets (issue 3): <= 50 ns per step single run; 1,000 runs of the 20 s scenario (4e8 steps)
-in <= 6 s on 2 cores (4e8 / 6 = 6.7e7 steps/s; the issue rounds it to 7e7); 2 cores
+Targets: <= 50 ns per step single run; 1,000 runs of the 20 s scenario (4e8 steps)
+in <= 6 s on 2 cores (4e8 / 6 = 6.7e7 steps/s; the target rounds it to 7e7); 2 cores
 >= 1.7x one core.  Timings depend on what else the machine is running: run it on an
 otherwise idle machine.
 """
@@ -141,7 +141,7 @@ def main() -> None:
     ok = int(np.sum(batch.ok))
     rows.append(("runs that stayed bounded", f"{ok} / {args.runs}", "", None))
 
-    # -- the same batch with every imperfection on (issue 10 item 5: at most 1.5x) -----------
+    # -- the same batch with every imperfection on (target: at most 1.5x) ---------------------
     # (the two batches in alternation, three times, the fastest of each: on a shared machine
     # one reading of each can differ by 1.5x either way)
     imps = [dataclasses.replace(real, seed=i) for i in range(args.runs)]

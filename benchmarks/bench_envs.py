@@ -1,6 +1,6 @@
 """Gymnasium environments: one ``env.step`` against Acrobot-v1's, and vector throughput.
 
-Targets (issue 8, part 6): one ``pendubot/*`` step within 0.5x the time of Gymnasium's own
+Targets: one ``pendubot/*`` step within 0.5x the time of Gymnasium's own
 ``Acrobot-v1`` step measured in the same run; 1,024 vector environments >= 5e5 env steps/s.
 
     PYTHONPATH=src python benchmarks/bench_envs.py [--repeats 5] [--threads N]

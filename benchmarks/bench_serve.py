@@ -1,4 +1,4 @@
-"""Load on the playground: many concurrent sessions, frames per second each (issue 11, part 4).
+"""Load on the playground: many concurrent sessions, frames per second each.
 
 Run with ``.venv/bin/python benchmarks/bench_serve.py`` (``--sessions N``, ``--seconds S``).
 Starts ``pendubot serve --port 0`` on the loopback address, opens N websocket sessions at

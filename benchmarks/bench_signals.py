@@ -1,4 +1,4 @@
-"""Seconds from SIGINT / SIGTERM to the exit of a long command (issue 12: within 1 s).
+"""Seconds from SIGINT / SIGTERM to the exit of a long command (target: within 1 s).
 
 Run with ``make bench`` (or ``.venv/bin/python benchmarks/bench_signals.py``).  Each command
 is started as a real process, given 15 s to import, design and enter its compiled loop (a

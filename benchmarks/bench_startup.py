@@ -1,4 +1,4 @@
-"""Start-up and compile time of the command line (issue 13, part 2), against its three targets.
+"""Start-up and compile time of the command line, against its three targets.
 
 Run with ``.venv/bin/python benchmarks/bench_startup.py`` (``--help`` for the options).  Every
 command runs in a fresh process, as a user runs it; wall times are medians over ``--repeat``

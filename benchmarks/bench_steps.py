@@ -1,11 +1,11 @@
-"""Nanoseconds per Euler step of every controller's closed loop (issues 2 and 3).
+"""Nanoseconds per Euler step of every controller's closed loop.
 
 Run with ``make bench`` (or ``.venv/bin/python benchmarks/bench_steps.py``).  Prints one table:
 for each controller of the package, the first call in this process (compilation, or loading the cached
 machine code when an earlier process compiled it), then the best of several 20 s paper runs
 (dt = 5e-5, Euler, 400,000 steps) with and without recording the trajectory.
 
-Target (issue 2): at most 100 ns per step after compilation (a 20 s paper run in 40 ms), with
+Target: at most 100 ns per step after compilation (a 20 s paper run in 40 ms), with
 the compiled code cached between processes.
 """
 

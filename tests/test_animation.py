@@ -1,4 +1,4 @@
-"""Animations (issue 11, part 1): frames by time, what a frame draws, GIF and MP4 files, the
+"""Animations: frames by time, what a frame draws, GIF and MP4 files, the
 divergence, ``Result.read`` and the ``animate`` command's errors.
 
 Runs are short (2 s at dt = 5e-4) and frame rates low, so every file renders in a second or so.

@@ -1,4 +1,4 @@
-"""Monte Carlo campaigns: determinism, chunks, resume, Dask, bad input (issue 3, items 3-4)."""
+"""Monte Carlo campaigns: determinism, chunks, resume, Dask, bad input."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """The exact nonlinear output regulator: its periodic orbit (checked against the sympy model),
-its compiled law (against a NumPy evaluation), and its closed loop (issue 4 targets)."""
+its compiled law (against a NumPy evaluation), and its closed loop (its tracking targets)."""
 
 from __future__ import annotations
 
@@ -150,7 +150,7 @@ def test_law_on_the_orbit_is_the_feedforward(exact_paper):
     assert exact_paper.control(t, x_ss) == pytest.approx(float(u_ss), abs=1e-9)
 
 
-# --- closed loop (issue 4 targets) ---------------------------------------------------------------
+# --- closed loop (tracking targets) --------------------------------------------------------------
 def test_paper_scenario_tracks_to_a_milliradian_with_q1_bounded(plant, exact_paper):
     r = pb.simulate(plant, exact_paper, duration=20.0, dt=1e-4, record_every=10)
     m = r.metrics()

@@ -1,4 +1,4 @@
-"""Imperfections of issue 3: each one against a plain-Python reference loop, plus properties.
+"""Imperfections: each one against a plain-Python reference loop, plus properties.
 
 The reference loop below is written from the specification in the docstring of
 :mod:`pendubot.simulation.imperfections`, step by step in Python: the plant through

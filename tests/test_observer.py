@@ -1,5 +1,5 @@
-"""The velocity observers of ``Imperfections.velocity_observer`` (issue "Robust on a real
-Pendubot", item 1): the steady-state extended Kalman observer against the true velocity and
+"""The velocity observers of ``Imperfections.velocity_observer`` (a model-based
+observer): the steady-state extended Kalman observer against the true velocity and
 the filtered differentiator, its gain against an independent Riccati solution, its state
 carried across pieces, its model, and its bad settings; the "lowpass" filter of the measured
 velocity against its recursion and its noise factor."""

@@ -1,4 +1,4 @@
-"""Every bad API call and command line of issue 12 gives one PendubotError (CLI: one line, exit 2)."""
+"""Every bad API call and command line gives one PendubotError (CLI: one line, exit 2)."""
 
 from __future__ import annotations
 

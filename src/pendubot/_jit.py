@@ -30,8 +30,8 @@ def _inline_mode() -> str:
 
 #: How the equation kernels reach the loops that call them: ``"always"`` (the default) inlines
 #: them in numba's IR, so the law and the plant become one function (the fastest machine code);
-#: ``"never"`` leaves them to LLVM's own inlining, which builds about ten times faster and runs
-#: 1.4-2 times slower (measured: ``docs/design/infrastructure.md``), with the same bits.  Set
+#: ``"never"`` leaves them to LLVM's own inlining, which builds much faster and runs slower
+#: (measured: ``docs/design/infrastructure.md``), with the same bits.  Set
 #: with ``$PENDUBOT_INLINE``; the test suite uses ``never``.
 INLINE = _inline_mode()
 
@@ -97,10 +97,8 @@ def body_kernel(fn):
 #: regulator's Francis steady state (off its default path) and the swing-up supervisor's laws
 #: and mode switch.  Inlining copies the
 #: callee's IR into every caller, block by block (numba issue #8989), and these are the
-#: largest callees: measured, the RK4 step took 5 of a law's 27 s of compile, inlining the
-#: supervisor's hand-off to exact 19 of its 82 s (docs/design/infrastructure.md), and the
-#: sensors and actuator some 7 s of TS's single loop and 19 s of its packs.  Each is
-#: compiled once and cached; a step that uses one pays a call.
+#: largest callees (their share of a loop's compile: ``docs/design/infrastructure.md``).
+#: Each is compiled once and cached; a step that uses one pays a call.
 called_kernel = njit(cache=True, error_model="numpy")
 
 #: The decorator of the closed loop itself (one call per run): the same options, but not

@@ -108,8 +108,7 @@ def _name(dispatcher: Any) -> str:
 
 def _describe(dispatcher: Any) -> str:
     """The compiled function's name, with an estimate for the loops (the functions that are
-    not inlined into others: about a minute each on 2 cores, measured in
-    ``benchmarks/bench_startup.py``)."""
+    not inlined into others; their compile times: ``benchmarks/bench_startup.py``)."""
     name = _name(dispatcher)
     opts = getattr(dispatcher, "targetoptions", {})
     if opts.get("inline", "never") == "always":

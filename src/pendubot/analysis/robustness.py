@@ -301,8 +301,9 @@ def run_robustness(controller: str, *, scenario: Scenario | None = None,
     runs = (realistic_runs if realistic else robustness_runs)(scenario, nominal, seed, categories)
     seeds = np.random.SeedSequence(seed, spawn_key=(2,)).generate_state(len(runs), np.uint32)
     # the realistic protocol's 678 runs in lockstep packs (grouped by their imperfections):
-    # 3-4x faster, which repays compiling the law's pack loop; the adapted protocol's 139 go
-    # run by run, through the single run's loop that the paper's runs compile anyway
+    # faster, which repays compiling the law's pack loop (measured: docs/design/analysis.md);
+    # the adapted protocol's 139 go run by run, through the single run's loop that the
+    # paper's runs compile anyway
     metrics = scenario.run_many(design, [r.plant for r in runs], [int(s) for s in seeds],
                                 disturbances=[r.disturbance for r in runs],
                                 imperfections=[r.imperfections for r in runs],

@@ -8,31 +8,11 @@ a run succeeds when it did not diverge and its final state is within
 :data:`SUCCESS_TOLERANCE` of the upright (:func:`final_state_failure`).  The runs of one level
 of a category are its seeds; a level passes when more than half of them succeed
 (:func:`level_passes`; a level of one run passes when it succeeds), a category's score is its
-fraction of passing levels, and the score is the mean over the categories.  How each category
-is realised in this simulator, with what differs from theirs: ``docs/robustness.md``
-("Swing-up: their protocol").  In short:
-
-* ``model``: each of ``m1, m2, l1, lc1, lc2, I1, I2`` scaled by 0.75 .. 1.25 in 21 steps
-  (the plant only); the combinations that are not a physical arm (``lc1 > l1``) are left out
-  (:func:`pendubot.analysis.robustness.model_variants`).  Their friction terms are not varied
-  (the task has none);
-* ``velocity_noise``: Gaussian noise of sigma 0 .. 0.5 rad/s on both measured velocities at
-  each controller sample, 21 levels of 10 seeds;
-* ``torque_noise``: Gaussian shoulder-torque noise of sigma 0 .. 1.1 N m at each step, 21
-  levels of 10 seeds;
-* ``responsiveness``: their motor response ``u_applied = k u + (1 - k) u_last``, ``k`` 0.1 ..
-  2.0 in 21 levels, as :class:`~pendubot.simulation.Imperfections` ``torque_responsiveness``
-  (``u_last`` the previous step's applied torque, the torque limit on the result: theirs
-  exactly when only ``k`` is changed).  The existing first-order ``actuator_lag`` does not
-  map onto it (its torque over a step is the lag's mean over the step, a filter with a zero,
-  and it saturates before the lag), and no lag overshoots as ``k > 1`` does;
-* ``delay``: their delay of the measurement, 0 .. 40 ms (21 levels), as
-  ``measurement_delay`` (rounded to whole steps, the controller's period on these tasks:
-  exact on both): the law at ``t`` reads the state of ``t - T_d`` (the initial state before
-  ``T_d``, as theirs), so a time-indexed law (a trajectory tracker
-  ``u*(t) - K(t) (x - x*(t))``) compares ``x(t - T_d)`` with ``x*(t)``;
-* ``perturbation``: 50 runs, each with the shoulder pulses of their
-  ``get_random_gauss_perturbation_array`` defaults (:func:`perturbation_pulses`).
+fraction of passing levels, and the score is the mean over the categories.  The categories
+(``model``, ``velocity_noise``, ``torque_noise``, ``responsiveness``, ``delay``,
+``perturbation``), their levels and how each is realised in this simulator, with what differs
+from theirs: ``docs/robustness.md`` ("Swing-up: their protocol"); the levels are the constants
+below, the pulses :func:`perturbation_pulses`.
 
 Every run is one call of :meth:`pendubot.analysis.scenario.Scenario.run_many` (one
 :func:`pendubot.simulate_batch`, all cores); randomness comes only from ``seed``.

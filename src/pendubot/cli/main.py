@@ -568,9 +568,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     With ``argv`` None (the command itself, in a process of its own) the objects alive once
     the arguments are parsed, and again at the end, are frozen (:func:`gc.freeze`), so that
     the collector does not go over the modules of numba, SciPy, python-control and
-    matplotlib again at each full collection and at exit (a 400-run ``montecarlo``: its
-    exit 0.5-0.7 s -> 0.1 s, its full collections 0.4 s -> 0.17 s).  Called with a list
-    (tests, other programs), nothing is frozen.
+    matplotlib again at each full collection and at exit (what it saves:
+    ``docs/design/infrastructure.md``).  Called with a list (tests, other programs), nothing
+    is frozen.
 
     Returns
     -------

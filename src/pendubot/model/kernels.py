@@ -173,8 +173,8 @@ def accelerations(p, q1, q2, dq1, dq2, tau1, tau2):
 
     ``tau1`` is the total shoulder torque (motor plus any other), ``tau2`` the elbow torque
     (zero on the paper's plant, friction on a realistic one) [N m].  The sines and cosines
-    are inlined (:func:`angle_trig_inlined`): as a call of their own they cost the RK4 step,
-    which calls this at three of its stages, some 7 %.
+    are inlined (:func:`angle_trig_inlined`): as a call of their own they slow the RK4 step,
+    which calls this at three of its stages (measured: ``docs/design/model.md``).
     """
     s1, c1, s2, c2 = angle_trig_inlined(q1, q2)
     return accelerations_trig(p, s1, c1, s2, c2, dq1, dq2, tau1, tau2)
@@ -186,9 +186,9 @@ def smooth_sign(x):
     for ``|x| >=`` :data:`~pendubot.model.hyperbolic.TANH_ONE_FROM` (a joint that moves),
     without the work; else fdlibm's :func:`pendubot.model.hyperbolic.tanh`, which a lockstep
     pack computes across its lanes (``pendubot.simulation.pack``) and which is as accurate as
-    the C library's.  A call, not
-    inlined (:data:`pendubot._jit.called_kernel`): inlined into every law's loops, the
-    branch-free ``tanh`` tripled the TS loop's compile (15.9 -> 44 s, 2026-12-20); the
+    the C library's.  A call, not inlined (:data:`pendubot._jit.called_kernel`): the
+    branch-free ``tanh`` is a large piece of IR, and inlined into every law's loops it made
+    their compile several times longer (measured: ``docs/design/simulation.md``); the
     friction is off the ideal loop's path."""
     if abs(x) >= TANH_ONE_FROM:
         return math.copysign(1.0, x)

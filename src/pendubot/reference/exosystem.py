@@ -42,9 +42,10 @@ class Exosystem:
     S: np.ndarray
     Q: np.ndarray
     w0: np.ndarray
-    #: ``expm(S dt)`` by step ``dt`` (:meth:`transition`), computed once (SciPy's ``expm`` of a
-    #: 3 x 3 matrix took 8-12 ms a call in a process whose numba threads were busy, once per
-    #: batch of a campaign); :meth:`w`, at arbitrary times, does not fill it.
+    #: ``expm(S dt)`` by step ``dt`` (:meth:`transition`), computed once (SciPy's ``expm`` is
+    #: slow in a process whose numba threads are busy, and a campaign asked for it once per
+    #: batch; measured: ``docs/design/model.md``); :meth:`w`, at arbitrary times, does not fill
+    #: it.
     _transitions: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

@@ -7,9 +7,10 @@ and continues from the current state and time (a new *segment* of the run); ``fi
 builds ``trajectory.csv`` and ``metrics.json`` as ``pendubot simulate --out`` writes them
 (:mod:`pendubot.runfiles`), in memory.
 
-The step is the paper's, Euler with dt = 5e-5 s: a closed-loop step costs 50-230 ns, so even
-the slowest built-in law in real time is about 0.5 % of a core per session; no coarser
-step is needed for the live view.  Each segment runs on a :class:`pendubot.Simulator`.
+The step is the paper's, Euler with dt = 5e-5 s: a compiled closed-loop step costs well under
+a microsecond (``make bench``), so a session in real time takes a small part of a core and no
+coarser step is needed for the live view (``benchmarks/bench_serve.py`` keeps 20 sessions at
+the frame rate).  Each segment runs on a :class:`pendubot.Simulator`.
 """
 
 from __future__ import annotations
@@ -247,7 +248,8 @@ class _SegmentLoop:
         """Run ``n`` steps (a multiple of RECORD_EVERY); the new rows (nrow, 8), absolute t.
 
         ``Simulator.result()`` copies the segment so far, so a chunk costs more as the segment
-        grows (about 1 ms per 10,000 rows): hence rows every 20 ms and MAX_RUN_TIME.
+        grows (measured: ``docs/design/infrastructure.md``): hence rows every 20 ms and
+        MAX_RUN_TIME.
         """
         self.sim.step(int(n))
         res = self.sim.result()
