@@ -39,8 +39,8 @@ from .result import METRIC_NAMES, Result, metrics_from_accumulators
 from .simulate import DEFAULTS, ROW_BYTES, _record_every, prepare_run, result_from_arrays, step_count
 
 #: Memory one run of a batch takes besides its trajectory: its validated setup with its
-#: configuration record (4.3 kB, measured with tracemalloc), its rows of the packed arrays and
-#: its metrics dict (under 2 kB); about twice that for margin.
+#: configuration record, its rows of the packed arrays and its metrics dict, with a margin of
+#: about two (measured: ``docs/design/simulation.md``, "Batches").
 BATCH_RUN_BYTES = 12_000
 
 __all__ = ["simulate_batch", "BatchResult"]
@@ -50,7 +50,7 @@ def _own_lines(a: np.ndarray) -> np.ndarray:
     """A copy of the stacked array ``a`` (a leading axis of runs) whose rows each begin on a
     64-byte cache line and share none: two threads writing the states of neighbouring runs
     at every step (the exosystem's 24 bytes, the measured state's 32) otherwise write to one
-    line, which took some 15% more CPU time on 2 threads (``docs/design/infrastructure.md``).
+    line, which costs CPU time (measured: ``docs/design/infrastructure.md``).
     Each row stays C-ordered, as a single run's array is."""
     a = np.ascontiguousarray(a)
     n, row = a.shape[0], a[0].nbytes if a.shape[0] else 0
@@ -65,7 +65,7 @@ def _own_lines(a: np.ndarray) -> np.ndarray:
 
 def _batch_state(setups, first: LawBinding, theta, z0, w0) -> list[np.ndarray]:
     """The loop states ``S, I, xm, w, z, ring, rng`` of every run of a batch, stacked (those
-    written during the steps on cache lines of their own, :func:`_own_lines`)."""
+    written during the steps on cache lines of their own, ``_own_lines``)."""
     n = len(setups)
     S = np.zeros((n, _k.N_S))
     I = np.zeros((n, _k.N_I), dtype=np.int64)
@@ -225,11 +225,11 @@ def _pack_plan(setups, dt: float, recording: bool, lockstep: bool | None,
     :func:`~pendubot.simulation.pack.pack_signature` together, in their order).  ``lockstep``
     None packs a batch of at least ``LANES`` runs of one signature (the Monte Carlo
     campaigns; a batch of several signatures, such as a robustness benchmark's, runs one by
-    one: its packs would compile each law's pack loop, some 20-30 s, for a batch that takes
-    seconds), or of at least ``LANES // 2`` when the process has the law's pack loop already
-    (``warm``: a campaign's last, short chunk; one half-empty pack took half the time of its
-    runs one by one on 2 threads, 0.17-0.19 against 0.32-0.34 s for 16 runs of 20 s); True
-    packs every run (refused where the batch cannot be packed); False none."""
+    one: its packs would compile each law's pack loop, which takes longer than such a batch),
+    or of at least ``LANES // 2`` when the process has the law's pack loop already (``warm``:
+    a campaign's last, short chunk, where one half-empty pack is still faster than its runs
+    one by one); True packs every run (refused where the batch cannot be packed); False none
+    (measured: ``docs/design/simulation.md``, "Packs")."""
     if lockstep is not None and lockstep is not True and lockstep is not False:
         raise PendubotError(f"lockstep must be True, False or None, got {lockstep!r}")
     if not pack_eligible(setups[0].method, recording):
@@ -248,7 +248,7 @@ def _pack_plan(setups, dt: float, recording: bool, lockstep: bool | None,
 
 
 def _run_in_packs(loops, packs, setups, batch, Acc, Out) -> None:
-    """Run the packs ``packs`` (run indices, from :func:`_pack_plan`) of a batch with the
+    """Run the packs ``packs`` (run indices, from ``_pack_plan``) of a batch with the
     law's ``run_packs``; their results go to their rows of ``Acc`` and ``Out``."""
     P, X0, Pulses, Imp, theta_c, z0_c, Phi, w0, Q, n, dt, max_speed = batch
     n_packs = len(packs)
@@ -276,7 +276,7 @@ def _run_in_packs(loops, packs, setups, batch, Acc, Out) -> None:
     inputs = PackInputs(theta_c, Phi, Q, dt, n, max_speed, Imp)
     # Compile the pack loop by a call from Python that does nothing first (no steps, on
     # copies of pack 0): compiled on its first call from inside the parallel kernel it takes
-    # 3-4 times longer (measured: 132 s against 38 s).
+    # several times longer (measured: docs/design/simulation.md, "Packs").
     loops.pack_loop(Runs[0], PackState(*(a[0].copy() for a in state)), inputs, 0, 0)
     # the steps in pieces of about Chunks.period seconds (the same bits), so that Ctrl-C is
     # seen in between
@@ -383,9 +383,10 @@ def simulate_batch(plants: Pendubot | Sequence[Pendubot],
         Threads to use (``numba.set_num_threads``; default all).
     lockstep : bool, optional
         Run the batch in packs of ``LANES`` = 32 runs stepped together, the plant vectorized
-        across them (:mod:`pendubot.simulation.pack`): about twice the throughput, the same
-        bits.  Possible for Euler runs without trajectories (any imperfections); runs are packed
-        with runs of the same :func:`~pendubot.simulation.pack.pack_signature`.  None
+        across them (:mod:`pendubot.simulation.pack`): a higher throughput (measured:
+        ``docs/design/simulation.md``, "Packs"), the same bits.  Possible for Euler runs
+        without trajectories (any imperfections); runs are packed with runs of the same
+        :func:`~pendubot.simulation.pack.pack_signature`.  None
         (default) packs a batch of at least ``LANES`` runs that share one signature, or of
         ``LANES // 2`` once the process has compiled (or loaded) the law's pack loop; True
         packs every run, grouped by signature (and refuses a batch that cannot be packed);

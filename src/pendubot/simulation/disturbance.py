@@ -7,20 +7,22 @@ controller's output at the shoulder, ``tau = u + d(t)``: +1.5 N m over [4.0, 4.2
 the paper's pictures):
 
 * scale: 1.5 N m is about three quarters of the static torque that holds link 1 horizontal
-  against gravity with link 2 upright, ``(m1 lc1 + m2 l1) g = 1.94 N m`` (Table 1), and a
-  fifth of the largest torque the TS regulator uses in the nominal run;
-* visible: with the TS regulator the pulses throw ``q2`` off its nominal trajectory by about
-  0.04 rad (at 4 s) and 0.1 rad (at 8 s), visible in Fig. 8 against the 1 rad sine; the
-  former choice, 1 N m, gave 0.027 rad at 4 s, hard to see at that scale;
+  against gravity with link 2 upright, ``(m1 lc1 + m2 l1) g = 1.94 N m`` (Table 1), and
+  well below the largest torque the TS regulator uses in the nominal run;
+* visible: with the TS regulator the pulses throw ``q2`` visibly off its nominal trajectory
+  in Fig. 8, against the 1 rad sine (by more than 3 % of the sine's amplitude, checked by
+  ``tests/test_reproduce.py``); a smaller pulse was hard to see at that scale;
 * fair to the sliding-mode controller: the pulse enters where ``u`` does (a matched
   disturbance), so on the surface ``ds/dt = g4 (d - rho psi(s))`` and ``s ds/dt < 0`` is
   kept while ``|d| < |rho| = 2 N m``.  1.5 N m stays inside that bound with margin: it tests
   the regime the paper's robustness claim is about, where the sign law rejects the pulse
-  (its effect on ``q2`` is of the order of 1e-4 rad, shown by the Delta q2 panel of Fig. 8),
-  rather than a pulse that by construction breaks the sliding mode.  Larger pulses are a
-  matter for robustness campaigns (``Disturbance.paper(amplitude=...)``);
+  (the Delta q2 panel of Fig. 8 shows how little it moves ``q2``), rather than a pulse that
+  by construction breaks the sliding mode.  Larger pulses are a matter for robustness
+  campaigns (``Disturbance.paper(amplitude=...)``);
 * the TS regulator recovers: ``q2`` returns to its undisturbed trajectory within about 2 s
   of each pulse (checked by ``tests/test_reproduce.py`` and stated in the report).
+
+The measured effects of these pulses: ``docs/design/simulation.md``, "Disturbances".
 """
 
 from __future__ import annotations

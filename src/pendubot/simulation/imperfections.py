@@ -1,150 +1,26 @@
 r"""Imperfections of a real Pendubot, simulated inside the one compiled loop.
 
 Every imperfection is off by default; :class:`Imperfections` with no arguments leaves the
-paper's ideal loop bit for bit as it is.  Per integration step ``k`` (``t_k = k dt``) the loop
-of :func:`pendubot.simulation.kernel.loop_body` does:
+paper's ideal loop bit for bit as it is.  :meth:`Imperfections.as_array` gives the row of
+parameters the loop reads (its slots are tabled there).  Per integration step ``k``
+(``t_k = k dt``) the loop of :func:`pendubot.simulation.kernel.loop_body` does the following;
+the equations of each stage, with their references, are in the docstring of the function named:
 
-**Sensing and the controller** (only at controller samples, every ``m`` steps, ``h = m dt``):
+1. at a controller sample (every ``m`` steps, ``h = m dt``), the sensors
+   (:func:`pendubot.simulation.kernel.sense`): measurement noise, encoder quantization, the
+   velocity (the true one, the ``"differentiator"``, or the ``"kalman"`` observer,
+   ``kernel._observe`` with the gain of :func:`kalman_gain`), velocity noise, the
+   ``"lowpass"`` filter; then the measurement delay
+   (:func:`pendubot.simulation.kernel.delay_measurement`); then the law,
+   ``u = law(theta, t_k, x_m, w_k, z, h)``, held (zero-order hold) until the next sample;
+2. at every step, the actuator (:func:`pendubot.simulation.kernel.actuate`): input delay,
+   torque responsiveness, saturation, first-order lag, torque noise; then the disturbance
+   pulses;
+3. the plant (eq. (2)) with joint friction (``kernel._friction``).
 
-1. measurement noise, drawn at each sample: ``q_n = q + sigma_q n``, ``n ~ N(0, 1)``;
-2. encoder quantization to the nearest count, ``Delta = 2 pi / counts`` (per joint)::
-
-       q_m = Delta * floor(q_n / Delta + 1/2)
-
-3. velocity (``velocity_observer``): the true ``dq`` (default, None), or
-
-   * ``"differentiator"`` (selected too by ``velocity_cutoff`` alone, as before): filtered
-     differencing of the measured angles, a first-order low-pass of cut-off ``f_c``
-     (``velocity_cutoff`` [Hz], at most the Nyquist rate ``1 / (2 h)`` of the controller),
-     discretised exactly for the difference quotient held over the sample::
-
-         v_raw = (q_m[j] - q_m[j-1]) / h,   a = exp(-2 pi f_c h),
-         v_hat[j] = v_raw + a (v_hat[j-1] - v_raw)          (v_hat = 0 at the first sample)
-
-     (``f_c = inf`` is plain differencing, ``a = 0``);
-
-   * ``"kalman"``: an extended observer with a constant gain, the steady-state Kalman
-     filter of the linearisation at the upright (D. Simon, *Optimal State Estimation:
-     Kalman, H-infinity, and Nonlinear Approaches*, Wiley 2006: chapter 7, steady-state
-     filtering, and chapter 13, the extended Kalman filter, here with its gain frozen at
-     the steady state of the upright), on the measured angles ``y = q_m`` and the torque
-     ``u_s`` that the command path applies (after the input delay, the torque
-     responsiveness and the saturation below; not the actuator lag, the torque noise, the
-     disturbance pulses or the friction, which the observer does not know), averaged over
-     the last period
-     ``ubar[j] = mean of u_s over the steps of [t_{j-1}, t_j)``::
-
-         predict  x^- = x^[j-1] advanced by n_o explicit Euler sub-steps of h / n_o
-                        of eq. (2) of the observer's model (no friction) with ubar[j],
-                        n_o = ceil(h / 1 ms)
-         correct  x^[j] = x^- + L (y[j] - C x^-),   C = [I 0]
-         (x^ = (y, 0, 0) at the first sample: the velocity starts from 0)
-
-     ``L`` (4 x 2) is the gain of the filter's measurement update,
-     ``L = P C^T (C P C^T + V)^-1``, with ``P`` the steady-state prior covariance: the
-     stabilising solution of the discrete Riccati equation (:func:`control.dlqe`) of::
-
-         x[j+1] = A_d x[j] + B_d u[j] + G_d w[j],    y[j] = C x[j] + v[j],
-         A_d = expm(A h),  [B_d G_d] = int_0^h expm(A s) ds [B  (0; I)]
-
-     (``(A, B)`` = :meth:`pendubot.Pendubot.linearize` at ``(pi/2, 0, 0, 0)``, zero-order
-     hold: ``w`` is an acceleration disturbance held over the sample).  Its covariances:
-     ``W = diag(observer_process_covariance)`` [(rad/s^2)^2], by default
-     ``DEFAULT_PROCESS_COVARIANCE`` = 100 per joint;
-     ``V = diag(observer_measurement_covariance)`` [rad^2], by default
-     ``Delta^2 / 12 + sigma_q^2`` per joint (the quantization error's and the noise's
-     variance; a joint with neither needs it given).  The model (of
-     the prediction and of ``A, B``): ``observer_params`` when given, else the controller's
-     design model (``controller.params``), else the plant simulated; never silently the
-     perturbed plant of a batch (:func:`pendubot.simulate_batch` refuses that case).  The
-     controller gets ``x_m = (y, v^)``, the measured angles and the observer's velocities
-     (the estimated angles stay inside the observer).  ``x^`` and the torque sum are loop
-     state like the differentiator's (slots ``S_XH1 .. S_XH4``, ``S_USUM`` of
-     :mod:`pendubot.simulation.kernel`): a run in pieces gives the bits of one run.  Such
-     runs go to lockstep packs like any other (lane by lane there).  ``Result.config["observer"]`` records the model,
-     ``L``, ``n_o`` and the covariances.
-
-   then ``dq_m = v + sigma_v n``, the noise of the velocity the sensors deliver (the true
-   velocity's or the estimate's);
-
-   * ``"lowpass"``: the controller's first-order low-pass filter of that noisy measured
-     velocity, the double_pendulum project's ``"lowpass"`` measurement filter (their
-     ``lowpass_filter_rt``, ``x_f <- alpha x_meas + (1 - alpha) x_f``, here with
-     ``1 - alpha = a = exp(-2 pi f_c h)`` from its cut-off ``velocity_cutoff`` [Hz], at most
-     the Nyquist rate ``1 / (2 h)``; their simulator adds the noise to the measurement that
-     the controller's filter receives, ``get_measurement`` then ``get_control_output``)::
-
-         v_f[j] = dq_m[j] + a (v_f[j-1] - dq_m[j])          (v_f = dq_m at the first sample)
-
-     and the controller gets ``v_f``.  For a white ``dq_m`` the filter divides the noise's
-     standard deviation by ``sqrt((1 + a) / (1 - a))``;
-
-   then, with a ``measurement_delay`` ``T_m = n_m h``, the controller receives the output of
-   the sensors (``x_m`` above) of the sample ``j - n_m`` instead of ``j``: a ring of their
-   last ``n_m`` outputs, which holds the start state ``x_0`` (the arm at rest before the run)
-   for the first ``n_m`` samples.  This is the double_pendulum project's "delay of the
-   measurement", which the realistic robustness protocol varies.  The input delay ``T_d``
-   below delays the command instead.  For a law without time or state the two give the same
-   torques when ``T_d = T_m`` (``tests/test_imperfections.py``); a tracking law reads its
-   reference at ``t_j`` against a state of ``t_j - T_m``;
-4. ``u = law(theta, t_k, x_m, w_k, z, h)``, held (zero-order hold) until the next sample.
-
-**Actuator and plant** (every step): the torque applied over ``[t_k, t_{k+1})`` is::
-
-    u_d   = u(t_k - T_d)             pure delay T_d = n_d dt (a ring buffer; 0 before T_d)
-    u_s   = clip(u_d, -tau_max, tau_max)          saturation; or, with a torque
-            responsiveness k != 1, u_s = clip(r + k (u_d - r), -tau_max, tau_max), r <- u_s
-            (r the previous step's u_s, 0 at the start: the motor's torque moves the
-            fraction k of the way to the command per step, overshooting for k > 1)
-    s'    = (u_s - s) / T                          first-order lag, s(0) = 0, exactly:
-    s_{k+1} = u_s + a (s_k - u_s),  a = exp(-dt / T);  over the step its mean is
-    tau_m = u_s + (s_k - u_s) (T / dt) (1 - a)     (-> u_s as T -> 0)
-    tau   = tau_m + sigma_tau n_j + d(t_k)         torque noise, disturbance pulses
-            (n_j the deviate of the controller sample j at or before t_k, held as u is)
-
-and the plant (eq. (2)) integrates with joint friction (smooth viscous plus Coulomb,
-evaluated at every RK4 stage, in the plant only)::
-
-    tau_f,i = -b_i dq_i - F_c,i tanh(dq_i / eps)      (i = 1, 2)
-    ddq = accelerations(p, q, dq, tau + tau_f,1, tau_f,2)
-
-**Random numbers.**  The noise comes from xoshiro256** (Blackman and Vigna, 2018), run in the
-compiled loop, with Gaussian deviates by the Box-Muller transform
-``n = sqrt(-2 ln(1 - U1)) cos(2 pi U2)`` (the logarithm and the cosine by fdlibm's
-branch-free algorithms, :func:`log_positive` and :func:`pendubot.model.trig.sincos_reduced`,
-so that the packs draw their lanes' deviates in SIMD instructions) on 53-bit uniforms ``U = (x >> 11) 2^-53``.  Each
-run has two independent streams, seeded from ``numpy.random.SeedSequence(seed)``
-(``generate_state(8, uint64)``: words 0-3 seed the measurement stream, 4-7 the torque stream).
-A run's noise depends only on its own seed and settings, never on batch size, order or
-threads.  At every sample the measurement stream gives four deviates (``q1, q2, dq1, dq2``)
-whenever any measurement noise is on; the torque stream gives one per sample when
-``torque_noise > 0``, held over the sample's steps like the command.
-
-**Parameter array** (:meth:`Imperfections.as_array`, shape ``(N_IMP,)``, float64)::
-
-    index  name                 unit        "off"
-    0      IMP_TORQUE_LIMIT     N m         inf
-    1      IMP_LAG              s           0
-    2      IMP_DELAY_STEPS      steps       0      (T_d / dt, a whole number)
-    3      IMP_CTRL_STEPS       steps       1      (controller period / dt, a whole number)
-    4, 5   IMP_COUNTS1, 2       counts/rev  0
-    6      IMP_VEL_CUTOFF       Hz          0      (0: true velocity; inf: plain differencing)
-    7, 8   IMP_SIGMA_Q1, 2      rad         0
-    9, 10  IMP_SIGMA_V1, 2      rad/s       0
-    11     IMP_SIGMA_TAU        N m         0
-    12, 13 IMP_VISCOUS1, 2      N m s/rad   0
-    14, 15 IMP_COULOMB1, 2      N m         0
-    16     IMP_FRICTION_EPS     rad/s       (smoothing velocity of tanh)
-    17     IMP_RESPONSIVENESS   1           1      (the torque responsiveness k)
-    18     IMP_OBSERVER         1           0      (1: the "kalman" observer; 2: "lowpass";
-                                                    0: slot 6 says)
-    19     IMP_OBS_SUBSTEPS     1           0      (its Euler sub-steps n_o per sample)
-    20-27  IMP_OBS_P            (8,)        0      (its model, PendubotParams.as_array order)
-    28-35  IMP_OBS_GAIN         (4, 2)      0      (its gain L, row-major: L[i, j] at 28+2i+j)
-    36     IMP_MDELAY_SAMPLES   samples     0      (T_m / h, a whole number)
-
-(``velocity_observer="differentiator"`` is slot 6 > 0 with slot 18 = 0, as before;
-``"lowpass"`` slot 6 its cut-off with slot 18 = 2.)
+The noise: xoshiro256** and Box-Muller (:func:`standard_normal`), two streams per run seeded
+from its ``seed`` (:func:`rng_state`).  Design notes and measured costs:
+``docs/design/simulation.md``, "Imperfections" and "Packs".
 """
 
 from __future__ import annotations
@@ -336,14 +212,34 @@ def box_muller(u1, u2):
 @kernel
 def standard_normal(state, stream):
     """A standard normal deviate from stream ``stream`` of ``state``: :func:`box_muller` of
-    its next two uniforms."""
+    its next two uniforms.
+
+    The noise of the imperfections comes from xoshiro256** (Blackman and Vigna, 2018;
+    :func:`xoshiro_next`), run in the compiled loop, with Gaussian deviates by the Box-Muller
+    transform (Box and Muller, 1958; :func:`box_muller`, the equation there; the logarithm and
+    the cosine by fdlibm's branch-free algorithms, :func:`log_positive` and
+    :func:`pendubot.model.trig.sincos_reduced`, so that the packs draw their lanes' deviates in
+    SIMD instructions) on 53-bit uniforms (:func:`next_uniform`).  The streams and their
+    seeding: :func:`rng_state`.
+    """
     u1 = next_uniform(state, stream)
     u2 = next_uniform(state, stream)
     return box_muller(u1, u2)
 
 
 def rng_state(seed: int) -> np.ndarray:
-    """Generator state of shape (2, 4), uint64, from ``numpy.random.SeedSequence(seed)``."""
+    """Generator state of shape (2, 4), uint64, from ``numpy.random.SeedSequence(seed)``.
+
+    Each run has two independent streams (rows :data:`STREAM_MEASUREMENT` and
+    :data:`STREAM_TORQUE`), seeded from ``numpy.random.SeedSequence(seed)``
+    (``generate_state(8, uint64)``: words 0-3 seed the measurement stream, 4-7 the torque
+    stream).  A run's noise depends only on its own seed and settings, never on batch size,
+    order or threads.  At every sample the measurement stream gives four deviates
+    (``q1, q2, dq1, dq2``) whenever any measurement noise is on
+    (:func:`pendubot.simulation.kernel.measurement_deviates`); the torque stream gives one per
+    sample when ``torque_noise > 0``, held over the sample's steps like the command
+    (:func:`pendubot.simulation.kernel.torque_deviate`).  The deviates: :func:`standard_normal`.
+    """
     words = np.random.SeedSequence(int(seed)).generate_state(8, np.uint64)
     state = words.reshape(2, 4).copy()
     for row in state:  # xoshiro must not start from all zeros (probability 2^-256)
@@ -450,12 +346,24 @@ def _kalman_gain_cached(p: tuple, h: float, process: tuple, measurement: tuple) 
 
 
 def kalman_gain(params, h: float, process, measurement) -> np.ndarray:
-    """Gain ``L`` (4, 2) of the "kalman" observer's measurement update (module docstring).
+    """Gain ``L`` (4, 2) of the "kalman" observer's measurement update (``kernel._observe``).
 
-    ``L = P C^T (C P C^T + V)^-1`` with ``P`` the steady-state prior covariance of the
-    zero-order-hold discretisation at ``h`` of the linearisation of ``params`` at the upright
-    (:func:`control.dlqe`), ``W = diag(process)``, ``V = diag(measurement)``: the
-    steady-state Kalman filter (D. Simon, *Optimal State Estimation*, Wiley 2006, chapter 7).
+    ``L`` (4 x 2) is the gain of the measurement update of the steady-state Kalman filter
+    (D. Simon, *Optimal State Estimation*, Wiley 2006, chapter 7),
+    ``L = P C^T (C P C^T + V)^-1``, with ``P`` the steady-state prior covariance: the
+    stabilising solution of the discrete Riccati equation (:func:`control.dlqe`) of::
+
+        x[j+1] = A_d x[j] + B_d u[j] + G_d w[j],    y[j] = C x[j] + v[j],
+        A_d = expm(A h),  [B_d G_d] = int_0^h expm(A s) ds [B  (0; I)]
+
+    (``(A, B)`` = :meth:`pendubot.Pendubot.linearize` of ``params`` at ``(pi/2, 0, 0, 0)``,
+    zero-order hold, ``_discretise``: ``w`` is an acceleration disturbance held over the
+    sample; ``C = [I 0]``).  Its covariances: ``W = diag(process)`` [(rad/s^2)^2], by default
+    (``observer_process_covariance`` None) :data:`DEFAULT_PROCESS_COVARIANCE` = 100 per
+    joint; ``V = diag(measurement)`` [rad^2], by default (``observer_measurement_covariance``
+    None) ``Delta^2 / 12 + sigma_q^2`` per joint (the quantization error's and the noise's
+    variance, :meth:`Imperfections.measurement_covariance`; a joint with neither needs it
+    given).
 
     Parameters
     ----------
@@ -502,7 +410,11 @@ def whole_steps(name: str, seconds: float, dt: float) -> int:
 
 @dataclass(frozen=True)
 class Imperfections:
-    """Imperfections of a real plant and controller (module docstring), all off by default.
+    """Imperfections of a real plant and controller, all off by default.
+
+    The loop applies them in the order of the module docstring of
+    :mod:`pendubot.simulation.imperfections`, which names the function whose docstring holds
+    the equations of each.
 
     Pair fields accept one number (both joints) or two (joint 1, joint 2).
 
@@ -516,8 +428,8 @@ class Imperfections:
         Pure input delay ``T_d`` [s], >= 0, a whole number of steps ``dt``.
     measurement_delay : float
         Pure delay ``T_m`` of the measurement [s], >= 0, a whole number of controller
-        periods (module docstring, after step 3): the law at ``t_j`` reads the sensors' output
-        of ``t_j - T_m`` (the double_pendulum project's delay).
+        periods (:func:`pendubot.simulation.kernel.delay_measurement`): the law at ``t_j``
+        reads the sensors' output of ``t_j - T_m`` (the double_pendulum project's delay).
     controller_rate : float or None
         Sampling rate of the digital controller [Hz] (zero-order hold); its period must be a
         whole number of steps ``dt`` and not longer than the run.  None: every step.
@@ -530,7 +442,8 @@ class Imperfections:
         ``1 / dt``); ``inf`` for plain differencing (or no filtering); None to measure the
         true velocity.  Alone it selects ``"differentiator"``.
     velocity_observer : {None, "differentiator", "kalman", "lowpass"}
-        How the controller's velocities are obtained (module docstring, step 3): None the
+        How the controller's velocities are obtained (:func:`pendubot.simulation.kernel.sense`,
+        the equations there): None the
         true velocity (or, with ``velocity_cutoff``, the differentiator, as before);
         ``"differentiator"`` filtered differencing (needs ``velocity_cutoff``);
         ``"kalman"`` the steady-state extended Kalman observer on the measured angles and
@@ -563,7 +476,8 @@ class Imperfections:
         ``eps`` of ``tanh(dq / eps)`` [rad/s], > 0.
     torque_responsiveness : float
         ``k`` of the motor's response per step, ``u_s = clip(r + k (u_d - r))`` with ``r``
-        the previous step's torque (module docstring), ``0 < k <= 2``: 1 for none (the
+        the previous step's torque (:func:`pendubot.simulation.kernel.actuate`),
+        ``0 < k <= 2``: 1 for none (the
         command at once), below 1 sluggish, above 1 overshooting (2: an undamped
         alternation about the command).  The torque responsiveness of the double_pendulum
         project's robustness benchmark (:mod:`pendubot.analysis.robustness_swingup`).
@@ -666,14 +580,14 @@ class Imperfections:
         return self.velocity_observer == "kalman"
 
     def process_covariance(self) -> tuple[float, float]:
-        """Diagonal of the "kalman" observer's ``W`` [(rad/s^2)^2] (module docstring)."""
+        """Diagonal of the "kalman" observer's ``W`` [(rad/s^2)^2] (:func:`kalman_gain`)."""
         if self.observer_process_covariance is not None:
             return self.observer_process_covariance
         return (DEFAULT_PROCESS_COVARIANCE, DEFAULT_PROCESS_COVARIANCE)
 
     def measurement_covariance(self) -> tuple[float, float]:
         """Diagonal of the "kalman" observer's ``V`` [rad^2]: given, else
-        ``Delta^2 / 12 + sigma_q^2`` per joint (module docstring)."""
+        ``Delta^2 / 12 + sigma_q^2`` per joint (:func:`kalman_gain`)."""
         if self.observer_measurement_covariance is not None:
             return self.observer_measurement_covariance
         out = []
@@ -751,7 +665,33 @@ class Imperfections:
                            self.measurement_covariance())
 
     def as_array(self, dt: float, n_steps: int | None = None, model=None) -> np.ndarray:
-        """The flat parameter array of the module docstring, shape ``(N_IMP,)``.
+        """The flat parameter array the compiled loop reads, shape ``(N_IMP,)``, float64.
+
+        Its slots (the ``IMP_*`` constants of :mod:`pendubot.simulation.imperfections`)::
+
+            index  name                unit        "off"
+            0      IMP_TORQUE_LIMIT    N m         inf
+            1      IMP_LAG             s           0
+            2      IMP_DELAY_STEPS     steps       0    (T_d / dt, a whole number)
+            3      IMP_CTRL_STEPS      steps       1    (controller period / dt, a whole number)
+            4, 5   IMP_COUNTS1, 2      counts/rev  0
+            6      IMP_VEL_CUTOFF      Hz          0    (0: true velocity; inf: plain differencing)
+            7, 8   IMP_SIGMA_Q1, 2     rad         0
+            9, 10  IMP_SIGMA_V1, 2     rad/s       0
+            11     IMP_SIGMA_TAU       N m         0
+            12, 13 IMP_VISCOUS1, 2     N m s/rad   0
+            14, 15 IMP_COULOMB1, 2     N m         0
+            16     IMP_FRICTION_EPS    rad/s       (smoothing velocity of tanh)
+            17     IMP_RESPONSIVENESS  1           1    (the torque responsiveness k)
+            18     IMP_OBSERVER        1           0    (1: the "kalman" observer; 2: "lowpass";
+                                                         0: slot 6 says)
+            19     IMP_OBS_SUBSTEPS    1           0    (its Euler sub-steps n_o per sample)
+            20-27  IMP_OBS_P           (8,)        0    (its model, PendubotParams.as_array order)
+            28-35  IMP_OBS_GAIN        (4, 2)      0    (its gain L, row-major: L[i, j] at 28+2i+j)
+            36     IMP_MDELAY_SAMPLES  samples     0    (T_m / h, a whole number)
+
+        (``velocity_observer="differentiator"`` is slot 6 > 0 with slot 18 = 0, as before;
+        ``"lowpass"`` slot 6 its cut-off with slot 18 = 2.)
 
         Parameters
         ----------
@@ -778,7 +718,7 @@ class Imperfections:
         if self.actuator_lag > MAX_LAG_STEPS * dt:
             raise PendubotError(f"actuator_lag {self.actuator_lag:g} s is more than "
                                 f"{MAX_LAG_STEPS:g} steps dt = {dt:g} s: the exact lag update "
-                                "(module docstring) loses all precision there; use a lag "
+                                "(simulation.kernel.actuate) loses all precision there; use a lag "
                                 "below that (a lag this long passes no torque at all)")
         nd = whole_steps("input_delay", self.input_delay, dt)
         if n_steps is not None and nd > n_steps:
@@ -830,7 +770,8 @@ class Imperfections:
         return a
 
     def rng_state(self) -> np.ndarray:
-        """Generator state of shape (2, 4), uint64, for this ``seed`` (module docstring)."""
+        """Generator state of shape (2, 4), uint64, for this ``seed``: the streams of
+        :func:`pendubot.simulation.imperfections.rng_state`."""
         return rng_state(self.seed)
 
     def to_dict(self) -> dict:

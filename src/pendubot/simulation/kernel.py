@@ -6,18 +6,18 @@ Each step ``k`` (``t_k = k dt``):
 1. at a controller sample (every step by default, every ``m`` steps for a digital
    controller of period ``h = m dt``), the sensors give the measured state ``x_m`` (noise,
    encoder quantization, velocity estimation: the differentiator or the "kalman" observer,
-   :func:`_observe`) and the law gives
+   ``_observe``; :func:`sense`) and the law gives
    ``u = law(theta, t_k, x_m, trig_m, w_k, z, h)`` (``trig_m`` the sines and cosines of the
    measured angles: those of the plant's step when the measurement is exact), held until
    the next sample (zero-order hold);
    without imperfections ``x_m = x_k`` and ``h = dt``;
 2. the applied torque ``tau_k`` (after delay, torque responsiveness and saturation, actuator
-   lag, torque noise, plus
-   the disturbance pulses ``d(t_k)``; simply ``u + d(t_k)`` on the paper's ideal loop) is
-   held over ``[t_k, t_{k+1})`` (the torque of row ``k`` of a trajectory);
-3. the plant (eq. (2), with joint friction if any) advances by one fixed step, explicit
-   Euler (the paper's solver) ``x_{k+1} = x_k + dt f(x_k, tau_k)`` or classical RK4 with
-   ``tau_k`` held;
+   lag, torque noise, :func:`actuate`, plus the disturbance pulses ``d(t_k)``; simply
+   ``u + d(t_k)`` on the paper's ideal loop) is held over ``[t_k, t_{k+1})`` (the torque of
+   row ``k`` of a trajectory);
+3. the plant (eq. (2), with joint friction if any, ``_friction``) advances by one fixed
+   step, explicit Euler (the paper's solver) ``x_{k+1} = x_k + dt f(x_k, tau_k)`` or
+   classical RK4 with ``tau_k`` held;
 4. the exosystem advances exactly, ``w_{k+1} = Phi w_k`` with ``Phi = expm(S dt)``;
 5. a non-finite state, a joint speed above ``max_speed`` or a joint angle beyond
    ``MAX_ANGLE`` stops the run ("diverged").
@@ -111,7 +111,8 @@ class LoopInputs(NamedTuple):
     pulses: np.ndarray
     #: Divergence threshold on ``|dq1|`` and ``|dq2|`` [rad/s].
     max_speed: float
-    #: (N_IMP,) imperfections (layout in :mod:`pendubot.simulation.imperfections`).
+    #: (N_IMP,) imperfections (layout in
+    #: :meth:`~pendubot.simulation.imperfections.Imperfections.as_array`).
     imp: np.ndarray
     #: Record rows at ``k = 0, r, 2r, ...`` (``rec`` must have room for them, or 0 rows).
     record_every: int
@@ -221,7 +222,16 @@ def _disturbance(pulses, t):
 
 @kernel
 def _friction(imp, fric, v1, v2):
-    """Joint friction torques of ``imp`` at velocities ``v1, v2`` (zeros if not ``fric``)."""
+    """Joint friction torques ``(tau_f,1, tau_f,2)`` of ``imp`` at velocities ``v1, v2``
+    (zeros if not ``fric``): smooth viscous plus Coulomb friction, whose equation is that of
+    :func:`pendubot.model.kernels.friction_torques`.
+
+    The plant (eq. (2)) integrates with joint friction evaluated at every RK4 stage (from the
+    stage's velocities), in the plant only (``_accelerations``, ``_accelerations_trig``,
+    :func:`euler_step`)::
+
+        ddq = accelerations(p, q, dq, tau + tau_f,1, tau_f,2)
+    """
     if fric:
         return friction_torques(imp[_imp.IMP_VISCOUS1], imp[_imp.IMP_VISCOUS2],
                                 imp[_imp.IMP_COULOMB1], imp[_imp.IMP_COULOMB2],
@@ -233,7 +243,8 @@ def _friction(imp, fric, v1, v2):
 def _eq2(p, q1, q2, v1, v2, tau1, tau2):
     """:func:`~pendubot.model.kernels.accelerations` (eq. (2)) as a call, compiled once for the
     RK4 step's three stages and the observer's prediction: inlined, their copies of eq. (2)
-    with its sines and cosines took most of their compile (8 s for the RK4 step, cold)."""
+    with its sines and cosines took most of their compile (measured:
+    ``docs/design/simulation.md``, "Called kernels")."""
     return accelerations(p, q1, q2, v1, v2, tau1, tau2)
 
 
@@ -246,7 +257,7 @@ def _accelerations(p, q1, q2, v1, v2, tau, imp, fric):
 
 @kernel
 def _accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, imp, fric):
-    """As :func:`_accelerations`, from the sines and cosines of ``q1, q2``."""
+    """As ``_accelerations``, from the sines and cosines of ``q1, q2``."""
     f1, f2 = _friction(imp, fric, v1, v2)
     return accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau + f1, f2)
 
@@ -272,11 +283,38 @@ def _advance_exosystem(Phi, w, wn, nw):
 
 @called_kernel
 def _observe(po, n_o, ho, L, xh1, xh2, xh3, xh4, ubar, y1, y2):
-    """One sample of the "kalman" observer (:mod:`pendubot.simulation.imperfections`, step
-    3): predict ``x^`` by ``n_o`` explicit Euler steps ``ho = h / n_o`` of eq. (2) of the
-    model ``po`` with the torque ``ubar`` (no friction), then correct it with the measured
-    angles ``(y1, y2)`` through the gain ``L`` (8 values, (4, 2) row-major); returns the new
-    ``x^``."""
+    """One sample of the "kalman" observer (velocity estimation of :func:`sense`): predict
+    ``x^`` by ``n_o`` explicit Euler steps ``ho = h / n_o`` of eq. (2) of the model ``po``
+    with the torque ``ubar`` (no friction), then correct it with the measured angles
+    ``(y1, y2)`` through the gain ``L`` (8 values, (4, 2) row-major); returns the new ``x^``.
+
+    ``"kalman"``: an extended observer with a constant gain, the steady-state Kalman filter
+    of the linearisation at the upright (D. Simon, *Optimal State Estimation: Kalman,
+    H-infinity, and Nonlinear Approaches*, Wiley 2006: chapter 7, steady-state filtering, and
+    chapter 13, the extended Kalman filter, here with its gain frozen at the steady state of
+    the upright), on the measured angles ``y = q_m`` and the torque ``u_s`` that the command
+    path applies (after the input delay, the torque responsiveness and the saturation of
+    :func:`actuate`; not the actuator lag, the torque noise, the disturbance pulses or the
+    friction, which the observer does not know), averaged over the last period
+    ``ubar[j] = mean of u_s over the steps of [t_{j-1}, t_j)``::
+
+        predict  x^- = x^[j-1] advanced by n_o explicit Euler sub-steps of h / n_o
+                       of eq. (2) of the observer's model (no friction) with ubar[j],
+                       n_o = ceil(h / 1 ms)
+        correct  x^[j] = x^- + L (y[j] - C x^-),   C = [I 0]
+        (x^ = (y, 0, 0) at the first sample: the velocity starts from 0)
+
+    ``L`` (4 x 2) is the gain of the filter's measurement update, with its covariances ``W``
+    and ``V``: :func:`pendubot.simulation.imperfections.kalman_gain`.  The model (of the
+    prediction and of ``A, B``): ``observer_params`` when given, else the controller's design
+    model (``controller.params``), else the plant simulated; never silently the perturbed
+    plant of a batch (:func:`pendubot.simulate_batch` refuses that case).  The controller
+    gets ``x_m = (y, v^)``, the measured angles and the observer's velocities (the estimated
+    angles stay inside the observer).  ``x^`` and the torque sum are loop state like the
+    differentiator's (slots ``S_XH1 .. S_XH4``, ``S_USUM``): a run in pieces gives the bits
+    of one run.  Such runs go to lockstep packs like any other (lane by lane there).
+    ``Result.config["observer"]`` records the model, ``L``, ``n_o`` and the covariances.
+    """
     for _ in range(n_o):
         a1, a2 = _eq2(po, xh1, xh2, xh3, xh4, ubar, 0.0)
         xh1, xh2, xh3, xh4 = xh1 + ho * xh3, xh2 + ho * xh4, xh3 + ho * a1, xh4 + ho * a2
@@ -301,7 +339,7 @@ def _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric):
 
 @kernel
 def euler_step(p, dt, q1, q2, v1, v2, s1, c1, s2, c2, tau, f1, f2):
-    """The explicit Euler step of :func:`_step` with the joint friction torques ``f1, f2``
+    """The explicit Euler step of ``_step`` with the joint friction torques ``f1, f2``
     (:func:`pendubot.model.kernels.friction_torques`; zeros without friction) at ``x``."""
     a1, a2 = accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau + f1, f2)
     return q1 + dt * v1, q2 + dt * v2, v1 + dt * a1, v2 + dt * a2
@@ -309,7 +347,7 @@ def euler_step(p, dt, q1, q2, v1, v2, s1, c1, s2, c2, tau, f1, f2):
 
 @called_kernel
 def _rk4_step(p, dt, q1, q2, v1, v2, s1, c1, s2, c2, tau, imp, fric):
-    """The classical RK4 step of :func:`_step` (``tau`` held; ``s1 .. c2`` the sines and
+    """The classical RK4 step of ``_step`` (``tau`` held; ``s1 .. c2`` the sines and
     cosines at the start); a call, not inlined (:data:`pendubot._jit.called_kernel`)."""
     h2 = 0.5 * dt
     k1a, k1b = _accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, imp, fric)
@@ -372,10 +410,10 @@ def imperfection_constants(imp, dt):
     floats in the order of the slots ``C_*``: the lag's ``a = exp(-dt / T)`` and mean factor
     ``(T / dt)(1 - a)``, the controller period ``h = m dt``, the encoder steps
     ``2 pi / counts``, the differentiator's ``exp(-2 pi f_c h)``, the observer's sub-step
-    ``h / n_o`` (equations in :mod:`pendubot.simulation.imperfections`), and which stages are
-    on (1.0 or 0.0): ``C_SENSING`` (the measured state is not the state), ``C_ACTUATING``
-    (the applied torque is not the saturated command), ``C_FRIC`` (joint friction).  A call,
-    not inlined (once per call of a loop)."""
+    ``h / n_o`` (equations in :func:`actuate`, :func:`sense` and ``_observe``), and which
+    stages are on (1.0 or 0.0): ``C_SENSING`` (the measured state is not the state),
+    ``C_ACTUATING`` (the applied torque is not the saturated command), ``C_FRIC`` (joint
+    friction).  A call, not inlined (once per call of a loop)."""
     lag = imp[_imp.IMP_LAG]
     a_lag = 0.0
     c_lag = 0.0
@@ -428,13 +466,52 @@ def constants_of_row(r):
 
 @called_kernel
 def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, n):
-    """The measured state at the controller sample of step ``k`` (steps 1-3 of
-    :mod:`pendubot.simulation.imperfections`: noise, encoder quantization, the differentiator
-    or the "kalman" observer, velocity noise, the "lowpass" filter) from the state
-    ``(q1, q2, v1, v2)``.
+    """The measured state at the controller sample of step ``k`` from the state
+    ``(q1, q2, v1, v2)``: noise, encoder quantization, the differentiator or the "kalman"
+    observer, velocity noise, the "lowpass" filter.
 
-    ``c`` the run's constants (the tuple of :func:`imperfection_constants`), ``po`` and ``Lo`` the
-    observer's model and gain (slices of the imperfection row), ``f = (qp1, qp2, vh1, vh2,
+    At the controller samples (every ``m`` steps, ``h = m dt``):
+
+    1. measurement noise, drawn at each sample: ``q_n = q + sigma_q n``, ``n ~ N(0, 1)``;
+    2. encoder quantization to the nearest count, ``Delta = 2 pi / counts`` (per joint)::
+
+           q_m = Delta * floor(q_n / Delta + 1/2)
+
+    3. velocity (``velocity_observer``): the true ``dq`` (default, None), or
+
+       * ``"differentiator"`` (selected too by ``velocity_cutoff`` alone, as before): filtered
+         differencing of the measured angles, a first-order low-pass of cut-off ``f_c``
+         (``velocity_cutoff`` [Hz], at most the Nyquist rate ``1 / (2 h)`` of the controller),
+         discretised exactly for the difference quotient held over the sample::
+
+             v_raw = (q_m[j] - q_m[j-1]) / h,   a = exp(-2 pi f_c h),
+             v_hat[j] = v_raw + a (v_hat[j-1] - v_raw)          (v_hat = 0 at the first sample)
+
+         (``f_c = inf`` is plain differencing, ``a = 0``);
+
+       * ``"kalman"``: an extended observer with a constant gain on the measured angles and
+         the applied torque (``_observe``: its equations and references);
+
+       then ``dq_m = v + sigma_v n``, the noise of the velocity the sensors deliver (the true
+       velocity's or the estimate's);
+
+       * ``"lowpass"``: the controller's first-order low-pass filter of that noisy measured
+         velocity, the double_pendulum project's ``"lowpass"`` measurement filter (their
+         ``lowpass_filter_rt``, ``x_f <- alpha x_meas + (1 - alpha) x_f``, here with
+         ``1 - alpha = a = exp(-2 pi f_c h)`` from its cut-off ``velocity_cutoff`` [Hz], at
+         most the Nyquist rate ``1 / (2 h)``; their simulator adds the noise to the
+         measurement that the controller's filter receives, ``get_measurement`` then
+         ``get_control_output``)::
+
+             v_f[j] = dq_m[j] + a (v_f[j-1] - dq_m[j])          (v_f = dq_m at the first sample)
+
+         and the controller gets ``v_f``.  For a white ``dq_m`` the filter divides the
+         noise's standard deviation by ``sqrt((1 + a) / (1 - a))``;
+
+    then the measurement delay, if any (:func:`delay_measurement`, called by the loop).
+
+    ``c`` the run's constants (the tuple of :func:`imperfection_constants`), ``po`` and ``Lo``
+    the observer's model and gain (slices of the imperfection row), ``f = (qp1, qp2, vh1, vh2,
     xh1, xh2, xh3, xh4)`` the sensors' state (the differentiator's last angles and estimate
     or the "lowpass" filter's output, the observer's ``x^``), ``usum`` the applied torques
     summed since the last sample, ``n`` the sample's four deviates of the measurement stream
@@ -499,12 +576,21 @@ def sense(c, po, Lo, k, q1, q2, v1, v2, f, usum, n):
 
 @kernel
 def delay_measurement(ring, nd, nmd, k, m, q1, q2, v1, v2):
-    """The measurement delay of :mod:`pendubot.simulation.imperfections` (after step 3) at
-    the controller sample of step ``k`` (``m`` steps per sample, ``nmd`` samples of delay):
-    the four values at ``ring[j:j + 4]`` (the sensors' output ``nmd`` samples ago, or the
-    start state), replaced by this sample's output ``(q1, q2, v1, v2)``;
-    ``j = nd + 4 (s mod nmd)`` at the sample ``s = k // m``: the measurement ring follows the
-    command ring's ``nd`` values."""
+    """The measurement delay (after the sensors, :func:`sense`) at the controller sample of
+    step ``k`` (``m`` steps per sample, ``nmd`` samples of delay): the four values at
+    ``ring[j:j + 4]`` (the sensors' output ``nmd`` samples ago, or the start state), replaced
+    by this sample's output ``(q1, q2, v1, v2)``; ``j = nd + 4 (s mod nmd)`` at the sample
+    ``s = k // m``: the measurement ring follows the command ring's ``nd`` values.
+
+    With a ``measurement_delay`` ``T_m = n_m h``, the controller receives the output of the
+    sensors (``x_m`` of :func:`sense`) of the sample ``j - n_m`` instead of ``j``: a ring of
+    their last ``n_m`` outputs, which holds the start state ``x_0`` (the arm at rest before
+    the run) for the first ``n_m`` samples.  This is the double_pendulum project's "delay of
+    the measurement", which the realistic robustness protocol varies.  The input delay
+    ``T_d`` of :func:`actuate` delays the command instead.  For a law without time or state
+    the two give the same torques when ``T_d = T_m`` (``tests/test_imperfections.py``); a
+    tracking law reads its reference at ``t_j`` against a state of ``t_j - T_m``.
+    """
     j = nd + 4 * ((k // m) % nmd)
     d0, d1, d2, d3 = ring[j], ring[j + 1], ring[j + 2], ring[j + 3]
     ring[j] = q1
@@ -539,10 +625,26 @@ def fill_ring(ring: np.ndarray, imp: np.ndarray, x0: np.ndarray) -> None:
 
 @called_kernel
 def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, n_tau):
-    """The torque the actuator applies over a step for the command ``u`` (the "actuator" of
-    :mod:`pendubot.simulation.imperfections`: delay line, torque responsiveness and
-    saturation, first-order lag, torque noise; not the disturbance pulses), for a run whose
-    constants ``c`` say ``C_ACTUATING`` (otherwise it is ``saturate(u, c[C_LIM])``).
+    """The torque the actuator applies over a step for the command ``u`` (delay line, torque
+    responsiveness and saturation, first-order lag, torque noise; not the disturbance
+    pulses), for a run whose constants ``c`` say ``C_ACTUATING`` (otherwise it is
+    ``saturate(u, c[C_LIM])``).
+
+    At every step the torque applied over ``[t_k, t_{k+1})`` is::
+
+        u_d   = u(t_k - T_d)             pure delay T_d = n_d dt (a ring buffer; 0 before T_d)
+        u_s   = clip(u_d, -tau_max, tau_max)          saturation; or, with a torque
+                responsiveness k != 1, u_s = clip(r + k (u_d - r), -tau_max, tau_max), r <- u_s
+                (r the previous step's u_s, 0 at the start: the motor's torque moves the
+                fraction k of the way to the command per step, overshooting for k > 1)
+        s'    = (u_s - s) / T                          first-order lag, s(0) = 0, exactly:
+        s_{k+1} = u_s + a (s_k - u_s),  a = exp(-dt / T);  over the step its mean is
+        tau_m = u_s + (s_k - u_s) (T / dt) (1 - a)     (-> u_s as T -> 0)
+        tau   = tau_m + sigma_tau n_j + d(t_k)         torque noise, disturbance pulses
+                (n_j the deviate of the controller sample j at or before t_k, held as u is)
+
+    (this kernel returns ``tau_m`` plus the torque noise; the loop adds the pulses ``d(t_k)``,
+    ``_disturbance``).
 
     ``ring`` the delay line (advanced in place) and ``i_ring`` its position, ``s_resp`` and
     ``s_lag`` the responsiveness' and the lag's state, ``usum`` the observer's torque sum,
@@ -582,15 +684,17 @@ def actuate(c, u, ring, i_ring, s_resp, s_lag, usum, n_tau):
 @called_kernel
 def _normal(rng, stream):
     """:func:`~pendubot.simulation.imperfections.standard_normal` of ``rng``'s ``stream``, as a
-    call: one compiled copy of the Box-Muller transform for the deviates below (four inlined
-    copies took 4 s of compile, cold)."""
+    call: one compiled copy of the Box-Muller transform for the deviates below, not four
+    inlined copies, each compiled anew (measured: ``docs/design/simulation.md``, "Called
+    kernels")."""
     return standard_normal(rng, stream)
 
 
 @called_kernel
 def _trig_bounded(q1, q2):
     """:func:`~pendubot.model.kernels.angle_trig_bounded`'s values as a call: numba compiles
-    it once (inlined in numba's IR, its copies were a fifth of each law's loop to type).  Both
+    it once (inlined in numba's IR, its copies took much of each law's loop to type: measured
+    in ``docs/design/infrastructure.md``).  Both
     angles at once (:func:`~pendubot.model.trig.sincos_pair`): the single loop has one run,
     no lanes to vectorize across.  The loops' machine code calls it at each step (numba links
     its separately compiled code, which LLVM does not inline: ``benchmarks/profile_loop.py``

@@ -1,53 +1,24 @@
 r"""Packs: ``LANES`` runs of a batch stepped in lockstep, so that the compiler vectorizes the
 plant across them (independent runs interleaved in the inner loop).
 
-One run's steps depend on each other: a single run is bound by the latency of one step's
-chain of operations.  Independent runs are not.  :func:`pack_loop_body` advances ``LANES`` runs
-of a batch together (state set by :func:`init_pack`, results read by :func:`finish_pack`), one
-step of all of them at a time, in loops over the lanes, for a range of steps (a long run
-goes in pieces, so that Ctrl-C is seen in between):
+:func:`pack_loop_body` advances the lanes of a pack (state set by :func:`init_pack`, results
+read by :func:`finish_pack`) one step of all of them at a time, in loops over the lanes, for
+a range of steps:
 
-1. sines and cosines of the angles (:func:`pendubot.model.kernels.angle_trig_bounded`,
-   plain arithmetic: the compiler turns the loop into SIMD instructions);
-2. at a controller sample, the sensors (lane by lane, :func:`pendubot.simulation.kernel.sense`,
-   if the runs have any, their noise deviates drawn across the lanes first, vectorized;
-   otherwise the state copied to the rows of the measured state, so that the law reads rows
-   at constant offsets) and the law: across the lanes too,
-   vectorized, when the design has a lane law (the TS regulator's
-   :func:`pendubot.control.ts_fuzzy.ts_law_lanes`) and every lane has the same design;
-   otherwise lane by lane (scalar code, but the lanes' chains are independent, so the
-   processor overlaps them); then, with torque noise, the sample's torque deviates across
-   the lanes (vectorized), held until the next sample;
-3. the disturbance pulses (vectorized), then the actuator if the runs have a delay, lag,
-   responsiveness, torque noise or observer (:func:`pendubot.simulation.kernel.actuate`:
-   across the lanes, vectorized, when they share the delay and the stages,
-   :func:`_actuate_lanes`; otherwise lane by lane), or the torque limit alone, vectorized;
-4. the accumulators, the Euler step of eq. (2) with the joint friction, and the divergence
-   check (vectorized; with friction or without, chosen once per step: the smooth Coulomb
-   term's ``tanh`` evaluated for runs without friction would double the step's cost; with
-   friction, its smooth signs first, across the lanes, :func:`_friction_signs`).
+1. sines and cosines of the angles (:func:`pendubot.model.kernels.angle_trig_bounded`);
+2. at a controller sample, the sensors (:func:`pendubot.simulation.kernel.sense` lane by
+   lane, their deviates ``_measurement_deviates`` across the lanes) and the law (the design's
+   lane law across the lanes, or lane by lane), then the torque deviates
+   (``_torque_deviates``);
+3. the disturbance pulses (``_disturbance_lanes``), then the actuator (``_actuate_lanes``, or
+   :func:`pendubot.simulation.kernel.actuate` lane by lane), or the torque limit alone;
+4. the accumulators, the Euler step of eq. (2) with the joint friction and the divergence
+   check (``_euler_lanes``).
 
-Every lane runs exactly the operations of :func:`pendubot.simulation.kernel.loop_body`
-for its run, in the same order (the same kernels: ``accumulate_step``, ``euler_step``,
-``_state_ok``, ...; the SIMD instructions round as the scalar ones do, and no operation
-is contracted or reordered), so a run of a pack equals its single run bit for bit: tested in
-``tests/test_batch.py``.  A lane that diverges keeps its status and accumulators from then
-on; it goes on stepping from its initial state, its results ignored, until every lane of the
-pack has stopped or the run ends.
-
-A pack takes Euler runs without a recorded trajectory (:func:`pack_eligible`), with any
-imperfections, plant parameters and pulses per lane; the lanes of one pack share what decides
-the loop's branches, their :func:`pack_signature` (the controller's period, and whether the
-runs sense, actuate and have friction).  :func:`pendubot.simulate_batch` packs a batch of
-one signature by default, and any batch, grouped by signature, with ``lockstep=True``; other
-batches (and RK4, trajectories) run run by run through ``loop_body``.
-
-Lane data live in one flat scratch array ``W`` of ``N_ROWS`` rows of ``LANES`` values (row
-``r`` of lane ``l`` at ``W[r * LANES + l]``): constant offsets from one base, which is what
-lets the compiler prove the lanes independent and vectorize; the plant parameters in ``PT``
-of shape (8, LANES), one column per lane, read into a tuple of values for the kernels' ``p``
-(a view ``PT[:, l]`` would be read with gathers).  What else keeps the loops vectorized:
-``docs/design/simulation.md``, "Packs".
+A run of a pack equals its single run of :func:`pendubot.simulation.kernel.loop_body` bit for
+bit (``tests/test_batch.py``).  Which runs a pack takes: :func:`pack_eligible` and
+:func:`pack_signature`; the layout of the lanes' data: :class:`PackState`.  Why the loops are
+written as they are, and what they cost: ``docs/design/simulation.md``, "Packs".
 """
 
 from __future__ import annotations
@@ -118,15 +89,19 @@ def _state_extrema(W, l):
 
 def pack_eligible(method: int, recording: bool) -> bool:
     """True if runs with integrator ``method`` and no trajectory (``recording`` False) can run
-    in packs (module docstring): the explicit Euler method, whatever the imperfections."""
+    in packs: the explicit Euler method, whatever the imperfections (a pack takes any
+    imperfections, plant parameters and pulses per lane).  Other runs (RK4, trajectories) go
+    run by run through :func:`pendubot.simulation.kernel.loop_body`."""
     return method == METHOD_EULER and not recording
 
 
 def pack_signature(c: tuple) -> tuple:
     """What the lanes of one pack share, from a run's constants ``c``
     (:func:`pendubot.simulation.kernel.imperfection_constants`): the controller's steps per
-    sample and whether it senses, actuates and has friction.  :func:`pendubot.simulate_batch`
-    packs runs of one signature together."""
+    sample and whether it senses, actuates and has friction: what decides the pack loop's
+    branches.  :func:`pendubot.simulate_batch` packs runs of one signature together: a batch
+    of one signature by default, and any batch, grouped by signature, with
+    ``lockstep=True``."""
     return (c[C_M], c[C_SENSING], c[C_ACTUATING], c[C_FRIC])
 
 
@@ -244,7 +219,14 @@ class PackInputs(NamedTuple):
 
 class PackState(NamedTuple):
     """One pack's state (:func:`init_pack`), read and written back by every call; in
-    :func:`run_packs <pendubot.simulation.loops>` each array with a leading axis of packs."""
+    :func:`run_packs <pendubot.simulation.loops>` each array with a leading axis of packs.
+
+    Lane data live in one flat scratch array ``W`` of ``N_ROWS`` rows of ``LANES`` values (row
+    ``r`` of lane ``l`` at ``W[r * LANES + l]``): constant offsets from one base, which is what
+    lets the compiler prove the lanes independent and vectorize; the plant parameters in
+    ``PT`` of shape (8, LANES), one column per lane, read into a tuple of values for the
+    kernels' ``p`` (a view ``PT[:, l]`` would be read with gathers).
+    """
 
     #: (N_ROWS * LANES,) the lanes' working rows.
     W: np.ndarray
@@ -300,15 +282,15 @@ def _lane_deviates(R, W, on_row, out_row, count):
 def _torque_deviates(RT, W):
     """The controller sample's deviates of the lanes' torque streams into row ``_NTAU``
     (those with torque noise, row ``_STAU`` > 0; held until the next sample):
-    :func:`_lane_deviates`; a call, compiled once for every law's packs."""
+    ``_lane_deviates``; a call, compiled once for every law's packs."""
     _lane_deviates(RT, W, _STAU, _NTAU, 1)
 
 
 @called_kernel
 def _measurement_deviates(RM, W):
     """The sample's four deviates of the lanes' measurement streams into rows ``_NM ..`` (those
-    with measurement noise, row ``_NOISY``): :func:`_lane_deviates`; a call, as
-    :func:`_torque_deviates`."""
+    with measurement noise, row ``_NOISY``): ``_lane_deviates``; a call, as
+    ``_torque_deviates``."""
     _lane_deviates(RM, W, _NOISY, _NM, 4)
 
 
@@ -316,7 +298,11 @@ def _measurement_deviates(RM, W):
 def _euler_lanes(W, PT, IT, k, half, yref, dt, max_speed, fric):
     """Step 4 of the module docstring for step ``k`` of every lane: the accumulators, the
     Euler step of eq. (2) (with the joint friction of ``IT`` if ``fric``) and the divergence
-    check; returns the number of lanes still running."""
+    check; returns the number of lanes still running.
+
+    Vectorized, with friction or without: ``fric`` is a literal, chosen once per step by the
+    caller, so that runs without friction do not evaluate the smooth Coulomb term's ``tanh``;
+    with friction, its smooth signs come first, across the lanes (``_friction_signs``)."""
     L = LANES
     alive = 0
     for l in range(L):
@@ -442,11 +428,11 @@ def _friction_signs(W, IT):
     that moves (``|dq| >= 22 eps``: most steps of a tracking run), the arguments kept in rows
     ``_FX``; then, only if some joint is nearly at rest, fdlibm's ``tanh`` for those joints
     (:func:`pendubot.model.hyperbolic.tanh`, computed across the lanes, the others kept).
-    Both loops vectorize; the C library's ``tanh``, called lane by lane, took some 13 % of an
-    imperfect pack's time (measured: ``docs/design/simulation.md``).  A call, compiled once
-    for every law's packs (the branch-free ``tanh`` inlined is a large piece of IR).  Without
-    Coulomb friction at a joint its sign is 0: the bits of any sign there (``F_c sg`` is
-    ``+-0`` either way, and ``x - (+0) = x - (-0)`` for the ``x`` it meets)."""
+    Both loops vectorize; the C library's ``tanh``, called lane by lane, took a large share
+    of an imperfect pack's time (measured: ``docs/design/simulation.md``, "Packs").  A call,
+    compiled once for every law's packs (the branch-free ``tanh`` inlined is a large piece of
+    IR).  Without Coulomb friction at a joint its sign is 0: the bits of any sign there
+    (``F_c sg`` is ``+-0`` either way, and ``x - (+0) = x - (-0)`` for the ``x`` it meets)."""
     L = LANES
     near = 0
     for l in range(L):
@@ -476,7 +462,7 @@ def _friction_signs(W, IT):
 def _disturbance_lanes(PL, t, W):
     """The lanes' disturbance torques at ``t`` into row ``_D``: for each lane the sum of
     :func:`~pendubot.simulation.kernel.pulse_torque` over its pulses ``PL[:, :, l]`` in order,
-    as :func:`~pendubot.simulation.kernel._disturbance` sums them for one run (the lanes
+    as ``kernel._disturbance`` sums them for one run (the lanes
     inside, vectorized)."""
     L = LANES
     for l in range(L):
@@ -500,11 +486,33 @@ def pack_loop_body(law, lane_law, has_lanes, runs, pack, inputs, k0, k1):
     results by :func:`finish_pack`), on borrowed views (valid: it runs as a function of its
     own in the law's generated module, where ``law``, ``lane_law`` and ``has_lanes`` are bound,
     see :mod:`pendubot.simulation.loops` and :func:`pendubot._jit.borrowed`).  A run of
-    ``n_steps`` steps in pieces gives the bits of one piece.  ``runs`` (LANES,) are the lanes'
-    runs, of one :func:`pack_signature`; ``pack`` its :class:`PackState`, ``inputs`` the
-    batch's :class:`PackInputs`.  ``law`` is the law's scalar kernel; ``lane_law`` its kernel
-    across the lanes if ``has_lanes`` (protocol in :mod:`pendubot.control.base`).  Returns the
-    number of lanes still running (0: the pack is done)."""
+    ``n_steps`` steps in pieces gives the bits of one piece (a long run goes in pieces, so that
+    Ctrl-C is seen in between).  ``runs`` (LANES,) are the lanes' runs, of one
+    :func:`pack_signature`; ``pack`` its :class:`PackState`, ``inputs`` the batch's
+    :class:`PackInputs`.  ``law`` is the law's scalar kernel; ``lane_law`` its kernel across
+    the lanes if ``has_lanes`` (protocol in :mod:`pendubot.control.base`).  Returns the
+    number of lanes still running (0: the pack is done).
+
+    The steps of the module docstring.  At a controller sample the sensors run lane by lane
+    (:func:`pendubot.simulation.kernel.sense`, if the runs have any, their noise deviates
+    drawn across the lanes first, vectorized; otherwise the state is copied to the rows of
+    the measured state, so that the law reads rows at constant offsets).  The law runs across
+    the lanes, vectorized, when the design has a lane law (the TS regulator's
+    :func:`pendubot.control.ts_fuzzy.ts_law_lanes`) and every lane has the same design;
+    otherwise lane by lane (scalar code, but the lanes' chains are independent, so the
+    processor overlaps them); then, with torque noise, the sample's torque deviates across
+    the lanes (vectorized), held until the next sample.  The actuator, if the runs have a
+    delay, lag, responsiveness, torque noise or observer, runs across the lanes when they
+    share the delay and the stages (``_actuate_lanes``), otherwise lane by lane.
+
+    Every lane runs exactly the operations of :func:`pendubot.simulation.kernel.loop_body`
+    for its run, in the same order (the same kernels: ``accumulate_step``, ``euler_step``,
+    ``_state_ok``, ...; the SIMD instructions round as the scalar ones do, and no operation
+    is contracted or reordered), so a run of a pack equals its single run bit for bit:
+    tested in ``tests/test_batch.py``.  A lane that diverges keeps its status and
+    accumulators from then on; it goes on stepping from its initial state, its results
+    ignored, until every lane of the pack has stopped or the run ends.
+    """
     W, PT, Z, w, xm, wn, C, IT, ring, RM, RT, PL = pack
     Theta, Phi, Q, dt, n_steps, max_speed, Imp = inputs
     shared_theta = Theta.shape[0] == 1
