@@ -5,7 +5,7 @@ exosystem state by the Chebyshev recurrence in blocks of four harmonics
 (:func:`pendubot.control.orbit.orbit_series`), the input direction of the sliding-mode
 regulator from the loop's sines and cosines, and leave out its division by the input gain
 (identically 1).  Checked here against plain NumPy: the series summed with ``np.cos(k psi)``,
-the laws written out from their module docstrings with eq. (1) in NumPy, over many states and
+the laws written out from their docstrings with eq. (1) in NumPy, over many states and
 phases; the paper scenario's tracking error against that of the former laws; and the lane
 laws against the single laws, bit for bit, directly and in the packs of ``simulate_batch``.
 """
@@ -86,7 +86,7 @@ def weights_numpy(a, q1):
 
 
 def smr_numpy(d: SlidingModeRegulator, x, w):
-    """The sliding-mode regulator's law of its module docstring, in NumPy: ``(u, scale)``."""
+    """The sliding-mode regulator's law (``smr_law``, ``surface_terms``), in NumPy: ``(u, scale)``."""
     q1, q2, dq1, dq2 = x
     mu, dmu = weights_numpy(d.breakpoints, q1)
     K = np.array([r.k for r in d.rules])

@@ -14,7 +14,7 @@ passivity (``dE/dt = dq1 tau``) and the first row of ``ddq = D^-1 ([tau, 0] - C 
 
 ``H = C(q, dq) dq + G(q)``, ``Delta = D11 D22 - D12^2``.  A controller of the compiled
 simulator like the others (:func:`energy_swingup_law`); it swings up but does not balance: the
-catch by a balancing controller is not built yet.
+catch and the balance are the swing-up supervisor's (:mod:`pendubot.control.supervisor`).
 """
 
 from __future__ import annotations

@@ -17,8 +17,7 @@ Law parameter array ``theta`` (flat float64)::
     (:func:`~pendubot.control.fourier.psi_derivatives`), the gains K_0..K_3 [N m / state
     unit] and the feed-forward u* [N m] (the first row of eq. (1) along the orbit plus
     b1 dq1*, b1 the shoulder's viscous friction estimate [N m s/rad], sampled and fitted at
-    design time: its harmonics fall below 1e-12 of the largest by the 15th on the paper's
-    orbit)
+    design time, its harmonics under ``FEEDFORWARD_TOL`` of the largest dropped)
     with an internal model (``internal_model > 0``, :func:`exact_im_law`), then
     [omega^2, N_z, the gains K_z0..K_z2 in the row layout of width 4 ((2 N_z + 1) x 4),
     the offset of omega^2]
@@ -58,8 +57,9 @@ __all__ = [
 DEFAULT_LQR_Q = (100.0, 1000.0, 1.0, 10.0)
 DEFAULT_LQR_R = 1.0
 _HDR = 14  # start of Q in theta
-#: Relative size below which a harmonic of the feed-forward's series is dropped (the orbit's
-#: own series is solved to a residual of about 5e-13).
+#: Relative size below which a harmonic of the feed-forward's series is dropped (just above
+#: the residual of the orbit's own series; ``docs/design/control.md``, section "Exact output
+#: regulator").
 FEEDFORWARD_TOL = 1e-12
 
 
@@ -104,9 +104,9 @@ def exact_feedforward(theta, w):
     ``u*`` from their Fourier series (:func:`orbit_and_gain`) at ``psi`` of
     :func:`pendubot.control.orbit.phase_sincos`.  ``u*`` is the first row of eq. (1) along
     the orbit plus ``b1 dq1*`` (:meth:`ZeroDynamicsOrbit.feedforward`), fitted at design time
-    (:meth:`ExactRegulator.feedforward_coeffs`): within about 1e-12 N m of the inverse dynamics
-    on the paper's orbit (``tests/test_exact.py``), without their four trigonometric calls a
-    step (42 of the feed-forward's 106-148 ns, measured 2026-12-20).
+    (:meth:`ExactRegulator.feedforward_coeffs`): the inverse dynamics on the orbit to the
+    tolerance of ``tests/test_exact.py``, without their four trigonometric calls a step (what
+    that saves: ``docs/design/control.md``, section "Exact output regulator").
 
     Returns
     -------
@@ -305,11 +305,11 @@ class ExactRegulator(ControllerDesign):
             feed-forward with ``+ b1 dq1*`` and the periodic LQR on the linearisation with
             friction (:func:`pendubot.control.orbit.find_periodic_orbit`).  The elbow is not
             actuated, so its friction cannot be cancelled by the torque: it changes the orbit
-            the arm must follow, which only a model of it gives (an uncompensated 0.01 N m s/rad
-            at the elbow already makes the paper run diverge).  Near ``b2 = 0.0532``, where
-            the upright of Table 1 loses controllability, the gains grow (a larger ``R``
-            keeps them lower) and the estimate must be close (measured in
-            ``docs/robustness.md``).
+            the arm must follow, which only a model of it gives (uncompensated, a small elbow
+            friction already makes the paper run diverge: ``docs/design/control.md``, section
+            "Exact output regulator").  Near ``b2 = 0.0532``, where the upright of Table 1
+            loses controllability, the gains grow (a larger ``R`` keeps them lower) and the
+            estimate must be close (how close: ``docs/robustness.md``).
         internal_model : float
             Weight (> 0) of an internal model's states in the periodic LQR, the same for its
             three (:class:`~pendubot.control.periodic_lqr.InternalModel`: the integral of the

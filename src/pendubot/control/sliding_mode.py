@@ -1,52 +1,18 @@
 r"""Sliding-mode controller of section III-B, law (6) as derived in correction 4.
 
-In regular form ``ddq2 = g4 (tau + p4)`` (:func:`pendubot.model.kernels.regular_form_terms`).
-With ``e = q2 - Q w``, ``de = dq2 - Q S w`` and the surface ``s = c e + de`` (``c > 0``)::
-
-    u_eq = g4^-1 (-c dq2 + c Q S w + Q S^2 w) - p4,      u = u_eq - rho psi(s)
-
-so that on the plant ``ds/dt = -g4 rho psi(s)``: with ``g4 < 0`` (``D12 > 0``) the paper's
-``rho = -2`` gives ``s ds/dt < 0`` off the surface.  ``Q S w`` and ``Q S^2 w`` are computed
-from ``S`` and ``Q``, so any exosystem works (for the paper's, ``Q S w = k a w3`` and
-``Q S^2 w = -k a^2 w2``).
-
-The switching function ``psi`` is the paper's ``sign(s)`` by default, or a boundary layer:
-``sat(s / phi)`` or ``tanh(s / phi)`` with width ``phi`` [1/s, the unit of ``s``].
-
-Super-twisting (``switching="super-twisting"``, a second-order sliding mode, Levant 1993;
-Lyapunov proof: Moreno & Osorio 2012) replaces the discontinuous term by a continuous one with
-a discontinuous *derivative*.  In the sign convention of correction 4 the switching
-part ``u_sw = u - u_eq`` enters as ``ds/dt = g4 u_sw + delta`` (``g4 < 0``; ``delta`` is the
-matched perturbation, e.g. ``g4`` times a torque disturbance), and::
-
-    u_sw = v / g4,    v = -k1 |s|^(1/2) sign(s) + zeta,    dzeta/dt = -k2 sign(s)
-
-so that ``ds/dt = v + delta``: ``s`` and ``ds/dt`` reach zero in finite time whenever
-``|d delta / dt| <= L``, with the standard gains ``k1 = 1.5 sqrt(L)``, ``k2 = 1.1 L`` (those
-of Levant's robust differentiator, Levant 1998 / 2003).  The integrator ``zeta``
-is the law state ``z[0]``, advanced by explicit Euler with the controller period ``h``
-(``zeta <- zeta - h k2 sign(s)``, after ``u`` is computed from the current ``zeta``).
-
-Choice of ``L`` (the literature leaves it to the designer): unless given as ``st_L``, it is
-the rate bound of a matched torque disturbance as large as the one the sign law is built to
-reject, ``|rho|``, that builds up within ``ST_RISE_TIME = 0.1 s``, seen through the largest
-``|g4|`` over every elbow angle::
-
-    L = |rho| max_q2 |g4(q2)| / ST_RISE_TIME     (paper design: 2 * 60.73 / 0.1 = 1215 rad/s^3)
-
-The nominal loop has no perturbation but the integration error, so any ``L`` works there; a
-smaller ``L`` gives a smoother torque but a slower reaching phase (measured on the first 3 s
-of the paper run: ``L = 150`` has a fifth of the chattering of ``L = 1215`` but three times its
-mean q2 error); with ``L = 1215`` the q2 error of the paper run is that of the sign law
-(``tests/test_chattering.py``).
+The surface ``s = c e + de`` on the output error ``e = q2 - Q w`` (:func:`sliding_variable`),
+and the law (:func:`smc_law`): the equivalent control of the regular form plus a switching
+term, the paper's ``sign(s)``, a boundary layer ``sat(s / phi)`` or ``tanh(s / phi)``
+(:func:`switching_function`), or super-twisting, a second-order sliding mode
+(:func:`super_twisting`, Levant 1993).  ``Q S w`` and ``Q S^2 w`` are computed from ``S`` and
+``Q``, so any exosystem works.
 
 The surface involves ``q2`` alone: the motion of ``q1`` (the zero dynamics) is left to itself
-(docs/corrections.md, "What the paper does not show").
-
-Law parameter array ``theta``::
-
-    [0:8] design-model parameters   [8] nw   [9] c   [10] rho   [11] switching id   [12] phi
-    then Q S (nw), Q S^2 (nw), Q (nw), then k1, k2 (super-twisting gains; unused otherwise)
+(docs/corrections.md, "What the paper does not show"; the sliding-mode regulator of
+:mod:`pendubot.control.sliding_mode_regulator` slides on the whole state error instead).
+The default super-twisting bound ``L``: :class:`SlidingModeController`, attribute ``st_L``;
+how it trades chattering against tracking: ``docs/design/control.md``, section "Sliding-mode
+controller".  The law's parameter array ``theta``: :meth:`SlidingModeController.law_params`.
 """
 
 from __future__ import annotations
@@ -99,6 +65,9 @@ def sign_or_sat(kind, s, phi):
 def super_twisting(s, z, k1, k2, h):
     """Super-twisting term ``v = -k1 |s|^(1/2) sign(s) + zeta`` (Levant 1993); advances ``zeta``.
 
+    With the integrator ``dzeta/dt = -k2 sign(s)``, advanced by explicit Euler with the
+    controller period ``h`` after ``v`` is computed from the current ``zeta``.
+
     Parameters
     ----------
     s : float
@@ -125,7 +94,8 @@ def super_twisting(s, z, k1, k2, h):
 
 
 def super_twisting_gains(L: float) -> tuple[float, float]:
-    """Standard super-twisting gains ``k1 = 1.5 sqrt(L)``, ``k2 = 1.1 L`` (Levant 1998, 2003).
+    """Standard super-twisting gains ``k1 = 1.5 sqrt(L)``, ``k2 = 1.1 L`` (those of Levant's
+    robust differentiator, Levant 1998, 2003).
 
     ``L`` [units of ``ds/dt`` per second] bounds ``|d delta / dt|``, the rate of the matched
     perturbation of ``ds/dt``.
@@ -148,7 +118,32 @@ def sliding_variable(theta, x, w):
 
 @kernel
 def smc_law(theta, t, x, trig, w, z, h):
-    """Law (6) as corrected (correction 4), on the ``theta`` layout of this module."""
+    """Law (6) as corrected (correction 4), on the ``theta`` layout of
+    :meth:`SlidingModeController.law_params`.
+
+    In regular form ``ddq2 = g4 (tau + p4)`` (:func:`pendubot.model.kernels.regular_form_terms`).
+    With ``e = q2 - Q w``, ``de = dq2 - Q S w`` and the surface ``s = c e + de`` (``c > 0``,
+    :func:`sliding_variable`)::
+
+        u_eq = g4^-1 (-c dq2 + c Q S w + Q S^2 w) - p4,      u = u_eq - rho psi(s)
+
+    so that on the plant ``ds/dt = -g4 rho psi(s)``: with ``g4 < 0`` (``D12 > 0``) the paper's
+    ``rho = -2`` gives ``s ds/dt < 0`` off the surface (for the paper's exosystem,
+    ``Q S w = k a w3`` and ``Q S^2 w = -k a^2 w2``).  ``psi`` is :func:`switching_function`.
+
+    Super-twisting (``switching="super-twisting"``, a second-order sliding mode, Levant 1993;
+    Lyapunov proof: Moreno & Osorio 2012) replaces the discontinuous term by a continuous one
+    with a discontinuous *derivative*.  In the sign convention of correction 4 the switching
+    part ``u_sw = u - u_eq`` enters as ``ds/dt = g4 u_sw + delta`` (``g4 < 0``; ``delta`` is
+    the matched perturbation, e.g. ``g4`` times a torque disturbance), and::
+
+        u_sw = v / g4
+
+    with ``v`` the super-twisting term of :func:`super_twisting`, so that
+    ``ds/dt = v + delta``: ``s`` and ``ds/dt`` reach zero in finite time whenever
+    ``|d delta / dt| <= L`` (gains of :func:`super_twisting_gains`).  The integrator ``zeta``
+    is the law state ``z[0]``.
+    """
     nw = int(theta[8])
     c = theta[9]
     rho = theta[10]
@@ -161,14 +156,14 @@ def smc_law(theta, t, x, trig, w, z, h):
     u_eq = (-c * x[3] + c * qsw + qs2w) / g4 - p4
     s = sliding_variable(theta, x, w)
     kind = int(theta[11])
-    if kind == SUPER_TWISTING:  # ds/dt = g4 u_sw: u_sw = v / g4 (module docstring)
+    if kind == SUPER_TWISTING:  # ds/dt = g4 u_sw: u_sw = v / g4 (docstring above)
         return u_eq + super_twisting(s, z, theta[13 + 3 * nw], theta[14 + 3 * nw], h) / g4
     return u_eq - rho * switching_function(kind, s, theta[12])
 
 
 @dataclass(frozen=True, eq=False)
 class SlidingModeController(ControllerDesign):
-    """Sliding-mode tracking controller on ``q2`` (section III-B; see the module docstring).
+    """Sliding-mode tracking controller on ``q2`` (section III-B; law :func:`smc_law`).
 
     Attributes
     ----------
@@ -186,8 +181,18 @@ class SlidingModeController(ControllerDesign):
         Boundary-layer width for ``sat``/``tanh`` [1/s].
     st_L : float or None
         Super-twisting bound ``L`` on the rate of the matched perturbation of ``ds/dt``
-        [rad/s^3]; ``None``: ``|rho| max|g4| / ST_RISE_TIME`` (module docstring).  After
-        construction it holds the value used.
+        [rad/s^3].  ``None`` (design choice; the literature leaves ``L`` to the designer): the
+        rate bound of a matched torque disturbance as large as the one the sign law is built
+        to reject, ``|rho|``, that builds up within ``ST_RISE_TIME = 0.1 s``, seen through the
+        largest ``|g4|`` over every elbow angle::
+
+            L = |rho| max_q2 |g4(q2)| / ST_RISE_TIME   (paper design: 2 * 60.73 / 0.1 = 1215)
+
+        The nominal loop has no perturbation but the integration error, so any ``L`` works
+        there; a smaller ``L`` gives a smoother torque but a slower reaching phase (how much:
+        ``docs/design/control.md``, section "Sliding-mode controller"); with the default the
+        ``q2`` error of the paper run is that of the sign law (``tests/test_chattering.py``).
+        After construction it holds the value used.
     """
 
     LAW: ClassVar[Any] = smc_law
@@ -210,7 +215,7 @@ class SlidingModeController(ControllerDesign):
         """The paper's design: ``c = 10``, ``rho = -2``, ``sign(s)`` (section IV).
 
         ``switching`` selects a chattering reduction (``sat``, ``tanh``, ``super-twisting``);
-        ``st_L`` is the super-twisting perturbation-rate bound (module docstring).
+        ``st_L`` is the super-twisting perturbation-rate bound (class attributes).
         """
         plant, reference = design_inputs(plant, reference)
         return cls(params=plant.params, reference=reference, c=c, rho=rho,
@@ -239,7 +244,7 @@ class SlidingModeController(ControllerDesign):
                                 f"({'negative' if g4_sign < 0 else 'positive'}) for "
                                 f"s ds/dt < 0, got {self.rho!r}")
         S, Q = self.reference.S, self.reference.Q
-        if self.st_L is None:  # |rho| max|g4| / ST_RISE_TIME, module docstring
+        if self.st_L is None:  # |rho| max|g4| / ST_RISE_TIME, class docstring (st_L)
             # g4 depends on q2 only (D does).
             g4_max = max(abs(regular_form_terms(p, 0.0, q2, 0.0, 0.0)[1])
                          for q2 in np.linspace(-math.pi, math.pi, 361))
@@ -258,7 +263,14 @@ class SlidingModeController(ControllerDesign):
         object.__setattr__(self, "_theta", theta)
 
     def law_params(self) -> np.ndarray:
-        """Flat ``theta`` of the compiled law (layout in the module docstring)."""
+        """Flat ``theta`` of the compiled law (float64), read by :func:`smc_law`.
+
+        Layout::
+
+            [0:8] design-model parameters   [8] nw   [9] c   [10] rho   [11] switching id
+            [12] phi   then Q S (nw), Q S^2 (nw), Q (nw), then k1, k2 (super-twisting gains;
+            unused otherwise)
+        """
         return self._theta
 
     def sliding_variable(self, x, w) -> float:

@@ -1,103 +1,29 @@
-r"""Sliding-mode regulator: a sliding surface on the whole state error, so that q1 stays bounded.
+r"""Sliding-mode regulator (beyond the paper): a sliding surface on the whole state error, so
+that ``q1`` stays bounded.
 
 The paper's surface (section III-B) involves ``q2`` alone and leaves ``q1``, the unstable zero
-dynamics, to itself (docs/corrections.md, "What the paper does not show").  This regulator slides on
-a surface of the *whole* state error ``x - x_ss`` instead, chosen so that the motion on it is a
-stable third-order motion of ``(q1, q2, dq1, dq2)`` about the steady state.
+dynamics, to itself (docs/corrections.md, "What the paper does not show").  This regulator
+slides on a surface of the *whole* state error ``e = x - x_ss`` instead, chosen so that the
+motion on it is a stable third-order motion of ``(q1, q2, dq1, dq2)`` about the steady state:
 
-**Steady state** (design choice, ``steady_state=``).
+* **steady state** (``steady_state=``): ``"orbit"`` (default), the periodic orbit
+  ``x*(psi) = [q1*(psi), y_ref, dq1*(psi), dy_ref]`` of the zero dynamics
+  (:func:`pendubot.control.orbit.find_periodic_orbit`; :func:`orbit_steady_state`), or
+  ``"francis"``, the TS rules' Francis solutions (4) blended by the memberships of eq. (3)
+  (:func:`francis_steady_state`);
+* **surface** ``s = lambda(q1, q2)^T e``: per TS operating point a regular-form design of the
+  sliding poles (Utkin's method, :func:`sliding_surface_vector`), written in the regular-form
+  coordinates of the nonlinear model at the current elbow angle (:func:`input_direction_trig`)
+  so that its input gain is 1 for every state, the gains blended by the memberships of ``q1``
+  (:func:`surface_terms`);
+* **law**: the equivalent control from the nonlinear model plus the reaching law
+  ``ds/dt = -kappa s - eta psi(s)``, ``psi`` a switching function of
+  :data:`pendubot.control.sliding_mode.SWITCHING` (:func:`smr_law`).
 
-* ``"orbit"`` (default): the exact steady state in which ``q2 = y_ref`` holds, the periodic
-  orbit ``x*(psi) = [q1*(psi), y_ref, dq1*(psi), dy_ref]`` of the zero dynamics, computed by
-  :func:`pendubot.control.orbit.find_periodic_orbit` (Fourier collocation) and evaluated in
-  the law from the exosystem state (``sin psi``, ``cos psi`` from ``w``,
-  :func:`pendubot.control.fourier.fourier_rows4`).
-* ``"francis"``: the TS regulator's Francis solutions (4) of each rule, ``x0_i + Pi_i w``
-  (corrections 1-3), blended by the normalised memberships ``mu_i(q1)`` of eq. (3) exactly as
-  the TS law blends its rules, ``x_ss(q1, w) = sum_i mu_i(q1) (x0_i + Pi_i w)``.
-
-Why the orbit by default: since link 2 is statically balanced only upright, a steady state whose
-``q1`` is off by ``delta`` forces a ``q2`` error of about ``delta`` on any surface that keeps
-``q1`` bounded (the zero dynamics are unstable, so ``q1`` must be fed back down to frequency
-zero).  The blended Francis ``q1`` has only the first harmonic of the reference, while the
-orbit (paper reference: ``q1* = pi/2 - 0.973 sin psi + 0.0070 sin 3 psi + ...``, ``q1`` in
-``[0.59, 2.55]`` rad) has odd harmonics: the blend is off by up to 7.4e-3 rad in ``q1`` and
-2.2e-2 rad/s in ``dq1``, which gives a mean ``|q2 - y_ref|`` of 0.036 rad over 20 s with the
-default surface (0.032 in the second half), against 0.005 (3.5e-5 in the second half) on the
-orbit.  The blend stays available: it needs no boundary-value solve and exists whenever the
-Francis equations do (conditions A1, A2), also where no periodic orbit is found.
-
-**Surface** (design choice).  Per TS operating point ``i`` a regular-form design (Utkin's
-method) on the linearisation ``(A_i, B_i)`` of the TS rule (with the ``G1`` feed-forward of
-eq. (5): the sliding motion does not depend on a state feedback, so its poles are the bare
-plant's too).  With ``B_i = [0, 0, b3, b4]^T`` the coordinates::
-
-    z = T x = [q1, q2, nu, sigma],   nu = b4 dq1 - b3 dq2,   sigma = (b3 dq1 + b4 dq2) / |b|^2
-
-give ``T B_i = [0, 0, 0, 1]^T`` (``nu`` is, up to the factor ``b4``, the paper's regular-form
-coordinate ``x3' = x3 - g3 g4^-1 x4``); with ``z_r = (q1, q2, nu)``, ``dz_r/dt = A11 z_r +
-A12 sigma`` and ``k_i = control.place(A11, A12, poles)``, the surface ``sigma + k_i z_r = 0``
-carries the motion ``dz_r/dt = (A11 - A12 k_i) z_r`` with the chosen poles (also the non-zero
-eigenvalues of ``(I - B_i (lambda_i^T B_i)^-1 lambda_i^T) A_i`` for ``lambda_i^T = [k_i, 1] T``,
-:func:`sliding_surface_vector`).
-
-A surface that is linear in ``x`` has the input gain ``lambda^T B(x)``, ``B(x) = [0, 0, g3,
-g4]`` with ``(g3, g4) = D(q2)^-1 [1, 0]^T``: that direction turns with ``q2``, and for the
-Table 1 Pendubot the gain of such a surface changes sign within 25 to 72 deg of the operating
-point's ``q2`` (measured: it fails the input-gain check for every pole set tried).  The
-surface therefore uses the regular-form coordinates of the *nonlinear* model at the current
-elbow angle, ``b = b(q2) = (g3(q2), g4(q2))`` (:func:`input_direction`), with the gains
-``k(q1) = sum_i mu_i(q1) k_i`` blended by the memberships of ``q1``::
-
-    s = lambda(q1, q2)^T (x - x_ss),
-    lambda = [k_1, k_2, k_3 g4 + g3 / |b|^2, -k_3 g3 + g4 / |b|^2]       (k = k(q1), b = b(q2))
-
-At each operating point at rest this is rule ``i``'s linear design, and its input gain is
-``lambda^T B(x) = 1`` for every state (``b_perp . b = 0``).  ``s`` is in N m s and ``ds/dt``
-in N m.  The design still evaluates the gain over a grid of the operating region (``q1`` over
-the membership span ``[a_0, a_last]``, every elbow angle ``q2`` in ``[-pi, pi]``) and refuses
-a design whose gain falls below ``MIN_INPUT_GAIN = 0.2``.
-
-**Law**: the equivalent control from the nonlinear model plus a reaching law::
-
-    ds/dt = F(x, w) + lambda^T B(x) u,
-    F = lambda^T (f0(x) - dx_ss/dt|_q1) + dq1 (dlambda/dq1^T e - lambda^T dx_ss/dq1)
-        + dq2 dlambda/dq2^T e,                                    e = x - x_ss
-    u = (-F - kappa s - eta psi(s)) / (lambda^T B(x))
-
-(the compiled law leaves out the division: ``lambda^T B(x) = 1`` for every state) with
-``f0 = [dq1, dq2, ddq(tau = 0)]`` (:func:`pendubot.model.kernels.accelerations`) and
-``dx_ss/dt|_q1`` the exosystem-driven rate (orbit: ``[dq1*, dy, ddq1*, ddy]``; blend:
-``sum mu_i Pi_i S w``), so that on the design model ``ds/dt = -kappa s - eta psi(s)`` and
-``s ds/dt < 0`` off the surface (outside the boundary layer ``|s| < phi`` for ``sat``).  A
-matched torque disturbance ``d`` adds ``d`` to ``ds/dt``; ``|d| < eta`` keeps the sliding
-condition.  ``psi`` is any of :data:`pendubot.control.sliding_mode.SWITCHING`: ``sign``,
-``sat(s / phi)`` (default), ``tanh(s / phi)``, or super-twisting, which replaces
-``-eta psi(s)`` by ``v = -k1 |s|^(1/2) sign(s) + zeta``, ``dzeta/dt = -k2 sign(s)``
-(``zeta = z[0]``, ``k1 = 1.5 sqrt(L)``, ``k2 = 1.1 L``, ``L = eta / ST_RISE_TIME`` unless
-given: a matched disturbance of size ``eta`` building up in 0.1 s).
-
-Default gains (design choices, tuned on the paper scenario and checked on others by
-``tests/test_smr.py``): sliding poles ``(-8, -10, -12)`` 1/s, faster than the zero dynamics'
-unstable pole (+4.7 1/s at upright for Table 1) so the sliding motion dominates it (slower
-poles, ``(-5, -6, -7)``: mean error 0.0079 rad over 20 s; faster, ``(-12, -15, -18)``:
-0.0043 rad but twice the peak torque); ``kappa = 20`` 1/s (reaching time constant 50 ms);
-``eta = 2`` N m (twice the ``Disturbance.paper()`` pulse); ``phi = 0.01`` N m s
-(boundary-layer gain ``eta / phi = 200`` 1/s, well inside the Euler stability limit ``2 / dt``
-for ``dt <= 2e-4`` s).
-
-Law parameter array ``theta`` (flat float64)::
-
-    [0:8] design-model parameters   [8] nr   [9] nw   [10] kappa   [11] eta   [12] phi
-    [13] switching id   [14] k1   [15] k2   [16] steady-state id (STEADY_STATES)
-    [17] i_s   [18] i_c   (sine/cosine modes of w)   [19] a [rad/s]
-    [20] nq (harmonics of q1*, zero-padded to a multiple of 4)
-    [21] 1 / r0, the reference's inverse amplitude (:func:`pendubot.control.orbit.phase_sincos`)
-    [22 : 24+nr] breakpoints a [rad]
-    then per rule (stride 7 + 8 nw): x0 (4), k (3), Pi (4 x nw, row-major),
-    Pi S (4 x nw, row-major)
-    then Q (nw), Q S (nw), Q S^2 (nw), and q1* [rad] with dq1*/dpsi and d2q1*/dpsi2 in the
-    row layout of :func:`pendubot.control.fourier.rows_layout` of width 4 ((2 nq + 1) x 4)
+Design choices (values: :class:`SlidingModeRegulator`): the orbit as the default steady state,
+sliding poles faster than the zero dynamics' unstable pole, a reaching law that rejects the
+paper's disturbance pulse; why: ``docs/design/control.md``, section "Sliding-mode regulator".
+The law's parameter array ``theta``: :meth:`SlidingModeRegulator.law_params`.
 """
 
 from __future__ import annotations
@@ -130,9 +56,12 @@ __all__ = ["SlidingModeRegulator", "SMRRule", "smr_law", "smr_law_lanes",
            "sliding_surface_vector", "input_direction", "input_direction_trig",
            "DEFAULT_SLIDING_POLES", "MIN_INPUT_GAIN", "STEADY_STATES"]
 
-#: Default poles of the sliding motion [1/s] (module docstring).
+#: Default poles of the sliding motion [1/s] (design choice): faster than the zero dynamics'
+#: unstable pole at upright, so that the sliding motion dominates it (why these and not slower
+#: or faster ones: ``docs/design/control.md``, section "Sliding-mode regulator").
 DEFAULT_SLIDING_POLES = (-8.0, -10.0, -12.0)
-#: Smallest admissible input gain ``lambda^T B(x)`` of the surface (design value 1).
+#: Smallest admissible input gain ``lambda^T B(x)`` of the surface over the operating region
+#: (design value 1; :meth:`SlidingModeRegulator._input_gain_check`).
 MIN_INPUT_GAIN = 0.2
 
 _OFF = 22  # start of the breakpoints in theta
@@ -148,6 +77,9 @@ def input_direction_trig(p, s2, c2):
     """Input direction ``b = D^-1 [1, 0]^T = (g3, g4)`` of section III-B and ``db/dq2``, from
     ``s2 = sin q2``, ``c2 = cos q2``.
 
+    The input column of the model is ``B(x) = [0, 0, g3, g4]^T`` with ``(g3, g4) = D(q2)^-1
+    [1, 0]^T``: a direction that turns with ``q2``, which is why the surface of
+    :func:`surface_terms` is built on ``b(q2)`` rather than on a fixed ``B_i``.
     ``g3 = D22 / det D``, ``g4 = -D12 / det D`` (the ``g3, g4`` of
     :func:`pendubot.model.kernels.regular_form_terms`).  ``D`` of eq. (1) is affine in
     ``cos q2``, ``D(q2) = D(pi/2) + cos(q2) m2 l1 lc2 [[2, 1], [1, 0]]``
@@ -210,9 +142,11 @@ def francis_steady_state(theta, bf, br, mu_f, mu_r, dmu_f, dmu_r, w):
     """The blended Francis steady state (``steady_state="francis"``), ``x_ss = sum mu_i(q1)
     (x0_i + Pi_i w)``, over the active rules at ``theta[bf:]``, ``theta[br:]`` with their
     normalised memberships and ``q1``-derivatives
-    (:func:`pendubot.control.fuzzy.normalised_weights`).  A call of its own, not inlined: the
-    default steady state is the orbit's, and inlined this branch made a third of the smr
-    loop's compile time (8.7 against 5.5 s).
+    (:func:`pendubot.control.fuzzy.normalised_weights`).  These are the TS rules' Francis
+    solutions (4) (corrections 1-3) blended by the normalised memberships ``mu_i(q1)`` of eq.
+    (3) exactly as the TS law blends its rules.  A call of its own, not inlined: the default
+    steady state is the orbit's, and inlined this branch lengthened the smr loop's compile time
+    (by how much: ``docs/design/control.md``, section "Sliding-mode regulator").
 
     Returns
     -------
@@ -252,19 +186,27 @@ def francis_steady_state(theta, bf, br, mu_f, mu_r, dmu_f, dmu_r, w):
 def surface_terms(theta, bf, br, mu_f, mu_r, dmu_f, dmu_r, ss, q1, q2, dq1, dq2, s1, c1, s2,
                   c2):
     """The sliding variable ``s`` and the drift ``F`` of ``ds/dt = F + lambda^T B u``
-    (module docstring) at the state ``(q1, q2, dq1, dq2)`` with ``(s1, c1, s2, c2)`` the sines
+    (:func:`smr_law`) at the state ``(q1, q2, dq1, dq2)`` with ``(s1, c1, s2, c2)`` the sines
     and cosines of ``q1, q2``.
 
-    ``k(q1) = mu_f k_f + mu_r k_r`` and ``dk/dq1`` over the active rules at ``theta[bf:]``,
-    ``theta[br:]`` (normalised memberships of eq. (3) and their ``q1``-derivatives);
-    ``lambda = [k_1, k_2, k_3 g4 + g3 / |b|^2, -k_3 g3 + g4 / |b|^2]`` with ``b = (g3, g4)(q2)``
-    of :func:`input_direction_trig` and ``1 / |b|^2 = det^2 / (D12^2 + D22^2)``; ``ss`` the
-    12 values of :func:`orbit_steady_state` or :func:`francis_steady_state`; ``f0 = [dq1, dq2,
-    ddq(tau = 0)]`` (:func:`pendubot.model.kernels.accelerations_trig`)::
+    The surface uses the regular-form coordinates of :func:`sliding_surface_vector` for the
+    *nonlinear* model at the current elbow angle, ``b = b(q2) = (g3(q2), g4(q2))``
+    (:func:`input_direction_trig`, ``1 / |b|^2 = det^2 / (D12^2 + D22^2)``), with the gains
+    ``k(q1) = mu_f k_f + mu_r k_r`` and ``dk/dq1`` of the active rules at ``theta[bf:]``,
+    ``theta[br:]``, blended by the normalised memberships of eq. (3) and their
+    ``q1``-derivatives; ``ss`` the 12 values of :func:`orbit_steady_state` or
+    :func:`francis_steady_state`; ``f0 = [dq1, dq2, ddq(tau = 0)]``
+    (:func:`pendubot.model.kernels.accelerations_trig`)::
 
-        s = lambda^T e,   e = x - x_ss
+        s = lambda(q1, q2)^T e,   e = x - x_ss,
+        lambda = [k_1, k_2, k_3 g4 + g3 / |b|^2, -k_3 g3 + g4 / |b|^2]   (k = k(q1), b = b(q2))
         F = lambda^T (f0 - dx_ss/dt|_q1) + dq1 (dlambda/dq1^T e - lambda^T dx_ss/dq1)
             + dq2 dlambda/dq2^T e
+
+    At each operating point at rest this is rule ``i``'s linear design, and its input gain is
+    ``lambda^T B(x) = 1`` for every state (``b_perp . b = 0``, ``b_perp = (g4, -g3)``).  A
+    surface linear in ``x`` would have an input gain that turns with ``q2`` and changes sign in
+    the operating region (``docs/design/control.md``, section "Sliding-mode regulator").
 
     Returns
     -------
@@ -314,14 +256,28 @@ def surface_terms_gains(theta, kf0, kf1, kf2, kr0, kr1, kr2, mu_f, mu_r, dmu_f, 
 
 @kernel
 def smr_law(theta, t, x, trig, w, z, h):
-    """The sliding-mode regulator's law (module docstring) on the ``theta`` layout above::
+    """The sliding-mode regulator's law, on the ``theta`` layout of
+    :meth:`SlidingModeRegulator.law_params`: the equivalent control from the nonlinear model
+    plus a reaching law::
+
+        ds/dt = F(x, w) + lambda^T B(x) u,
+        u = (-F - kappa s - eta psi(s)) / (lambda^T B(x))
+
+    with ``s``, ``F`` from :func:`surface_terms` on the steady state of
+    :func:`orbit_steady_state` or :func:`francis_steady_state` (``dx_ss/dt|_q1`` the
+    exosystem-driven rate, orbit: ``[dq1*, dy, ddq1*, ddy]``; blend: ``sum mu_i Pi_i S w``), so
+    that on the design model ``ds/dt = -kappa s - eta psi(s)`` and ``s ds/dt < 0`` off the
+    surface (outside the boundary layer ``|s| < phi`` for ``sat``).  A matched torque
+    disturbance ``d`` adds ``d`` to ``ds/dt``; ``|d| < eta`` keeps the sliding condition.
+    ``psi`` is any of :data:`pendubot.control.sliding_mode.SWITCHING`: ``sign``,
+    ``sat(s / phi)`` (default), ``tanh(s / phi)``, or super-twisting, which replaces
+    ``-eta psi(s)`` by ``v`` of :func:`pendubot.control.sliding_mode.super_twisting`
+    (``zeta = z[0]``, gains :func:`~pendubot.control.sliding_mode.super_twisting_gains` of
+    ``L = eta / ST_RISE_TIME`` unless given: a matched disturbance of size ``eta`` building up
+    in 0.1 s).  The input gain is ``lambda^T B(x) = (g3^2 + g4^2) / |b|^2 = 1`` for every
+    state, so the compiled law leaves out the division::
 
         u = -F - kappa s - eta psi(s)          (or -F - kappa s + v, super-twisting)
-
-    the module docstring's ``u = (-F - kappa s - eta psi(s)) / (lambda^T B(x))`` with the
-    input gain ``lambda^T B(x) = (g3^2 + g4^2) / |b|^2 = 1`` for every state, so not divided by;
-    ``s``, ``F`` from :func:`surface_terms` on the steady state of :func:`orbit_steady_state`
-    or :func:`francis_steady_state`.
 
     Parameters
     ----------
@@ -458,7 +414,23 @@ def smr_law_lanes(theta, w, W, L, o_x, o_trig, o_u, o_tmp):
 
 
 def sliding_surface_vector(A, B, poles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Surface vector ``lambda`` placing the sliding-motion poles of ``(A, B)`` (module docstring).
+    """Surface vector ``lambda`` placing the sliding-motion poles of ``(A, B)``: a regular-form
+    design (Utkin's method).
+
+    Per TS operating point ``i`` the pair is the linearisation ``(A_i, B_i)`` of the TS rule
+    (with the ``G1`` feed-forward of eq. (5): the sliding motion does not depend on a state
+    feedback, so its poles are the bare plant's too).  With ``B_i = [0, 0, b3, b4]^T`` the
+    coordinates::
+
+        z = T x = [q1, q2, nu, sigma],   nu = b4 dq1 - b3 dq2,   sigma = (b3 dq1 + b4 dq2) / |b|^2
+
+    give ``T B_i = [0, 0, 0, 1]^T`` (``nu`` is, up to the factor ``b4``, the paper's regular-form
+    coordinate ``x3' = x3 - g3 g4^-1 x4``); with ``z_r = (q1, q2, nu)``, ``dz_r/dt = A11 z_r +
+    A12 sigma`` and ``k_i = control.place(A11, A12, poles)``, the surface ``sigma + k_i z_r = 0``
+    carries the motion ``dz_r/dt = (A11 - A12 k_i) z_r`` with the chosen poles (also the
+    non-zero eigenvalues of ``(I - B_i (lambda_i^T B_i)^-1 lambda_i^T) A_i`` for
+    ``lambda_i^T = [k_i, 1] T``).  :func:`surface_terms` writes the same surface in the
+    coordinates of the nonlinear model at the current elbow angle.
 
     Parameters
     ----------
@@ -553,7 +525,8 @@ class SMRRule:
 
 @dataclass(frozen=True, eq=False)
 class SlidingModeRegulator(ControllerDesign):
-    """Sliding-mode regulator on the whole state error (see the module docstring).
+    """Sliding-mode regulator on the whole state error (law :func:`smr_law`; module
+    :mod:`pendubot.control.sliding_mode_regulator`).
 
     Attributes
     ----------
@@ -564,21 +537,29 @@ class SlidingModeRegulator(ControllerDesign):
         Membership breakpoints ``a`` [rad] (those of the TS regulator).
     rules : tuple of SMRRule
     poles : tuple of float
-        Sliding-motion poles [1/s].
+        Sliding-motion poles [1/s]; default :data:`DEFAULT_SLIDING_POLES`.
     kappa : float
-        Linear reaching gain [1/s], > 0.
+        Linear reaching gain [1/s], > 0; default 20 (a reaching time constant of 50 ms).
     eta : float
-        Switching gain [N m], > 0: matched torque disturbances ``|G d| < eta`` are rejected.
+        Switching gain [N m], > 0: matched torque disturbances ``|G d| < eta`` are rejected;
+        default 2 (twice the ``Disturbance.paper()`` pulse).
     phi : float
-        Boundary-layer width of ``sat``/``tanh`` [N m s], > 0.
+        Boundary-layer width of ``sat``/``tanh`` [N m s], > 0; default 0.01 (a boundary-layer
+        gain ``eta / phi = 200`` 1/s, well inside the Euler stability limit ``2 / dt`` for
+        ``dt <= 2e-4`` s).
     switching : str
         A name of :data:`~pendubot.control.sliding_mode.SWITCHING`; ``"sat"`` by default.
     st_L : float
         Super-twisting bound ``L`` [N m/s] (``eta / ST_RISE_TIME`` unless given).
     steady_state : str
         ``"orbit"`` (default): ``x_ss`` is the periodic orbit of the zero dynamics
-        (:func:`pendubot.control.orbit.find_periodic_orbit`); ``"francis"``: the blended Francis
-        solutions of the TS rules (module docstring).
+        (:func:`pendubot.control.orbit.find_periodic_orbit`, :func:`orbit_steady_state`), the
+        exact steady state in which ``q2 = y_ref`` holds (a steady state off in ``q1`` forces
+        about as large a ``q2`` error; why: ``docs/design/control.md``, section "Sliding-mode
+        regulator");
+        ``"francis"``: the blended Francis solutions of the TS rules
+        (:func:`francis_steady_state`), which need no boundary-value solve and exist whenever
+        the Francis equations do (conditions A1, A2), also where no periodic orbit is found.
     orbit : ZeroDynamicsOrbit or None
         The orbit used (``steady_state="orbit"``).
     input_gain_range : tuple of float
@@ -725,7 +706,13 @@ class SlidingModeRegulator(ControllerDesign):
         return normalised_memberships(self.breakpoints, q1)
 
     def _input_gain_check(self, n_q1: int = 181, n_q2: int = 361):
-        """``(min, max, (q1, q2) of the min)`` of ``lambda(q1, q2)^T B(q2)`` over the region."""
+        """``(min, max, (q1, q2) of the min)`` of ``lambda(q1, q2)^T B(q2)`` over the region.
+
+        The gain is 1 by construction (:func:`surface_terms`); the design still evaluates it
+        over a grid of the operating region (``q1`` over the membership span ``[a_0,
+        a_last]``, every elbow angle ``q2`` in ``[-pi, pi]``) and refuses a design whose gain
+        falls below :data:`MIN_INPUT_GAIN`.
+        """
         q1 = np.linspace(self.breakpoints[0], self.breakpoints[-1], n_q1)
         q2 = np.linspace(-math.pi, math.pi, n_q2)
         k = self._weights(q1) @ np.array([r.k for r in self.rules])  # (n_q1, 3)
@@ -741,7 +728,24 @@ class SlidingModeRegulator(ControllerDesign):
         return np.array([0.0, 0.0, g3, g4])
 
     def law_params(self) -> np.ndarray:
-        """Flat ``theta`` of the compiled law (layout in the module docstring)."""
+        """Flat ``theta`` of the compiled law (float64), read by :func:`smr_law`.
+
+        Layout::
+
+            [0:8] design-model parameters   [8] nr   [9] nw   [10] kappa   [11] eta   [12] phi
+            [13] switching id   [14] k1   [15] k2   [16] steady-state id (STEADY_STATES)
+            [17] i_s   [18] i_c   (sine/cosine modes of w)   [19] a [rad/s]
+            [20] nq (harmonics of q1*, zero-padded to a multiple of 4)
+            [21] 1 / r0, the reference's inverse amplitude (orbit.phase_sincos)
+            [22 : 24+nr] breakpoints a [rad]
+            then per rule (stride 7 + 8 nw): x0 (4), k (3), Pi (4 x nw, row-major),
+            Pi S (4 x nw, row-major)
+            then Q (nw), Q S (nw), Q S^2 (nw), and q1* [rad] with dq1*/dpsi and d2q1*/dpsi2
+            in the row layout of fourier.rows_layout of width 4 ((2 nq + 1) x 4)
+
+        ``1 / r0``: :func:`pendubot.control.orbit.phase_sincos`; the row layout:
+        :func:`pendubot.control.fourier.rows_layout`.
+        """
         return self._theta
 
     def law_functions(self) -> tuple[Any, Any]:
@@ -766,7 +770,7 @@ class SlidingModeRegulator(ControllerDesign):
         return sum(m * (r.x0 + r.Pi @ w) for m, r in zip(mu, self.rules))
 
     def surface_vector(self, x) -> np.ndarray:
-        """``lambda(q1, q2)`` of the module docstring at state ``x`` (4,), shape (4,)."""
+        """``lambda(q1, q2)`` of :func:`surface_terms` at state ``x`` (4,), shape (4,)."""
         x = np.asarray(x, dtype=float)
         mu = self._weights(float(x[0]))[0]
         k = sum(m * r.k for m, r in zip(mu, self.rules))

@@ -22,8 +22,9 @@ evaluate the reference's periodic orbit at its phase, which a ramped amplitude l
 ``then="smr"`` or ``"exact"`` the TS regulator is the **bridge**: it takes the arm onto the
 full reference as above, and ``bridge_time`` seconds after the ramp's end a fourth mode
 (``z[0] = 3``) hands over to the requested law, the state by then near its orbit (design
-choice: measured on Table 1, the TS steady state is within about 0.1 rad of the exact orbit,
-and the hand-over's command stays under 3 N m; ``docs/swingup.md``).
+choice: the TS steady state is close to the exact orbit, so the hand-over needs no design
+beyond the regulators' own; how close, and the hand-over's command:
+``docs/design/control.md``, section "Swing-up supervisor", and ``docs/swingup.md``).
 """
 
 from __future__ import annotations
@@ -272,8 +273,8 @@ def attraction_level(plant: Pendubot, K, P, u_max: float, *, samples: int = 256,
     runs :func:`supervisor_law` itself, held in its balance mode (:func:`balance_law`):
     the catch's own command, and no loop compiled for this estimate alone.
 
-    An estimate, not a bound: on Table 1 at 5 N m, 99.5 % of 200 other directions at the
-    level found balance too (64 samples: a level 1.8 times larger, and 97 %).
+    An estimate, not a bound: other directions at the level found need not all balance (how
+    many do on Table 1: ``docs/design/control.md``, section "Swing-up supervisor").
 
     Returns
     -------

@@ -11,7 +11,7 @@ ed., SIAM 2010, sec. 4.6; Kelly, SIAM Review 59(4), 2017, sec. 3): ``N`` knots
 The cost is any smooth function of the run's integral criteria (:data:`CRITERIA`, by the
 trapezoidal rule on the knots), e.g. a leaderboard's score formula
 (:func:`pendubot.analysis.leaderboard.trajectory_cost`) or the default effort
-``int u^2 dt + 0.01 int |dq|^2 dt``; solved by scipy's SLSQP with the analytic Jacobians of
+(:func:`effort_cost`); solved by scipy's SLSQP with the analytic Jacobians of
 eq. (2) (:meth:`pendubot.model.Pendubot.jacobians`).  A few durations ``T`` are tried and the
 best cost kept.
 
@@ -47,8 +47,9 @@ __all__ = ["CRITERIA", "GUESSES", "SwingUpTrajectory", "optimize_swingup", "tvlq
            "tvlqr_command", "effort_cost", "TRACKER_Q", "TRACKER_R", "FORMAT"]
 
 #: The integral criteria a cost reads, by the trapezoidal rule on the knots: the duration
-#: ``T`` [s], the time "up" begins for good [s] (:func:`_up_time`), ``int |dq1 u| dt`` [J], ``max |u|`` [N m], ``int |u| dt`` [N m s],
-#: ``int u^2 dt`` [N^2 m^2 s], ``int (du/dt)^2 dt`` [N^2 m^2 / s], ``int |dq|^2 dt`` [rad^2/s].
+#: ``T`` [s], the time "up" begins for good [s] (:func:`_up_time`), ``int |dq1 u| dt`` [J],
+#: ``max |u|`` [N m], ``int |u| dt`` [N m s], ``int u^2 dt`` [N^2 m^2 s],
+#: ``int (du/dt)^2 dt`` [N^2 m^2 / s], ``int |dq|^2 dt`` [rad^2/s].
 CRITERIA = ("duration", "swingup_time", "energy", "max_tau", "integ_tau", "tau_cost", "tau_rate",
             "velocity_cost")
 #: Weights of the tracker (TVLQR) along the trajectory: ``Q`` on ``[q1, q2, dq1, dq2]`` and

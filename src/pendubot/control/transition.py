@@ -3,8 +3,9 @@ trajectory, tracked by a time-varying LQR, then the regulator.
 
 From rest the exact regulator's first error is the orbit's whole velocity at ``t = 0``
 (``dq1* = -1.20``, ``dq2* = 1.26`` rad/s on the paper's reference), and with elbow friction
-near the upright's loss of controllability (``b2`` 0.03-0.035 N m s/rad on Table 1) its
-periodic gains do not bring the arm from there (``docs/robustness.md``).  The transition:
+near the upright's loss of controllability its periodic gains do not bring the arm from there
+(from which friction on: ``docs/design/control.md``, section "Exact output regulator", and
+``docs/robustness.md``).  The transition:
 
 1. the trajectory, by the trapezoidal collocation of :mod:`pendubot.control.trajopt` (Betts
    2010, sec. 4.6) with the regulator's own friction estimate in eq. (2), from
