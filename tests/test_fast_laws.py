@@ -86,7 +86,8 @@ def weights_numpy(a, q1):
 
 
 def smr_numpy(d: SlidingModeRegulator, x, w):
-    """The sliding-mode regulator's law (``smr_law``, ``surface_terms``), in NumPy: ``(u, scale)``."""
+    """The sliding-mode regulator's law (``smr_law``, ``surface_terms``) in NumPy:
+    ``(u, scale)``."""
     q1, q2, dq1, dq2 = x
     mu, dmu = weights_numpy(d.breakpoints, q1)
     K = np.array([r.k for r in d.rules])

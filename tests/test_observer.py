@@ -1,8 +1,8 @@
-"""The velocity observers of ``Imperfections.velocity_observer`` (a model-based
-observer): the steady-state extended Kalman observer against the true velocity and
-the filtered differentiator, its gain against an independent Riccati solution, its state
-carried across pieces, its model, and its bad settings; the "lowpass" filter of the measured
-velocity against its recursion and its noise factor."""
+"""The velocity observers of ``Imperfections.velocity_observer``: the steady-state extended
+Kalman observer against the true velocity and the filtered differentiator, its gain against
+an independent Riccati solution, its state carried across pieces, its model, and its bad
+settings; the "lowpass" filter of the measured velocity against its recursion and its noise
+factor."""
 
 from __future__ import annotations
 

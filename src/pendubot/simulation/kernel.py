@@ -694,10 +694,10 @@ def _normal(rng, stream):
 def _trig_bounded(q1, q2):
     """:func:`~pendubot.model.kernels.angle_trig_bounded`'s values as a call: numba compiles
     it once (inlined in numba's IR, its copies took much of each law's loop to type: measured
-    in ``docs/design/infrastructure.md``).  Both
-    angles at once (:func:`~pendubot.model.trig.sincos_pair`): the single loop has one run,
-    no lanes to vectorize across.  The loops' machine code calls it at each step (numba links
-    its separately compiled code, which LLVM does not inline: ``benchmarks/profile_loop.py``
+    in ``docs/design/infrastructure.md``).  Both angles at once
+    (:func:`~pendubot.model.trig.sincos_pair`): the single loop has one run, no lanes to
+    vectorize across.  The loops' machine code calls it at each step (numba links its
+    separately compiled code, which LLVM does not inline: ``benchmarks/profile_loop.py``
     shows the call)."""
     return sincos_pair(q1, q2)
 
