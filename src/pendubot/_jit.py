@@ -79,6 +79,85 @@ def _cache_dir() -> str:
 CACHE_DIR = _cache_dir()
 config.CACHE_DIR = CACHE_DIR
 
+#: Numba's lines (0.57-0.68) in ``InlineWorker.inline_ir`` that :func:`_copy_callees_once`
+#: replaces, and their replacements: the callee's IR copied block by block becomes one deep
+#: copy of its blocks; the copy of that copy kept to be returned becomes the IR passed in
+#: (which the method never mutates).
+_INLINER_EDITS = (
+    ("""\
+        kernel_copy.blocks = {}
+        for block_label, block in the_ir.blocks.items():
+            new_block = copy.deepcopy(the_ir.blocks[block_label])
+            kernel_copy.blocks[block_label] = new_block
+""", """\
+        kernel_copy.blocks = copy.deepcopy(the_ir.blocks)
+"""),
+    ("""\
+    callee_ir = copy_ir(callee_ir)
+""", """\
+    callee_ir_passed = callee_ir
+    callee_ir = copy_ir(callee_ir)
+"""),
+    ("""\
+    callee_ir_original = copy_ir(callee_ir)
+""", """\
+    callee_ir_original = callee_ir_passed
+"""),
+)
+
+
+def _copy_callees_once() -> bool:
+    """Make numba's inliner copy a callee's IR once, in one deep copy.
+
+    Before it inlines a function (``inline="always"``), numba's ``InlineWorker.inline_ir``
+    deep-copies the callee's IR, each block on its own, and then copies that copy again, to
+    return an unmutated IR that its callers discard.  The blocks share one scope, which
+    holds every variable of the function, so each block's copy copies the whole scope again:
+    the cost grows as blocks times variables, and a law inlined into a closed loop (its own
+    callees inlined first) costs seconds to copy (numba issue #8989; numba-cuda PR #689
+    makes the same two changes).  Here the blocks are copied in one ``copy.deepcopy``, the
+    scope once and shared by the copied blocks as by the originals, and the IR returned is
+    the one passed in, which the method reads but never mutates (it works on the copy).
+    The inliner then renames the copy's variables as before: the same IR, the same machine
+    code (``tests/test_jit_inline.py``).  Applied only where numba's source holds each of
+    :data:`_INLINER_EDITS` once, as written; else numba is left as it is.  What it saves:
+    ``docs/design/infrastructure.md``.
+
+    Returns
+    -------
+    bool
+        Whether the inliner now copies once.
+    """
+    import inspect
+    import textwrap
+
+    from numba.core import inline_closurecall as icc
+
+    method = icc.InlineWorker.inline_ir
+    if getattr(method, "_pendubot_copies_once", False):
+        return True
+    try:
+        source = textwrap.dedent(inspect.getsource(method))
+    except (OSError, TypeError):
+        return False
+    if any(source.count(old) != 1 for old, _ in _INLINER_EDITS):
+        return False
+    for old, new in _INLINER_EDITS:
+        source = source.replace(old, new)
+    namespace: dict = {}
+    exec(compile(source, f"{icc.__file__} (inline_ir, copying once: pendubot._jit)", "exec"),
+         icc.__dict__, namespace)
+    patched = namespace["inline_ir"]
+    patched.__doc__ = method.__doc__
+    patched._pendubot_copies_once = True
+    patched._pendubot_original = method  # numba's own, for the tests to compare with
+    icc.InlineWorker.inline_ir = patched
+    return True
+
+
+#: Whether numba's inliner copies a callee once (:func:`_copy_callees_once`).
+INLINER_COPIES_ONCE = _copy_callees_once()
+
 kernel = njit(cache=True, error_model="numpy", inline=INLINE)
 
 def body_kernel(fn):
