@@ -3,7 +3,8 @@
 The cache directory is named after a hash of the modules of ``model``, ``control`` and
 ``simulation`` that hold compiled code (:func:`_compiles`; under ``$NUMBA_CACHE_DIR`` or
 ``~/.cache/pendubot/numba``) and of :data:`INLINE`, so an edit there compiles afresh and an edit
-elsewhere keeps the cache.  Why these options and this cache: ``docs/design/infrastructure.md``.
+elsewhere keeps the cache.  Numba's inliner is made to copy a callee's IR once
+(:func:`_copy_callees_once`).  Why these options and this cache: ``docs/design/infrastructure.md``.
 """
 
 from __future__ import annotations
