@@ -80,7 +80,7 @@ def _cache_dir() -> str:
 CACHE_DIR = _cache_dir()
 config.CACHE_DIR = CACHE_DIR
 
-#: Numba's lines (0.57-0.68) in ``InlineWorker.inline_ir`` that :func:`_copy_callees_once`
+#: The lines of numba 0.68's ``InlineWorker.inline_ir`` that :func:`_copy_callees_once`
 #: replaces, and their replacements: the callee's IR copied block by block becomes one deep
 #: copy of its blocks; the copy of that copy kept to be returned becomes the IR passed in
 #: (which the method never mutates).
