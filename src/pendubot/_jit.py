@@ -115,14 +115,14 @@ def _copy_callees_once() -> bool:
     return an unmutated IR that its callers discard.  The blocks share one scope, which
     holds every variable of the function, so each block's copy copies the whole scope again:
     the cost grows as blocks times variables, and a law inlined into a closed loop (its own
-    callees inlined first) costs seconds to copy (numba issue #8989; numba-cuda PR #689
-    makes the same two changes).  Here the blocks are copied in one ``copy.deepcopy``, the
-    scope once and shared by the copied blocks as by the originals, and the IR returned is
-    the one passed in, which the method reads but never mutates (it works on the copy).
-    The inliner then renames the copy's variables as before: the same IR, the same machine
-    code (``tests/test_jit_inline.py``).  Applied only where numba's source holds each of
-    :data:`_INLINER_EDITS` once, as written; else numba is left as it is.  What it saves:
-    ``docs/design/infrastructure.md``.
+    callees inlined first) costs seconds to copy (numba issue #8989; numba-cuda PR #689,
+    not merged, proposes the same two changes).  Here the blocks are copied in one
+    ``copy.deepcopy``, the scope once and shared by the copied blocks as by the originals, and
+    the IR returned is the one passed in, which the method reads but never mutates (it works
+    on the copy).  The inliner then renames the copy's variables as before: the same IR, the
+    same machine code (``tests/test_jit_inline.py``).  Applied only where numba's source holds
+    each of :data:`_INLINER_EDITS` once, as written; else numba is left as it is.  What it
+    saves: ``docs/design/infrastructure.md``.
 
     Returns
     -------
