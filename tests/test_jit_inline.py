@@ -88,3 +88,31 @@ def test_the_inliner_copying_once_builds_numbas_machine_code():
     assert value == value_numba
     # the same instructions; labels and symbols carry numba's global counters
     assert re.sub(r"\d+", "N", code) == re.sub(r"\d+", "N", code_numba)
+
+
+def test_the_loops_step_kernels_are_inlined_by_llvm_and_the_called_kernels_stay_calls():
+    # inlined_kernel: compiled once by numba, alwaysinline in LLVM, so the loop's optimised IR
+    # calls none of them; the RK4 step, a called_kernel compiled while the plant's step is,
+    # must not take on that forceinline and stays a call
+    import pendubot as pb
+    from pendubot.control.user import NumbaLaw
+    from pendubot.simulation import kernel as K
+    from pendubot.simulation.loops import loops_for
+
+    @njit
+    def law(theta, t, x, trig, w, z, h):  # a closure: its loop is compiled here, not cached
+        return -x[0]
+
+    pb.simulate(pb.Pendubot(), NumbaLaw(law), duration=0.001)
+    ll = next(iter(loops_for(law).advance.inspect_llvm().values()))
+    body = re.search(r"define [^\n]*advance[^\n]*\{(.*?)\n\}", ll, re.S).group(1)
+    called = set(re.findall(r"call [^@]*@([\w.$]+)", body))
+
+    def mangled(fn):
+        name = fn.py_func.__name__
+        return f"6kernel{len(name)}{name}B"
+
+    for fn in (K._step, K._disturbance, K._advance_exosystem, K._accumulate_in_loop):
+        assert fn.targetoptions["forceinline"] is True
+        assert not [c for c in called if mangled(fn) in c], fn.py_func.__name__
+    assert [c for c in called if mangled(K._rk4_step) in c]

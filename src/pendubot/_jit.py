@@ -20,7 +20,8 @@ from numba import config, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["kernel", "body_kernel", "called_kernel", "loop_kernel", "parallel_kernel", "borrowed",
+__all__ = ["kernel", "body_kernel", "called_kernel", "inlined_kernel", "loop_kernel",
+           "parallel_kernel", "borrowed",
            "float_bits", "bits_float", "CACHE_DIR", "INLINE"]
 
 
@@ -159,7 +160,10 @@ def _copy_callees_once() -> bool:
 #: Whether numba's inliner copies a callee once (:func:`_copy_callees_once`).
 INLINER_COPIES_ONCE = _copy_callees_once()
 
-kernel = njit(cache=True, error_model="numpy", inline=INLINE)
+#: Every decorator but :data:`inlined_kernel` says ``forceinline=False``: numba gives a function
+#: compiled for a caller the caller's ``forceinline`` unless its own is set, and a callee's
+#: machine code must not depend on which caller compiled it first.
+kernel = njit(cache=True, error_model="numpy", inline=INLINE, forceinline=False)
 
 def body_kernel(fn):
     """The marker of a loop body: a plain Python function whose source each law's generated
@@ -179,15 +183,22 @@ def body_kernel(fn):
 #: callee's IR into every caller, block by block (numba issue #8989), and these are the
 #: largest callees (their share of a loop's compile: ``docs/design/infrastructure.md``).
 #: Each is compiled once and cached; a step that uses one pays a call.
-called_kernel = njit(cache=True, error_model="numpy")
+called_kernel = njit(cache=True, error_model="numpy", forceinline=False)
+
+#: The decorator of a kernel on every step of the single-run loop that numba compiles once and
+#: LLVM inlines into each caller (``forceinline``: the function is ``alwaysinline``): the plant's
+#: step and the disturbance (``simulation.kernel._step``, ``_disturbance``), the exosystem's
+#: update and the step sums in that loop.  Numba's passes then run once for it, not once in
+#: every law's loop as for an inlined :data:`kernel`, and the step pays no call.
+inlined_kernel = njit(cache=True, error_model="numpy", forceinline=True)
 
 #: The decorator of the closed loop itself (one call per run): the same options, but not
 #: inlined into its callers, so that the batch loop compiles it as one ordinary function call.
-loop_kernel = njit(cache=True, error_model="numpy")
+loop_kernel = njit(cache=True, error_model="numpy", forceinline=False)
 
 #: The decorator of the loops over independent runs (``numba.prange``, threads without the
 #: GIL); not inlined, as it is only ever called from Python.
-parallel_kernel = njit(cache=True, error_model="numpy", parallel=True)
+parallel_kernel = njit(cache=True, error_model="numpy", parallel=True, forceinline=False)
 
 
 @intrinsic

@@ -35,7 +35,7 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
-from .._jit import body_kernel, borrowed, called_kernel, kernel
+from .._jit import body_kernel, borrowed, called_kernel, inlined_kernel, kernel
 
 from ..model.kernels import (accelerations, accelerations_trig, angle_trig,
                              friction_torques, smooth_sign)
@@ -164,6 +164,14 @@ def accumulate_step(a, k, half, e, tau, u, u_prev, dt):
             n2)
 
 
+@inlined_kernel
+def _accumulate_in_loop(a, k, half, e, tau, u, u_prev, dt):
+    """:func:`accumulate_step` in the single-run loop: compiled once for every law's loop
+    (:data:`pendubot._jit.inlined_kernel`).  The packs inline :func:`accumulate_step` itself
+    into their loop over the lanes."""
+    return accumulate_step(a, k, half, e, tau, u, u_prev, dt)
+
+
 @kernel
 def accumulate_state(b, q1):
     """Add a reached state's ``q1`` to the extrema ``b = (min q1, max q1)``."""
@@ -210,7 +218,7 @@ def pulse_torque(t_on, t_off, amplitude, t):
     return amplitude if t_on <= t < t_off else 0.0
 
 
-@kernel
+@inlined_kernel
 def _disturbance(pulses, t):
     """Sum of the additive shoulder-torque pulses ``[t_on, t_off, amplitude]`` active at ``t``
     (:func:`pulse_torque` of each, in order)."""
@@ -262,7 +270,7 @@ def _accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau, imp, fric):
     return accelerations_trig(p, s1, c1, s2, c2, v1, v2, tau + f1, f2)
 
 
-@kernel
+@inlined_kernel
 def _advance_exosystem(Phi, w, wn, nw):
     """``w <- Phi w`` in place (``wn`` is scratch); unrolled for the paper's ``nw = 3``, with
     the same order of summation as the general loop."""
@@ -324,7 +332,7 @@ def _observe(po, n_o, ho, L, xh1, xh2, xh3, xh4, ubar, y1, y2):
             xh3 + (L[4] * e1 + L[5] * e2), xh4 + (L[6] * e1 + L[7] * e2))
 
 
-@kernel
+@inlined_kernel
 def _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric):
     """One fixed step of eq. (2) with the shoulder torque ``tau`` held from ``x = (q1, q2, v1,
     v2)``; returns the next state.  ``trig = (sin q1, cos q1, sin q2, cos q2)`` at ``x``.
@@ -728,14 +736,16 @@ def torque_deviate(c, rng):
 
 
 def shared_kernels() -> list[tuple[Any, tuple]]:
-    """The called kernels (:data:`pendubot._jit.called_kernel`) that every law's loop calls,
-    each with the argument types the loop calls it with, in the order the loop's typing
-    reaches them (:func:`loop_body`).  They are compiled once per process and cached, each
+    """The called and inlined kernels (:data:`pendubot._jit.called_kernel`,
+    :data:`~pendubot._jit.inlined_kernel`) that every law's loop calls, each with the argument
+    types the loop calls it with, in the order the loop's typing reaches them
+    (:func:`loop_body`).  They are compiled once per process and cached, each
     shared by every law (``tests/test_ahead.py`` checks that a loop compiled from an empty
     cache gives each of them exactly the signature listed here)."""
     from numba import types as nt
 
     f8, i8, a, rng = nt.float64, nt.int64, nt.float64[::1], nt.uint64[:, ::1]
+    a2 = nt.float64[:, ::1]
     c = nt.UniTuple(f8, N_C)
     return [
         (imperfection_constants, (a, f8)),
@@ -747,8 +757,12 @@ def shared_kernels() -> list[tuple[Any, tuple]]:
         (_observe, (a, i8, f8, a, f8, f8, f8, f8, f8, f8, f8)),
         (sense, (c, a, a, i8, f8, f8, f8, f8, nt.UniTuple(f8, 8), f8, nt.UniTuple(f8, 4))),
         (actuate, (c, f8, a, i8, f8, f8, f8, f8)),
+        (_disturbance, (a2, f8)),
+        (_accumulate_in_loop, (nt.UniTuple(f8, len(STEP_SLOTS)), i8, i8, f8, f8, f8, f8, f8)),
+        (_step, (a, i8, f8, f8, f8, f8, f8, nt.UniTuple(f8, 4), f8, a, nt.boolean)),
         (smooth_sign, (f8,)),
         (_rk4_step, (a, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, a, nt.boolean)),
+        (_advance_exosystem, (a2, a, a, i8)),
     ]
 
 
@@ -932,7 +946,7 @@ def loop_body(law, inputs, state, k_end, final, external):
             k_div = k
             code = CODE_DIVERGED
             break
-        a = accumulate_step(a, k, half, q2 - yref, tau, u, u_prev, dt)
+        a = _accumulate_in_loop(a, k, half, q2 - yref, tau, u, u_prev, dt)
         u_prev = u
         q1, q2, v1, v2 = _step(p, method, dt, q1, q2, v1, v2, trig, tau, imp, fric)
         _advance_exosystem(Phi, w, wn, nw)
