@@ -50,7 +50,7 @@ from .sliding_mode_regulator import SlidingModeRegulator, smr_law
 from .ts_fuzzy import TSFuzzyRegulator, ts_law
 
 __all__ = ["SwingUpSupervisor", "supervisor_law", "supervisor_ts_law", "supervisor_smr_law",
-           "supervisor_exact_law", "attraction_level", "balance_law",
+           "supervisor_exact_law", "attraction_level", "balance_law", "zero_law",
            "ramp", "MODES", "DEFAULT_TORQUE_LIMIT", "SWINGUP_GAINS", "BALANCE_Q"]
 
 #: Modes of the supervisor, as kept in ``z[0]`` (and recorded nowhere else).
@@ -259,6 +259,20 @@ def balance_law(K, P, u_max: float):
     theta[_IRHO_IN] = theta[_IRHO_OUT] = math.inf
     theta[_IUMAX] = u_max
     return NumbaLaw(supervisor_law, theta, z0=(_BALANCE, 0.0, 0.0, 0.0), name="balance")
+
+
+def zero_law(law):
+    """The supervisor law ``law`` (:func:`supervisor_law` or one with a hand-off) held in its
+    balance mode with zero gains, as a :class:`~pendubot.control.user.NumbaLaw` (``u = 0``;
+    ``rho_in = rho_out = inf`` and no hand-off, at ``hold = inf``).  It reads only the
+    supervisor's own slots of ``theta``, and its runs compile the loop that every design of
+    ``law`` runs: numba compiles for the argument types, not their values (a task of
+    compiling ahead)."""
+    from .user import NumbaLaw
+
+    theta = np.zeros(_ITRACK)
+    theta[_IRHO_IN] = theta[_IRHO_OUT] = theta[_IHOLD] = math.inf
+    return NumbaLaw(law, theta, z0=(_BALANCE, 0.0, 0.0, 0.0), name="zero")
 
 
 def attraction_level(plant: Pendubot, K, P, u_max: float, *, samples: int = 256,

@@ -21,7 +21,7 @@ from ..analysis.leaderboard import swingup_variants
 from ..analysis.metrics import balanced_at, mean_abs_error, result_step_rows
 from ..analysis.modes import (MODE_NAMES, first_time_in, mechanical_energies, mode_intervals,
                               supervisor_modes, wrapped)
-from ..control.supervisor import SwingUpSupervisor
+from ..control.supervisor import SwingUpSupervisor, supervisor_law, zero_law
 from ..errors import PendubotError
 from ..model import Pendubot, named_state
 from ..plots.swingup import handoff_figure, modes_figure, phase_figure
@@ -203,13 +203,17 @@ class LeaderboardEntry:
 
 
 def compile_loops() -> None:
-    """Compile into the cache the loops this section runs, with their designs: the supervisor
-    of :data:`EXPERIMENT` (two steps, and the energy of its plot) and the swing-up of the
-    leaderboard runs (one task, as the section runs it), for
-    :class:`~pendubot.simulation.ahead.CompileAhead`."""
-    design, sim = _experiment(Pendubot(), None, EXPERIMENT["dt"], EXPERIMENT["torque_limit"])
-    mechanical_energies(design.params, sim.step(2).result().x)  # the section's energy plot
-    lb.swingup_run(lb.VERSIONS[0], "swingup")  # a leaderboard task (5,000 RK4 steps)
+    """Compile into the cache the loops this section runs, for
+    :class:`~pendubot.simulation.ahead.CompileAhead`: two steps of each supervisor law it
+    runs with zero parameters (:func:`~pendubot.control.supervisor.zero_law`; designing
+    them takes seconds), the law alone (every design's estimate of its catch region, and
+    with RK4 the leaderboard runs) and the law handing over to ``EXPERIMENT["then"]``; then
+    the energy of the section's plot."""
+    plant = Pendubot()
+    for law in (supervisor_law, SwingUpSupervisor.THEN[EXPERIMENT["then"]][0]):
+        Simulator(plant, zero_law(law), dt=EXPERIMENT["dt"], method=EXPERIMENT["method"],
+                  imperfections=Imperfections(torque_limit=EXPERIMENT["torque_limit"])).step(2)
+    mechanical_energies(plant.params, np.zeros((2, 4)))
 
 
 def _score_values(score: lb.LeaderboardScore) -> dict[str, Any]:
