@@ -21,6 +21,7 @@ from ..analysis.leaderboard import swingup_variants
 from ..analysis.metrics import balanced_at, mean_abs_error, result_step_rows
 from ..analysis.modes import (MODE_NAMES, first_time_in, mechanical_energies, mode_intervals,
                               supervisor_modes, wrapped)
+from ..control.energy_swingup import EnergySwingUp
 from ..control.supervisor import SwingUpSupervisor, supervisor_law, zero_law
 from ..errors import PendubotError
 from ..model import Pendubot, named_state
@@ -208,12 +209,14 @@ def compile_loops() -> None:
     runs with zero parameters (:func:`~pendubot.control.supervisor.zero_law`; designing
     them takes seconds), the law alone (every design's estimate of its catch region, and
     with RK4 the leaderboard runs) and the law handing over to ``EXPERIMENT["then"]``; then
-    the energy of the section's plot."""
+    the energy of the section's plot and the energy swing-up's design (which calls the energy
+    kernels from Python)."""
     plant = Pendubot()
     for law in (supervisor_law, SwingUpSupervisor.THEN[EXPERIMENT["then"]][0]):
         Simulator(plant, zero_law(law), dt=EXPERIMENT["dt"], method=EXPERIMENT["method"],
                   imperfections=Imperfections(torque_limit=EXPERIMENT["torque_limit"])).step(2)
     mechanical_energies(plant.params, np.zeros((2, 4)))
+    EnergySwingUp.design(plant)
 
 
 def _score_values(score: lb.LeaderboardScore) -> dict[str, Any]:
