@@ -16,7 +16,7 @@ from pendubot.control.energy_swingup import energy_swingup_law
 from pendubot.control.exact import exact_law
 from pendubot.control.sliding_mode_regulator import smr_law
 from pendubot.control.supervisor import (balance_law, ramp, supervisor_exact_law,
-                                         supervisor_law, supervisor_smr_law, zero_law)
+                                         supervisor_law, supervisor_smr_law)
 from pendubot.model.kernels import angle_trig
 
 UP = np.array([math.pi / 2, 0.0, 0.0, 0.0])
@@ -176,15 +176,16 @@ def test_the_bridge_hands_over_to_smr_or_exact_after_the_ramp_and_bridge_time(br
     assert bridged.bridge.reference is bridged.tracker.reference
 
 
-def test_zero_law_commands_nothing_and_compiles_the_loop_its_laws_designs_run(plant, sup,
-                                                                             bridged):
+def test_zero_gains_in_balance_command_nothing_and_compile_the_loop_of_the_laws_designs(
+        plant, sup, bridged):
     # zero gains held in balance: u = 0 and the mode kept; its run and the design's own use
     # one compiled signature of the law's loop (what compiling ahead with it relies on)
     from pendubot.simulation.loops import loops_for
 
     for design in (sup, bridged):
         law = design.law_functions()[0]
-        res = pb.simulate(plant, zero_law(law), duration=1e-3, imperfections=LIMIT)
+        zero = balance_law(np.zeros(4), np.zeros((4, 4)), 0.0, law)
+        res = pb.simulate(plant, zero, duration=1e-3, imperfections=LIMIT)
         assert res.status == "ok" and np.all(res.u == 0.0) and np.all(res.tau == 0.0)
         pb.simulate(plant, design, duration=1e-3, imperfections=LIMIT)
         assert len(loops_for(law).advance.signatures) == 1, design.then

@@ -50,7 +50,7 @@ from .sliding_mode_regulator import SlidingModeRegulator, smr_law
 from .ts_fuzzy import TSFuzzyRegulator, ts_law
 
 __all__ = ["SwingUpSupervisor", "supervisor_law", "supervisor_ts_law", "supervisor_smr_law",
-           "supervisor_exact_law", "attraction_level", "balance_law", "zero_law",
+           "supervisor_exact_law", "attraction_level", "balance_law",
            "ramp", "MODES", "DEFAULT_TORQUE_LIMIT", "SWINGUP_GAINS", "BALANCE_Q"]
 
 #: Modes of the supervisor, as kept in ``z[0]`` (and recorded nowhere else).
@@ -247,32 +247,25 @@ def _balance_gain(plant: Pendubot, Q, R: float) -> tuple[np.ndarray, np.ndarray]
     return np.asarray(K, dtype=float).ravel(), np.asarray(P, dtype=float)
 
 
-def balance_law(K, P, u_max: float):
-    """:func:`supervisor_law` held in its balance mode: ``u = sat(-K e, u_max)`` [N m], ``e``
-    the state about the upright (``rho_in = rho_out = inf``: it never leaves; ``P`` only
-    enters the unused cost-to-go), as a :class:`~pendubot.control.user.NumbaLaw`."""
+def balance_law(K, P, u_max: float, law=None):
+    """A supervisor law held in its balance mode: ``u = sat(-K e, u_max)`` [N m], ``e`` the
+    state about the upright (``rho_in = rho_out = inf``: it never leaves; ``P`` only enters
+    the unused cost-to-go), as a :class:`~pendubot.control.user.NumbaLaw`.
+
+    ``law`` is :func:`supervisor_law` (None) or one with a hand-off
+    (:attr:`SwingUpSupervisor.THEN`), which then never hands over (``hold = inf``); ``theta``
+    holds only the supervisor's own slots.  With zero gains (``u = 0``) its runs compile the
+    loop that every design of ``law`` runs, as numba compiles for the argument types, not
+    their values (:func:`pendubot.report.hanging.compile_loops`)."""
     from .user import NumbaLaw
 
-    theta = np.zeros(_NTHETA)  # no swing-up, trajectory or tracker
+    theta = np.zeros(_ITRACK)  # no swing-up, trajectory or tracker
     theta[_IK:_IK + 4] = np.ravel(K)
     theta[_IP:_IP + 16] = np.ravel(P)
-    theta[_IRHO_IN] = theta[_IRHO_OUT] = math.inf
-    theta[_IUMAX] = u_max
-    return NumbaLaw(supervisor_law, theta, z0=(_BALANCE, 0.0, 0.0, 0.0), name="balance")
-
-
-def zero_law(law):
-    """The supervisor law ``law`` (:func:`supervisor_law` or one with a hand-off) held in its
-    balance mode with zero gains, as a :class:`~pendubot.control.user.NumbaLaw` (``u = 0``;
-    ``rho_in = rho_out = inf`` and no hand-off, at ``hold = inf``).  It reads only the
-    supervisor's own slots of ``theta``, and its runs compile the loop that every design of
-    ``law`` runs: numba compiles for the argument types, not their values (a task of
-    compiling ahead)."""
-    from .user import NumbaLaw
-
-    theta = np.zeros(_ITRACK)
     theta[_IRHO_IN] = theta[_IRHO_OUT] = theta[_IHOLD] = math.inf
-    return NumbaLaw(law, theta, z0=(_BALANCE, 0.0, 0.0, 0.0), name="zero")
+    theta[_IUMAX] = u_max
+    return NumbaLaw(supervisor_law if law is None else law, theta,
+                    z0=(_BALANCE, 0.0, 0.0, 0.0), name="balance")
 
 
 def attraction_level(plant: Pendubot, K, P, u_max: float, *, samples: int = 256,

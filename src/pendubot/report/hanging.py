@@ -22,7 +22,7 @@ from ..analysis.metrics import balanced_at, mean_abs_error, result_step_rows
 from ..analysis.modes import (MODE_NAMES, first_time_in, mechanical_energies, mode_intervals,
                               supervisor_modes, wrapped)
 from ..control.energy_swingup import EnergySwingUp
-from ..control.supervisor import SwingUpSupervisor, supervisor_law, zero_law
+from ..control.supervisor import SwingUpSupervisor, balance_law, supervisor_law
 from ..errors import PendubotError
 from ..model import Pendubot, named_state
 from ..plots.swingup import handoff_figure, modes_figure, phase_figure
@@ -206,14 +206,15 @@ class LeaderboardEntry:
 def compile_loops() -> None:
     """Compile into the cache the loops this section runs, for
     :class:`~pendubot.simulation.ahead.CompileAhead`: two steps of each supervisor law it
-    runs with zero parameters (:func:`~pendubot.control.supervisor.zero_law`; designing
-    them takes seconds), the law alone (every design's estimate of its catch region, and
-    with RK4 the leaderboard runs) and the law handing over to ``EXPERIMENT["then"]``; then
-    the energy of the section's plot and the energy swing-up's design (which calls the energy
-    kernels from Python)."""
+    runs held in balance with zero gains (:func:`~pendubot.control.supervisor.balance_law`;
+    designing them takes seconds), the law alone (every design's estimate of its catch
+    region, and with RK4 the leaderboard runs) and the law handing over to
+    ``EXPERIMENT["then"]``; then the energy of the section's plot and the energy swing-up's
+    design (which calls the energy kernels from Python)."""
     plant = Pendubot()
     for law in (supervisor_law, SwingUpSupervisor.THEN[EXPERIMENT["then"]][0]):
-        Simulator(plant, zero_law(law), dt=EXPERIMENT["dt"], method=EXPERIMENT["method"],
+        zero = balance_law(np.zeros(4), np.zeros((4, 4)), 0.0, law)
+        Simulator(plant, zero, dt=EXPERIMENT["dt"], method=EXPERIMENT["method"],
                   imperfections=Imperfections(torque_limit=EXPERIMENT["torque_limit"])).step(2)
     mechanical_energies(plant.params, np.zeros((2, 4)))
     EnergySwingUp.design(plant)
