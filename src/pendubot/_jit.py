@@ -160,10 +160,13 @@ def _copy_callees_once() -> bool:
 #: Whether numba's inliner copies a callee once (:func:`_copy_callees_once`).
 INLINER_COPIES_ONCE = _copy_callees_once()
 
-#: Every decorator but :data:`inlined_kernel` says ``forceinline=False``: numba gives a function
-#: compiled for a caller the caller's ``forceinline`` unless its own is set, and a callee's
-#: machine code must not depend on which caller compiled it first.
-kernel = njit(cache=True, error_model="numpy", inline=INLINE, forceinline=False)
+#: The options every decorator here shares.  ``forceinline=False`` for all but
+#: :data:`inlined_kernel`: numba gives a function compiled for a caller the caller's
+#: ``forceinline`` unless its own is set, and a callee's machine code must not depend on which
+#: caller compiled it first.
+_OPTIONS = {"cache": True, "error_model": "numpy", "forceinline": False}
+
+kernel = njit(**_OPTIONS, inline=INLINE)
 
 def body_kernel(fn):
     """The marker of a loop body: a plain Python function whose source each law's generated
@@ -183,22 +186,22 @@ def body_kernel(fn):
 #: callee's IR into every caller, block by block (numba issue #8989), and these are the
 #: largest callees (their share of a loop's compile: ``docs/design/infrastructure.md``).
 #: Each is compiled once and cached; a step that uses one pays a call.
-called_kernel = njit(cache=True, error_model="numpy", forceinline=False)
+called_kernel = njit(**_OPTIONS)
 
 #: The decorator of a kernel on every step of the single-run loop that numba compiles once and
 #: LLVM inlines into each caller (``forceinline``: the function is ``alwaysinline``): the plant's
 #: step and the disturbance (``simulation.kernel._step``, ``_disturbance``), the exosystem's
 #: update and the step sums in that loop.  Numba's passes then run once for it, not once in
 #: every law's loop as for an inlined :data:`kernel`, and the step pays no call.
-inlined_kernel = njit(cache=True, error_model="numpy", forceinline=True)
+inlined_kernel = njit(**{**_OPTIONS, "forceinline": True})
 
 #: The decorator of the closed loop itself (one call per run): the same options, but not
 #: inlined into its callers, so that the batch loop compiles it as one ordinary function call.
-loop_kernel = njit(cache=True, error_model="numpy", forceinline=False)
+loop_kernel = njit(**_OPTIONS)
 
 #: The decorator of the loops over independent runs (``numba.prange``, threads without the
 #: GIL); not inlined, as it is only ever called from Python.
-parallel_kernel = njit(cache=True, error_model="numpy", parallel=True, forceinline=False)
+parallel_kernel = njit(**_OPTIONS, parallel=True)
 
 
 @intrinsic
