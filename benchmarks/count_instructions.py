@@ -5,11 +5,13 @@ for the options).  Needs Valgrind (Debian's ``valgrind``).
 
 Timings on a shared VM wander by 1.5-2x from hour to hour; an instruction count does not.
 Each controller's paper run is executed under Valgrind's ``callgrind`` (it counts the
-instructions executed) twice, for ``--base`` and ``--base + --seconds``
-seconds, and the instructions executed in compiled code that has no symbols (numba's JIT
-code: the loop, its called kernels and the laws inlined into it) are differenced and divided
-by the steps in between.  What is proportional to the run's length is then the loop alone:
-compiling, importing and Python's own work are the same in both runs.
+instructions executed) for ``--base`` and for ``--base + --seconds`` seconds, and the
+instructions executed in compiled code without symbols (numba's JIT code) are differenced and
+divided by the steps in between: in the loop's own function (the largest, whose count repeats
+exactly), and in all of it (the least of ``--repeat`` runs each; Python's anonymous code adds a
+few hundred thousand instructions now and then).  Where the columns differ, the steps call
+functions of their own.  Compiling, importing and Python's own work are the same in both
+runs.
 
 Valgrind does not decode AVX-512, so the child processes compile for ``haswell``
 (``NUMBA_CPU_NAME``, ``NUMBA_CPU_FEATURES``: AVX2 and FMA) in a numba cache of their own: the
@@ -48,22 +50,23 @@ def child(controller: str, seconds: float) -> None:
         sys.exit(f"count_instructions: the {controller} run stopped ({result.status})")
 
 
-def jit_functions(path: str) -> dict[str, int]:
-    """Instructions executed in each function of the callgrind file that has no symbol (in
-    an object without a name: numba's JIT code), by the function's address."""
-    names: dict[tuple[str, str], str] = {}  # callgrind names a string once, then by id
+def jit_instructions(path: str) -> tuple[int, int]:
+    """Instructions executed in the callgrind file's object without a name (numba's JIT
+    code, and some of Python's own anonymous code): ``(in its largest function, the loop;
+    in all of it)``."""
+    names: dict[tuple[str, str], str] = {}  # callgrind names a string once, then by its id
     costs: dict[str, int] = {}
-    unknown_object, fn, in_call = False, None, False
+    unknown, fn, in_call = False, "", False
     with open(path) as f:
         for line in f:
             key, eq, value = line.strip().partition("=")
             if eq and key.isalpha():
                 ident, _, name = value.partition(" ")
-                kind = key[-2:]  # ob, cob -> "ob"; fn, cfn -> "fn"; fl, fi, fe, cfi -> ...
+                kind = "ob" if key in ("ob", "cob") else "fn" if key in ("fn", "cfn") else key
                 if name:
                     names[(kind, ident)] = name
                 if key == "ob":
-                    unknown_object = names.get(("ob", ident), ident) == "???"
+                    unknown = names.get(("ob", ident)) == "???"
                 elif key == "fn":
                     fn = names.get(("fn", ident), ident)
                 elif key == "calls":
@@ -74,10 +77,9 @@ def jit_functions(path: str) -> dict[str, int]:
                 continue
             if in_call:  # the line after "calls=" is the call's inclusive cost
                 in_call = False
-                continue
-            if unknown_object and fn is not None:
+            elif unknown:
                 costs[fn] = costs.get(fn, 0) + int(parts[1])
-    return costs
+    return max(costs.values(), default=0), sum(costs.values())
 
 
 #: The ``haswell`` features that Valgrind decodes (fixed, so that a process inside Valgrind,
@@ -87,9 +89,9 @@ FEATURES = ("+64bit,+avx,+avx2,+bmi,+bmi2,+cmov,+cx16,+cx8,+f16c,+fma,+fxsr,+lzc
 
 
 def counted(controller: str, seconds: float, cache: str, tmp: str,
-            valgrind: bool = True) -> dict[str, int]:
-    """JIT instructions by function of one child run of ``seconds`` under callgrind
-    (``valgrind=False``: the run alone, to compile; returns ``{}``)."""
+            valgrind: bool = True) -> tuple[int, int]:
+    """:func:`jit_instructions` of one child run of ``seconds`` under callgrind
+    (``valgrind=False``: the run alone, to compile; returns zeros)."""
     out = os.path.join(tmp, f"cg.{controller}.{seconds:g}")
     env = dict(os.environ, NUMBA_CPU_NAME="haswell", NUMBA_CPU_FEATURES=FEATURES,
                NUMBA_CACHE_DIR=cache, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
@@ -100,7 +102,7 @@ def counted(controller: str, seconds: float, cache: str, tmp: str,
     if done.returncode != 0:
         sys.exit(f"count_instructions: the {controller} run failed: "
                  f"{done.stderr.strip().splitlines()[-1] if done.stderr.strip() else ''}")
-    return jit_functions(out) if valgrind else {}
+    return jit_instructions(out) if valgrind else (0, 0)
 
 
 def main() -> None:
@@ -110,6 +112,8 @@ def main() -> None:
     ap.add_argument("--base", type=float, default=0.5, help="the shorter run [s] (default 0.5)")
     ap.add_argument("--seconds", type=float, default=1.0,
                     help="what the longer run adds [s] (default 1)")
+    ap.add_argument("--repeat", type=int, default=2,
+                    help="counts of each run (default 2)")
     ap.add_argument("--cache", default=os.path.join(tempfile.gettempdir(),
                                                     "pendubot-count-instructions"),
                     help="numba cache of the haswell builds (default in the temp directory)")
@@ -118,19 +122,25 @@ def main() -> None:
     if opts.child:
         child(opts.child[0], float(opts.child[1]))
         return
+    if opts.repeat < 1 or opts.base <= 0 or opts.seconds <= 0:
+        sys.exit("count_instructions: --repeat must be >= 1, --base and --seconds > 0")
     if shutil.which("valgrind") is None:
         sys.exit("count_instructions: valgrind not found (Debian: apt-get install valgrind)")
     steps = int(round(opts.seconds / DT))
-    print(f"{'controller':<12} {'instructions per step':>22}   (haswell code, {steps} steps "
-          f"between runs of {opts.base:g} and {opts.base + opts.seconds:g} s)", flush=True)
+    print(f"instructions per step (haswell code, {steps} steps between runs of {opts.base:g} "
+          f"and {opts.base + opts.seconds:g} s)")
+    print(f"{'controller':<12} {'the loop':>14} {'all JIT code':>14}", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         for name in opts.controller.split(","):
             counted(name, 0.01, opts.cache, tmp, valgrind=False)  # compiles (or loads)
-            short = counted(name, opts.base, opts.cache, tmp)
-            long = counted(name, opts.base + opts.seconds, opts.cache, tmp)
-            # (a function's address differs between processes: the totals are compared)
-            extra = sum(long.values()) - sum(short.values())
-            print(f"{name:<12} {extra / steps:>22.1f}", flush=True)
+            short = [counted(name, opts.base, opts.cache, tmp) for _ in range(opts.repeat)]
+            long = [counted(name, opts.base + opts.seconds, opts.cache, tmp)
+                    for _ in range(opts.repeat)]
+            # the loop's function counts the same in every run; all the JIT code, the least
+            # of the --repeat runs (now and then Python's anonymous code adds some)
+            loop = (long[0][0] - short[0][0]) / steps
+            jit = (min(c[1] for c in long) - min(c[1] for c in short)) / steps
+            print(f"{name:<12} {loop:>14.1f} {jit:>14.1f}", flush=True)
 
 
 if __name__ == "__main__":
