@@ -16,9 +16,10 @@ runs.
 Valgrind does not decode AVX-512, so the child processes compile for ``haswell``
 (``NUMBA_CPU_NAME``, ``NUMBA_CPU_FEATURES``: AVX2 and FMA) in a numba cache of their own: the
 count is for that machine code, close to but not the native code's.  A first run outside
-Valgrind compiles (or loads) each loop, so the counted runs load it.  How a count turns into time:
-the loops run at about 13 instructions per ns on this machine (``docs/design/simulation.md``,
-"Instructions per step").
+Valgrind compiles (or loads) each loop, so the counted runs load it.  How a count relates to
+time (roughly: the loops run at about 13 instructions per ns on this machine, and integer work
+beside the floating-point work costs less): ``docs/design/simulation.md``, "Instructions per
+step".
 """
 
 from __future__ import annotations
