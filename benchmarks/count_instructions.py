@@ -31,11 +31,13 @@ import subprocess
 import sys
 import tempfile
 
-DT = 5e-5
+from pendubot.errors import PendubotError
+from pendubot.simulation import DEFAULTS, step_count
 
 
 def child(controller: str, seconds: float) -> None:
-    """Inside Valgrind: the paper run of ``controller`` for ``seconds``, no trajectory."""
+    """Inside Valgrind: the paper run of ``controller`` for ``seconds`` at the default step,
+    no trajectory."""
     import pendubot as pb
     from pendubot.control.registry import make_controller
     from pendubot.simulation import simulator
@@ -45,8 +47,8 @@ def child(controller: str, seconds: float) -> None:
     simulator.FIRST_CHUNK = 1 << 40
     plant = pb.Pendubot()
     design = make_controller(controller, plant)
-    n = int(round(seconds / DT))
-    result = pb.simulate(plant, design, duration=seconds, record_every=n)
+    n = step_count(seconds, DEFAULTS["dt"])
+    result = pb.simulate(plant, design, duration=seconds, dt=DEFAULTS["dt"], record_every=n)
     if result.status != "ok":
         sys.exit(f"count_instructions: the {controller} run stopped ({result.status})")
 
@@ -127,7 +129,11 @@ def main() -> None:
         sys.exit("count_instructions: --repeat must be >= 1, --base and --seconds > 0")
     if shutil.which("valgrind") is None:
         sys.exit("count_instructions: valgrind not found (Debian: apt-get install valgrind)")
-    steps = int(round(opts.seconds / DT))
+    dt = DEFAULTS["dt"]
+    try:
+        steps = step_count(opts.base + opts.seconds, dt) - step_count(opts.base, dt)
+    except PendubotError as err:
+        sys.exit(f"count_instructions: {err}")
     print(f"instructions per step (haswell code, {steps} steps between runs of {opts.base:g} "
           f"and {opts.base + opts.seconds:g} s)")
     print(f"{'controller':<12} {'the loop':>14} {'all JIT code':>14}", flush=True)
